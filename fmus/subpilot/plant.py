@@ -5,7 +5,7 @@ the tank load of :mod:`subpilot.trim`; :class:`LinearPlant` integrates the linea
 vertical-plane model of section II.B (:mod:`subpilot.linear`) as the DSL does, with
 the printed constants A11...B22.  Inputs are plane and rudder angles in degrees;
 both integrate with classical RK4 in equal sub-steps: the linear plant with
-:func:`subpilot.integrate.rk4_advance`, the 6-DOF plant with
+the closed form of RK4 on a linear system (:meth:`LinearPlant.rk4_map`), the 6-DOF plant with
 :func:`subpilot.sixdof.advance`, the same arithmetic on floats beside its
 right-hand side, so that the compiled path (:mod:`subpilot.compiled`) compiles
 both together.  The state is a sequence of floats.
@@ -233,11 +233,63 @@ class LinearPlant(_PlantUnit):
         A, B = state_matrices(self.u_c)
         self._a = tuple(tuple(float(a) for a in row) for row in A[:2])
         self._b = tuple(tuple(float(b) for b in row) for row in B[:2])
+        self._rk4_maps: dict[float, tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]] = {}
         self._x = self._initial_state()
 
     def _initial_state(self) -> list[float]:
         theta0 = self.initial_pitch_deg * RAD_PER_DEG
         return [-self.u_c * math.sin(theta0), 0.0, theta0, self.initial_depth_ft]
+
+    def system_matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A 4x4, B 4x2): ``x' = A x + B (stern, bow)`` in rad, the states of
+        :data:`STATE_NAMES` (what :meth:`derivatives` evaluates)."""
+        (a11, a12, a13), (a21, a22, a23) = self._a
+        (b11, b12), (b21, b22) = self._b
+        A = np.array([[a11, a12, a13, 0.0], [a21, a22, a23, 0.0], [0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]])
+        B = np.array([[b11, b12], [b21, b22], [0.0, 0.0], [0.0, 0.0]])
+        return A, B
+
+    def rk4_map(self, h: float) -> tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]:
+        """(Phi, Gamma) of one classical RK4 step of ``h`` s on this linear model with
+        the planes held: RK4 applied to ``x' = A x + B u`` *is* the affine map
+        ``x + (Phi - I) x + Gamma u`` with ``Phi = I + M + M^2/2 + M^3/6 + M^4/24``
+        and ``Gamma = (I + M/2 + M^2/6 + M^3/24) h B`` (``M = h A``), an identity of
+        the four stages, not an approximation of them: the same integrator as
+        :func:`subpilot.integrate.rk4_step` of :meth:`derivatives`, evaluated in
+        closed form (agreement to rounding: tests/test_performance_paths.py).
+        Returned as rows of floats, cached per step size."""
+        maps = self._rk4_maps.get(h)
+        if maps is None:
+            A, B = self.system_matrices()
+            M = h * A
+            M2 = M @ M
+            M3 = M2 @ M
+            eye = np.eye(4)
+            phi = eye + M + M2 / 2.0 + M3 / 6.0 + (M3 @ M) / 24.0
+            gamma = (eye + M / 2.0 + M2 / 6.0 + M3 / 24.0) @ (h * B)
+            if len(self._rk4_maps) >= 32:
+                self._rk4_maps.clear()
+            maps = self._rk4_maps[h] = (tuple(tuple(float(v) for v in row) for row in phi),
+                                        tuple(tuple(float(v) for v in row) for row in gamma))
+        return maps
+
+    def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
+        # RK4 in equal sub-steps (subpilot.integrate.rk4_advance), each the
+        # closed-form map of rk4_map
+        n = substeps(dt, self.max_substep_s)
+        if n == 0:
+            return
+        (p0, p1, p2, p3), (g0, g1, g2, g3) = self.rk4_map(dt / n)
+        ds, db = inputs[0] * RAD_PER_DEG, inputs[1] * RAD_PER_DEG
+        x0, x1, x2, x3 = self._x
+        for _ in range(n):
+            x0, x1, x2, x3 = (p0[0] * x0 + p0[1] * x1 + p0[2] * x2 + p0[3] * x3 + g0[0] * ds + g0[1] * db,
+                              p1[0] * x0 + p1[1] * x1 + p1[2] * x2 + p1[3] * x3 + g1[0] * ds + g1[1] * db,
+                              p2[0] * x0 + p2[1] * x1 + p2[2] * x2 + p2[3] * x3 + g2[0] * ds + g2[1] * db,
+                              p3[0] * x0 + p3[1] * x1 + p3[2] * x2 + p3[3] * x3 + g3[0] * ds + g3[1] * db)
+        x = [x0, x1, x2, x3]
+        self._check(t + dt, x)
+        self._x = x
 
     def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
         z_dot, q, theta, _ = x.tolist()
