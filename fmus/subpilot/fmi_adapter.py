@@ -12,8 +12,8 @@ boilerplate, the boilerplate never knows the model):
   ``TypeDefinitions``, ``unit``/``declaredType`` on every real, output
   dependencies (the unit's ``FEEDTHROUGH``) and ``InitialUnknowns``;
 * outputs are computed in ``exit_initialization_mode`` (valid before the first
-  step) and after every step; for units with direct feedthrough they are
-  recomputed when an input changes;
+  step) and after every step; for units with direct feedthrough, when they are
+  read after a step or after an input changed;
 * the FMU state holds every variable *and* the unit's internal state
   (integrators, filters), so a master can roll back;
 * every failure (invalid parameter, non-finite input, failed step, a copy of
@@ -355,11 +355,19 @@ class UnitSlave(_PythonFmuSlave):
             self._fail(f"step of {step_size:.6g} s failed: {exc}")
             return False
         self._time = current_time + step_size
+        if self._has_feedthrough:
+            # outputs that depend on inputs are computed when read (get_real),
+            # for the inputs set by then: a master of the Gauss-Seidel order or
+            # of the midpoint coupling sets new inputs before it reads them
+            self._dirty = True
+            return True
         self._update_outputs(inputs)
         return self._failure is None
 
     # -- FMU state ----------------------------------------------------------------
     def _get_fmu_state(self) -> dict[str, Any]:
+        if self._dirty and self._has_feedthrough and self._unit is not None and self._failure is None:
+            self._update_outputs()  # the state holds current outputs (restored clean)
         return {
             "values": list(self._values),
             "time": self._time,
