@@ -42,13 +42,16 @@ from __future__ import annotations
 import bisect
 import ctypes
 import math
-from ctypes import c_double, c_size_t, c_uint
+import re
+import warnings
+from ctypes import c_double, c_size_t, c_uint, c_void_p
 from typing import Callable, Sequence
 
 import numpy as np
 
+from master import native_step
 from master.fmi import FMI2_WARNING, FmiError, Fmu2Slave
-from master.signals import Constant, Signal
+from master.signals import Signal
 from master.system import System
 
 
@@ -112,7 +115,7 @@ class Bus:
 
     def __init__(self, system: System, slaves: dict[str, Fmu2Slave], signals: dict[str, Signal],
                  coupling: str = "midpoint", fast: bool | None = None, skip_unchanged: bool | None = None,
-                 exchange: str = "propagated"):
+                 exchange: str = "propagated", native: bool | None = None):
         if coupling not in self.COUPLINGS:
             raise ValueError(f"coupling must be one of {self.COUPLINGS}, got {coupling!r}")
         self.coupling = coupling
@@ -123,6 +126,11 @@ class Bus:
         self.exchange_mode = exchange
         self.fast = FAST_STEP if fast is None else bool(fast)
         self.skip_unchanged = SKIP_UNCHANGED_INPUTS if skip_unchanged is None else bool(skip_unchanged)
+        #: the generated step compiled (master.native_step): None follows
+        #: $SUBPILOT_MASTER_STEP (default: when a C compiler works), False never,
+        #: True always (warn and fall back to Python if it cannot be compiled)
+        self.native = native
+        self.step_backend = "python"
         self._fed = {c.target: c for c in system.connections}
         self.system = system
         self.signal_names = list(signals)
@@ -287,116 +295,169 @@ class Bus:
                        f"IVR{k}": p.in_vr, f"NIN{k}": p.n_in_c, f"IBUF{k}": p.in_buf,
                        f"OVR{k}": p.out_vr, f"NOUT{k}": p.n_out_c, f"OBUF{k}": p.out_buf})
         fed = self._fed
-        L: list[str] = []
 
         # a constant signal is sampled once, here, not at every step (same value)
-        constant = [type(sig) is Constant for sig in self.signals]
+        constant = [sig.is_constant for sig in self.signals]
         for i, sig in enumerate(self.signals):
             if constant[i]:
                 self.S[i] = self.S_mid[i] = sig.value(0.0)
+        # ops first (below): the prelude samples only the signals they read
+        used: set[str] = set()
+        L: list[str] = ["    th = t + h"]
 
         def sample(into: str, time: str) -> None:
             for i in range(self.n_s):
-                if not constant[i]:
+                if not constant[i] and f"{into}[{i}]" in used:
                     L.append(f"    {into}[{i}] = SIG{i}({time})")
 
-        def set_inputs(p: UnitPort, hold: str | None, time: str) -> None:
-            if not p.n_in:
-                return
-            k = index[p.name]
-            # C[0] is read once a step, into cx (set above with it)
-            pulls = [(dst, expr.replace("C[0]", "cx").replace("W[0]", "wx"))
-                     for dst, expr in self._pull_lines(p, fed, hold, self._gs_position)]
-            if self.skip_unchanged:
-                L.append("    changed = False")
-                for dst, expr in pulls:
-                    L.append(f"    v = {expr}")
-                    L.append(f"    o = U[{dst}]")
-                    L.append("    if v != o or (v == 0.0 and copysign(1.0, v) != copysign(1.0, o)):")
-                    L.append(f"        U[{dst}] = v")
-                    L.append("        changed = True")
-                L.append("    if changed:")
-                pad = "        "
-            else:
-                L.extend(f"    U[{dst}] = {expr}" for dst, expr in pulls)
-                pad = "    "
-            L.append(f"{pad}s = SET{k}(C{k}, IVR{k}, NIN{k}, IBUF{k})")
-            L.append(f"{pad}if s > 1:")
-            L.append(f"{pad}    fail(P{k}, 'fmi2SetReal', s, {time}, IVR{k}, {p.n_in})")
-
-        def begin_midpoint_step() -> None:   # Bus.begin_midpoint_step, written out
-            L.extend(["    js, je = JUMPS(t, h, HIST[1] if HIST[0] else 0.0)",
-                      "    if HIST[0]:",
-                      "        MOVE(Ym, Y0, NB)",
-                      "        MOVE(Y0, Y, NB)",
-                      "        C[0] = 0.0 if js else 0.5 * h / HIST[1]",
-                      "    else:",
-                      "        MOVE(Y0, Y, NB)",
-                      "        MOVE(Ym, Y, NB)",
-                      "        C[0] = 0.0",
-                      "        HIST[0] = True",
-                      "    W[0] = 0.0 if je else 0.5",
-                      "    HIST[1] = h",
-                      "    cx = C[0]",
-                      "    wx = W[0]",
-                      "    tm = t + 0.5 * h"])
-            sample("S_mid", "tm")
-
-        def do_step(p: UnitPort) -> None:
-            k = index[p.name]
-            L.append(f"    s = DO{k}(C{k}, T, H, 1)")
-            L.append("    if s > 1:")
-            L.append(f"        fail(P{k}, 'fmi2DoStep', s, t)")
-
-        def get_outputs(p: UnitPort, time: str) -> None:
-            if not p.n_out:
-                return
-            k = index[p.name]
-            L.append(f"    s = GET{k}(C{k}, OVR{k}, NOUT{k}, OBUF{k})")
-            L.append("    if s > 1:")
-            L.append(f"        fail(P{k}, 'fmi2GetReal', s, {time}, OVR{k}, {p.n_out})")
-
-        L.append("    th = t + h")
-        if order == "jacobi":
+        def prelude() -> None:
+            # the prelude (Python in both forms): the midpoint hold's bookkeeping
+            # and the external signals the step reads (pure functions of time, so
+            # sampling them first changes no value; the recorder samples its own)
             if midpoint:
-                begin_midpoint_step()
-            L.append("    T.value = t")
-            L.append("    H.value = h")
-            for p in self.propagation:
-                if midpoint:
-                    set_inputs(p, "jacobi", "t")
-                do_step(p)
-            # the exchange at t + h (Bus.exchange)
-            sample("S", "th")
-            if self.exchange_mode == "direct":
-                for p in self.propagation:
-                    get_outputs(p, "th")
-                for p in self.propagation:
-                    set_inputs(p, None, "th")
-            else:
-                for p in self.propagation:
-                    if zoh or p.feedthrough:
-                        set_inputs(p, None, "th")
-                    get_outputs(p, "th")
-                for p in self.repull:
-                    if zoh or p.feedthrough:
-                        set_inputs(p, None, "th")
-        elif order == "gauss-seidel":
-            if midpoint:
-                begin_midpoint_step()
+                L.extend(["    js, je = JUMPS(t, h, HIST[1] if HIST[0] else 0.0)",
+                          "    if HIST[0]:",
+                          "        MOVE(Ym, Y0, NB)",
+                          "        MOVE(Y0, Y, NB)",
+                          "        C[0] = 0.0 if js else 0.5 * h / HIST[1]",
+                          "    else:",
+                          "        MOVE(Y0, Y, NB)",
+                          "        MOVE(Ym, Y, NB)",
+                          "        C[0] = 0.0",
+                          "        HIST[0] = True",
+                          "    W[0] = 0.0 if je else 0.5",
+                          "    HIST[1] = h",
+                          "    cx = C[0]",
+                          "    wx = W[0]",
+                          "    tm = t + 0.5 * h"])
+                sample("S_mid", "tm")
                 sample("S", "th")
             else:
-                sample("S", "t")
-            L.append("    T.value = t")
-            L.append("    H.value = h")
+                sample("S", "t" if order == "gauss-seidel" else "th")
+
+        # the FMI calls of the step, in order: ("set", port, hold, late), ("do",
+        # port), ("get", port, late); late: at t + h (else at t), for the error
+        ops: list[tuple] = []
+
+        def set_inputs(p: UnitPort, hold: str | None, late: bool) -> None:
+            if p.n_in:
+                ops.append(("set", p, hold, late))
+
+        def get_outputs(p: UnitPort, late: bool) -> None:
+            if p.n_out:
+                ops.append(("get", p, late))
+
+        if order == "jacobi":
+            for p in self.propagation:
+                if midpoint:
+                    set_inputs(p, "jacobi", False)
+                ops.append(("do", p))
+            # the exchange at t + h (Bus.exchange)
+            if self.exchange_mode == "direct":
+                for p in self.propagation:
+                    get_outputs(p, True)
+                for p in self.propagation:
+                    set_inputs(p, None, True)
+            else:
+                for p in self.propagation:
+                    if zoh or p.feedthrough:
+                        set_inputs(p, None, True)
+                    get_outputs(p, True)
+                for p in self.repull:
+                    if zoh or p.feedthrough:
+                        set_inputs(p, None, True)
+        elif order == "gauss-seidel":
             for p in self.gauss_seidel:
-                set_inputs(p, "gauss-seidel" if midpoint else None, "t")
-                do_step(p)
+                set_inputs(p, "gauss-seidel" if midpoint else None, False)
+                ops.append(("do", p))
                 if midpoint and p.feedthrough:
-                    set_inputs(p, None, "th")
-                get_outputs(p, "th")
+                    set_inputs(p, None, True)
+                get_outputs(p, True)
         else:
             raise ValueError(f"order must be 'jacobi' or 'gauss-seidel', got {order!r}")
+
+        def pulls(p: UnitPort, hold: str | None) -> list[tuple[int, str]]:
+            # C[0] and W[0] are read once a step, into cx and wx (the prelude)
+            return [(dst, expr.replace("C[0]", "cx").replace("W[0]", "wx"))
+                    for dst, expr in self._pull_lines(p, fed, hold, self._gs_position)]
+
+        for op in ops:
+            if op[0] == "set":
+                used.update(re.findall(r"\bS(?:_mid)?\[\d+\]", " ".join(e for _, e in pulls(op[1], op[2]))))
+        prelude()
+
+        self.step_backend = "python"
+        c_step = None
+        if self.native is not False and native_step.choice() != "python":
+            c = native_step.CStep()
+            for op in ops:
+                k = index[op[1].name]
+                if op[0] == "set":
+                    c.set_inputs(k, pulls(op[1], op[2]), self.skip_unchanged, op[3])
+                elif op[0] == "do":
+                    c.do_step(k)
+                else:
+                    c.get_outputs(k, op[2])
+            try:
+                c_step = native_step.compile_step(c.source())
+            except RuntimeError as exc:
+                if native_step.choice() == "native" or self.native:
+                    warnings.warn(f"the compiled master step is not available ({exc}); "
+                                  f"using the Python step", RuntimeWarning)
+        if c_step is not None:
+            self.step_backend = "native"
+            table = (native_step.Port * len(self.ports))()
+            for k, p in enumerate(self.ports.values()):
+                table[k] = native_step.Port(
+                    p.c.value, ctypes.cast(p.set_real, c_void_p).value, ctypes.cast(p.get_real, c_void_p).value,
+                    ctypes.cast(p.do_step, c_void_p).value, ctypes.addressof(p.in_vr), p.n_in,
+                    ctypes.addressof(p.in_buf) if p.in_buf is not None else None,
+                    ctypes.addressof(p.out_vr), p.n_out,
+                    ctypes.addressof(p.out_buf) if p.out_buf is not None else None)
+            self._c_table = table    # kept alive with the bus
+            self._c_args = (c_double * 4)()
+            self._c_error = (ctypes.c_int * 4)()
+            ns.update(CSTEP=c_step, PORTS=table, ARGS=self._c_args, ERR=self._c_error, CFAIL=self._c_fail)
+            L.append("    ARGS[0] = t")
+            L.append("    ARGS[1] = h")
+            if midpoint:
+                L.append("    ARGS[2] = cx")
+                L.append("    ARGS[3] = wx")
+            L.append("    if CSTEP(PORTS, U, Y, Y0, Ym, S, S_mid, ARGS, ERR):")
+            L.append("        CFAIL(t, th)")
+        else:
+            L.append("    T.value = t")
+            L.append("    H.value = h")
+            for op in ops:
+                p = op[1]
+                k = index[p.name]
+                if op[0] == "set":
+                    time = "th" if op[3] else "t"
+                    if self.skip_unchanged:
+                        L.append("    changed = False")
+                        for dst, expr in pulls(p, op[2]):
+                            L.append(f"    v = {expr}")
+                            L.append(f"    o = U[{dst}]")
+                            L.append("    if v != o or (v == 0.0 and copysign(1.0, v) != copysign(1.0, o)):")
+                            L.append(f"        U[{dst}] = v")
+                            L.append("        changed = True")
+                        L.append("    if changed:")
+                        pad = "        "
+                    else:
+                        L.extend(f"    U[{dst}] = {expr}" for dst, expr in pulls(p, op[2]))
+                        pad = "    "
+                    L.append(f"{pad}s = SET{k}(C{k}, IVR{k}, NIN{k}, IBUF{k})")
+                    L.append(f"{pad}if s > 1:")
+                    L.append(f"{pad}    fail(P{k}, 'fmi2SetReal', s, {time}, IVR{k}, {p.n_in})")
+                elif op[0] == "do":
+                    L.append(f"    s = DO{k}(C{k}, T, H, 1)")
+                    L.append("    if s > 1:")
+                    L.append(f"        fail(P{k}, 'fmi2DoStep', s, t)")
+                else:
+                    time = "th" if op[2] else "t"
+                    L.append(f"    s = GET{k}(C{k}, OVR{k}, NOUT{k}, OBUF{k})")
+                    L.append("    if s > 1:")
+                    L.append(f"        fail(P{k}, 'fmi2GetReal', s, {time}, OVR{k}, {p.n_out})")
         src = "def step(t, h):\n" + "\n".join(L) + "\n"
         # bind every name as a default argument: locals are the fastest lookups
         names = sorted(n for n in ns if n != "__builtins__")
@@ -407,7 +468,21 @@ class Bus:
         exec(compile(factory, f"<{order} step>", "exec"), scope)
         step = scope["make"](**{n: ns[n] for n in names})
         step.source = src
+        step.c_source = c.source() if c_step is not None else None
         return step
+
+    def _c_fail(self, t: float, th: float) -> None:
+        """Raise the error the compiled step recorded (as the Python step would)."""
+        k, function, status, late = self._c_error
+        p = list(self.ports.values())[k]
+        name = native_step.FUNCTIONS[function]
+        time = th if late else t
+        if function == 0:
+            self.fail(p, name, status, time, p.in_vr, p.n_in)
+        elif function == 2:
+            self.fail(p, name, status, time, p.out_vr, p.n_out)
+        else:
+            self.fail(p, name, status, time)
 
     def forget_inputs(self) -> None:
         """Make the next fmi2SetReal of every unit unconditional (after the

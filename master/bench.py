@@ -27,6 +27,11 @@ In one process and one run, on this machine:
   ``fmpy_loop_us_per_fmu_step`` (and ``..._pythonfmu_...``): the same FMUs
   stepped by a plain loop over fmpy's ``FMU2Slave.setReal/doStep/getReal``;
 * the ratios ``cosim_to_reference`` and ``cosim_to_libcosim`` and ``steps``;
+* ``master_step``: whether the master's step ran compiled (``native``,
+  :mod:`master.native_step`) or in Python; ``cosim_python_step_wall_s`` and
+  ``master_overhead_python_step_us_per_fmu_step`` are the same figures with the
+  step in Python (the baseline), and ``cosim_python_step_to_cosim`` and
+  ``master_python_step_to_master`` the ratios, in the same run;
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the
   compiled path pays for itself, its start-up included (null when numba is
@@ -38,6 +43,7 @@ a measurement).  Timings are figures to read, never assertions in tests.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -293,6 +299,22 @@ def fast_path() -> str:
     return compiled.backend()
 
 
+@contextlib.contextmanager
+def python_master_step():
+    """Within: runs use the master's generated step in Python, not compiled
+    (:mod:`master.native_step`), the baseline of the compiled step's figures."""
+    from master import native_step
+    before = os.environ.get(native_step.ENV)
+    os.environ[native_step.ENV] = "python"
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(native_step.ENV, None)
+        else:
+            os.environ[native_step.ENV] = before
+
+
 def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     """Every figure, as :data:`KEYS` (and more)."""
     repeat = (1 if quick else 2) if repeat is None else repeat
@@ -300,6 +322,8 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     pass_short, pass_long = (1.0, 5.0) if quick else (20.0, 100.0)
     fmus = passthrough_fmus()
     cold, cosim, steps, res = measure_cosim(repeat, stop)
+    with python_master_step():    # the same, with the master's step in Python (the baseline)
+        _, cosim_py_step, _, _ = measure_cosim(repeat, stop)
     step_s = float(res.info["step_s"])
     reference = measure_reference(repeat, stop)
     best_method, best = None, math.inf
@@ -319,6 +343,12 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
             w[0], w[1], w[2] = min(w[0], a), min(w[1], b), extra
             loops[kind] = min(loops[kind], fmpy_loop_us(fmus[kind], pass_long, 1))
     overhead, overhead_py = overhead_from(*walls["native"]), overhead_from(*walls["pythonfmu"])
+    with python_master_step():
+        walls_py_step = [math.inf, math.inf, 0]
+        for _ in range(turns):
+            a, b, extra = master_walls(fmus["native"], pass_short, pass_long, 1)
+            walls_py_step = [min(walls_py_step[0], a), min(walls_py_step[1], b), extra]
+    overhead_py_step = overhead_from(*walls_py_step)
     fmpy_loop, fmpy_loop_py = loops["native"], loops["pythonfmu"]
     libcosim, note = libcosim_wall_s(stop, step_s)
     fresh: dict[str, float | None] = {"numba": None, "python": None}
@@ -345,6 +375,11 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
         "cosim_fresh_process_numba_wall_s": fresh["numba"],
         "cosim_fresh_process_python_wall_s": fresh["python"],
         "plant_backend": fast_path(),
+        "master_step": res.info.get("master_step"),
+        "cosim_python_step_wall_s": cosim_py_step,
+        "cosim_python_step_to_cosim": cosim_py_step / cosim,
+        "master_overhead_python_step_us_per_fmu_step": overhead_py_step,
+        "master_python_step_to_master": overhead_py_step / overhead,
         "scenario": SCENARIO,
         "stop_time_s": float(res.time[-1]),
         "step_s": step_s,
@@ -367,6 +402,10 @@ _ROWS = (
     ("fmpy_loop_us_per_fmu_step", "fmpy loop per FMU step, native", "us"),
     ("master_overhead_pythonfmu_us_per_fmu_step", "master per FMU step, pythonfmu", "us"),
     ("fmpy_loop_pythonfmu_us_per_fmu_step", "fmpy loop per FMU step, pythonfmu", "us"),
+    ("cosim_python_step_wall_s", "  the same, master step in Python", "s"),
+    ("cosim_python_step_to_cosim", "  Python step / compiled step", ""),
+    ("master_overhead_python_step_us_per_fmu_step", "master per FMU step, Python step", "us"),
+    ("master_python_step_to_master", "  Python step / compiled step", ""),
     ("cosim_fresh_process_numba_wall_s", "one run in a new process, numba plant", "s"),
     ("cosim_fresh_process_python_wall_s", "one run in a new process, Python plant", "s"),
     ("steps", "communication steps", ""),
@@ -387,7 +426,7 @@ def table(r: dict[str, Any]) -> str:
                 met = "n/a"
         lines.append(f"{label:36s} {text:>10s} {unit:4s}  {target:30s} {met}")
     extra = [f"reference best method: {r['reference_best_method']} (rtol {BEST_RTOL:g}, atol {BEST_ATOL:g})",
-             f"plant right-hand side: {r['plant_backend']}",
+             f"plant right-hand side: {r['plant_backend']}; master step: {r['master_step']}",
              f"libcosim: {r['libcosim_note']}"]
     if r.get("quick"):
         extra.append("quick mode: short runs, figures not meaningful")

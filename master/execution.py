@@ -316,7 +316,9 @@ def run(scenario: Scenario, algorithm: str | None = None, step_s: float | None =
                 slave.messages(clear=True)
     wall = _time.perf_counter() - wall0
     info = {"algorithm": algorithm, "coupling": coupling, "exchange": exchange, "step_s": h, "steps": n_steps, "adaptive": adaptive,
-            "end_time_s": t}
+            "end_time_s": t,
+            # the generated step compiled (master.native_step) or in Python
+            "master_step": bus.step_backend if bus is not None else None}
     if failure:
         info["failure"] = failure
     if recorder is None:

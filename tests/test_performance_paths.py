@@ -5,9 +5,11 @@ Here the fast paths are held to their plain twins:
 
 * the compiled (numba) 6-DOF right-hand side and RK4 against the same functions
   run as Python, and the plant's float RK4 against the generic numpy RK4;
+* the linear plant's closed-form RK4 map against the generic numpy RK4;
 * the compensators' float arithmetic against numpy's;
-* the master's generated step, with and without skipping unchanged inputs,
-  against the per-unit loop, call for call (identical results, bit for bit);
+* the master's generated step, Python and compiled, with and without skipping
+  unchanged inputs, against the per-unit loop, call for call (identical
+  results, bit for bit), also through a unit's failure;
 * ``bench --json --quick`` prints the keys issue 6 asks for.
 """
 from __future__ import annotations
@@ -17,6 +19,7 @@ import math
 import os
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -92,6 +95,32 @@ def test_plant_float_rk4_is_the_generic_rk4():
         assert _relative(plain, generic) <= 1e-12
 
 
+def test_linear_plant_closed_form_rk4_is_the_generic_rk4():
+    """The linear plant's closed-form RK4 map (LinearPlant.rk4_map) against
+    integrate.rk4_advance on the plant's own right-hand side, over a 400 s run
+    with moving planes at several speeds and communication steps (sub-steps
+    included), and its state matrices against the right-hand side."""
+    from subpilot.plant import LinearPlant
+    rng = np.random.default_rng(12)
+    for kn, dt in ((3.0, 0.01), (9.0, 0.01), (15.0, 0.05), (11.0, 0.013)):
+        plant = LinearPlant(command_speed_kn=kn, initial_pitch_deg=2.5, max_substep_s=0.01)
+        plant.initialize(0.0, [0.0, 0.0, 0.0])
+        A, B = plant.system_matrices()
+        x = np.array(plant.get_state())
+        u = [3.0, -2.0, 0.0]
+        assert _relative(A @ x + B @ (np.array(u[:2]) * RAD), plant.derivatives(0.0, x, u)) <= 1e-14
+        worst = 0.0
+        n = int(round(400.0 / dt))
+        for k in range(n):
+            if k % 100 == 0:
+                u = [float(v) for v in rng.normal(0.0, 10.0, 3)]
+            generic = rk4_advance(plant.derivatives, k * dt, np.array(x), dt, u, plant.max_substep_s)
+            plant.advance(k * dt, dt, u)
+            x = np.array(plant.get_state())
+            worst = max(worst, _relative(x, generic))
+        assert worst <= 1e-12, (kn, dt, worst)
+
+
 def test_compensator_float_arithmetic_matches_numpy():
     from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
     rng = np.random.default_rng(9)
@@ -107,13 +136,22 @@ def test_compensator_float_arithmetic_matches_numpy():
 
 
 # -- the master's step ---------------------------------------------------------------------
-def _run_with(monkeypatch, scenario, fast, skip, **kwargs):
+def _run_with(monkeypatch, scenario, fast, skip, native=False, **kwargs):
+    """Run with the plain loop (``fast`` False) or the generated step, Python
+    (``native`` False) or compiled (master.native_step; skipped without a C compiler)."""
     import master.algorithm as algorithm
+    from master import native_step
     from master.execution import run
+    if native and native_step.compiler() is None:
+        pytest.skip("no C compiler: the compiled master step is not available")
     monkeypatch.setattr(algorithm, "FAST_STEP", fast)
     monkeypatch.setattr(algorithm, "SKIP_UNCHANGED_INPUTS", skip)
-    res = run(scenario, **kwargs)
+    monkeypatch.setenv(native_step.ENV, "native" if native else "python")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)   # a fallback to Python would fail the test
+        res = run(scenario, **kwargs)
     assert res.status == "ok", res.message
+    assert res.info.get("master_step") == ("native" if native and fast else "python")
     return res
 
 
@@ -123,9 +161,9 @@ def test_generated_step_and_skipping_give_the_plain_results(built_fmus, monkeypa
     from master.scenario import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=5"])
     plain = _run_with(monkeypatch, sc, False, False, algorithm=algorithm, coupling=coupling)
-    for fast, skip in ((True, False), (True, True)):
-        res = _run_with(monkeypatch, sc, fast, skip, algorithm=algorithm, coupling=coupling)
-        assert np.array_equal(res.data, plain.data, equal_nan=True), (fast, skip)
+    for fast, skip, native in ((True, False, False), (True, True, False), (True, False, True), (True, True, True)):
+        res = _run_with(monkeypatch, sc, fast, skip, native, algorithm=algorithm, coupling=coupling)
+        assert np.array_equal(res.data, plain.data, equal_nan=True), (fast, skip, native)
 
 
 def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, monkeypatch):
@@ -139,9 +177,49 @@ def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, 
 
 
 @pytest.fixture(scope="module")
-def integrator_fmu(tmp_path_factory) -> Path:
+def test_fmus(tmp_path_factory) -> dict[str, Path]:
     from master.testfmus import build_test_fmus
-    return build_test_fmus(tmp_path_factory.mktemp("perf_test_fmus"))["MasterIntegrator"]
+    return build_test_fmus(tmp_path_factory.mktemp("perf_test_fmus"))
+
+
+@pytest.fixture(scope="module")
+def integrator_fmu(test_fmus) -> Path:
+    return test_fmus["MasterIntegrator"]
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("mode", ["error", "nan"])
+def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypatch, algorithm, mode):
+    """A unit refusing fmi2DoStep (or giving NaN) at t = 0.5 s: the compiled step
+    reports the same unit, function, time and message as the Python step and the
+    plain loop, with the same rows recorded before it."""
+    import master.algorithm as algorithm_module
+    from master import native_step
+    from master.execution import run
+    from master.scenario import from_document
+    if native_step.compiler() is None:
+        pytest.skip("no C compiler: the compiled master step is not available")
+    doc = {"parameters": {"stop_time_s": 1.0, "step_s": 0.01},
+           "simulation": {"algorithm": algorithm, "record_interval_s": 0.01},
+           "units": {"a": {"fmu": str(test_fmus["MasterIntegrator"])},
+                     "bad": {"fmu": str(test_fmus["MasterFaulty"]),
+                             "parameters": {"fail_time_s": 0.5, "mode": mode}},
+                     "c": {"fmu": str(test_fmus["MasterIntegrator"])}},
+           "connections": {"bad.u": "a.x", "c.u": "bad.y"},
+           "signals": {"a.u": {"kind": "sine", "amplitude": 1.0, "omega_rad_s": 2.0}}}
+    sc = from_document(doc)
+    results = {}
+    for label, fast, native in (("plain", False, "python"), ("python", True, "python"), ("native", True, "native")):
+        monkeypatch.setattr(algorithm_module, "FAST_STEP", fast)
+        monkeypatch.setenv(native_step.ENV, native)
+        res = run(sc)
+        assert res.status == "failed" and "unit 'bad'" in res.message, (label, res.message)
+        results[label] = res
+    assert results["native"].info["master_step"] == "native"
+    for label in ("python", "native"):
+        assert results[label].message == results["plain"].message, label
+        assert results[label].info["failure"] == results["plain"].info["failure"], label
+        assert np.array_equal(results[label].data, results["plain"].data, equal_nan=True), label
 
 
 def test_unchanged_inputs_are_not_set_again_and_nothing_changes(integrator_fmu, monkeypatch):
