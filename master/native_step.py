@@ -115,18 +115,26 @@ def compile_step(source: str) -> ctypes._CFuncPtr:
             if cc is None:
                 _FAILED[digest] = "no C compiler ($CC, cc or gcc) on PATH"
                 raise RuntimeError(_FAILED[digest])
-            folder.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                c_file = Path(tmp, "step.c")
-                c_file.write_text(source)
-                out = Path(tmp, "step.so")
-                proc = subprocess.run([cc, *CFLAGS, "-o", str(out), str(c_file), "-lm"],
-                                      capture_output=True, text=True)
-                if proc.returncode != 0:
-                    _FAILED[digest] = f"{cc} failed: {proc.stderr.strip()[:2000]}"
-                    raise RuntimeError(_FAILED[digest])
-                os.replace(out, so)   # atomic: a concurrent process sees all or nothing
-        lib = _LOADED[digest] = ctypes.CDLL(str(so))
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                with tempfile.TemporaryDirectory(dir=folder) as tmp:
+                    c_file = Path(tmp, "step.c")
+                    c_file.write_text(source)
+                    out = Path(tmp, "step.so")
+                    proc = subprocess.run([cc, *CFLAGS, "-o", str(out), str(c_file), "-lm"],
+                                          capture_output=True, text=True)
+                    if proc.returncode != 0:
+                        _FAILED[digest] = f"{cc} failed: {proc.stderr.strip()[:2000]}"
+                        raise RuntimeError(_FAILED[digest])
+                    os.replace(out, so)   # atomic: a concurrent process sees all or nothing
+            except OSError as exc:   # an unwritable cache folder, a compiler that cannot run
+                _FAILED[digest] = f"cannot compile in {folder}: {exc}"
+                raise RuntimeError(_FAILED[digest]) from exc
+        try:
+            lib = _LOADED[digest] = ctypes.CDLL(str(so))
+        except OSError as exc:
+            _FAILED[digest] = f"cannot load {so}: {exc}"
+            raise RuntimeError(_FAILED[digest]) from exc
     fn = lib.subpilot_step
     # called without argtypes, with ready-made ctypes arguments (see master.fmi.raw_function)
     return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(fn, c_void_p).value)

@@ -275,3 +275,22 @@ def test_bench_json_has_the_issue_keys(built_fmus):
     assert isinstance(result["master_overhead_us_per_fmu_step"], float)
     assert result["steps"] == 200
     assert (result["libcosim_wall_s"] is None) == (result["cosim_to_libcosim"] is None)
+
+
+def test_without_a_working_compiler_the_python_step_runs(built_fmus, monkeypatch, tmp_path):
+    """No compiler on PATH and an empty cache: the run falls back to the Python
+    step, with the same results, and says so in its info."""
+    from master import native_step
+    from master.execution import run
+    from master.scenario import load_scenario
+    sc = load_scenario("depth_change", ["stop_time_s=2"])
+    monkeypatch.setenv("SUBPILOT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", "no-such-compiler")
+    monkeypatch.setenv("PATH", str(tmp_path))    # neither cc nor gcc
+    monkeypatch.setattr(native_step, "_LOADED", {})
+    monkeypatch.setattr(native_step, "_FAILED", {})
+    fallback = run(sc)
+    assert fallback.status == "ok" and fallback.info["master_step"] == "python"
+    monkeypatch.undo()
+    reference = _run_with(monkeypatch, sc, True, True, native=False)
+    assert np.array_equal(fallback.data, reference.data, equal_nan=True)
