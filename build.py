@@ -44,6 +44,7 @@ PYTHON_FMUS = {
     "SteadyStateDecoupling": "steady_state_decoupling_fmu.py",
     "TotalDecoupling": "total_decoupling_fmu.py",
     "PlaneActuator": "plane_actuator_fmu.py",
+    "PlaneActuators": "plane_actuators_fmu.py",
     "SignalGenerator": "signal_generator_fmu.py",
 }
 

@@ -42,7 +42,7 @@ PLANE_SETTLE_S = 5.0
 CLOSED_LOOP_DEFAULTS = {
     "depth": "plant.depth_ft", "ordered_depth": "compensator.ordered_depth_ft",
     "pitch": "plant.pitch_deg", "ordered_pitch": "compensator.ordered_pitch_deg",
-    "bow_plane": "bow_actuator.angle_deg", "stern_plane": "stern_actuator.angle_deg",
+    "bow_plane": "actuators.bow_plane_deg", "stern_plane": "actuators.stern_plane_deg",
     "speed": "plant.speed_kn", "yaw": "plant.yaw_deg",
 }
 

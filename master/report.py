@@ -48,7 +48,7 @@ CLOSED_LOOP_GROUPS = ("table11", "table12", "table13", "total_decoupling", "dept
 
 #: recorded signals a worker sends back for the checks made here
 KEPT_SIGNALS = ("plant.depth_ft", "compensator.ordered_depth_ft", "plant.pitch_deg",
-                "compensator.ordered_pitch_deg", "bow_actuator.angle_deg", "stern_actuator.angle_deg",
+                "compensator.ordered_pitch_deg", "actuators.bow_plane_deg", "actuators.stern_plane_deg",
                 "plant.u_fps")
 
 #: the tolerances of the comparison with Tables 11-13 (issue 3): depth reached 3 %,
@@ -289,7 +289,7 @@ def spec_check(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
         settled = t >= order_time + PLANE_SETTLE_S - 1e-9
         limit = plane_schedule_deg(sig["plant.u_fps"])
         excess, peak = -math.inf, 0.0
-        for name in ("bow_actuator.angle_deg", "stern_actuator.angle_deg"):
+        for name in ("actuators.bow_plane_deg", "actuators.stern_plane_deg"):
             if name in sig:
                 a = np.abs(sig[name])
                 excess = max(excess, float(np.max(a[settled] - limit[settled])))
@@ -318,7 +318,7 @@ def total_decoupling_figures(result: dict[str, Any]) -> dict[str, float | None]:
     a = thesis.TOTAL_DECOUPLING_ALPHA
     tau = np.clip(t - order_time, 0.0, None)
     designed = z0 + change * (1.0 - np.exp(-a * tau) * (1.0 + a * tau))
-    bow = np.abs(sig["bow_actuator.angle_deg"])
+    bow = np.abs(sig["actuators.bow_plane_deg"])
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     return {
         "t99_after_order_s": float(t[i99[0]] - order_time) if i99.size else None,
@@ -328,7 +328,7 @@ def total_decoupling_figures(result: dict[str, Any]) -> dict[str, float | None]:
         "max_pitch_deg": result["metrics"].get("max_pitch_deg"),
         "peak_bow_plane_deg": float(np.max(bow)),
         "bow_above_30_deg_s": float(np.count_nonzero(bow > 30.0) * dt),
-        "peak_stern_plane_deg": float(np.max(np.abs(sig["stern_actuator.angle_deg"]))),
+        "peak_stern_plane_deg": float(np.max(np.abs(sig["actuators.stern_plane_deg"]))),
     }
 
 

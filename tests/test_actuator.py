@@ -242,3 +242,53 @@ def test_interface():
     assert PlaneActuator.INPUTS == ("command_deg", "speed_fps")
     assert PlaneActuator.OUTPUTS == ("angle_deg",)
     assert PlaneActuator.FEEDTHROUGH == {}
+
+
+# -- the three actuators as one unit -----------------------------------------------------
+def test_plane_actuators_unit_is_three_single_actuators():
+    """PlaneActuators (stern, bow, rudder) steps each channel exactly as a single
+    PlaneActuator with the same parameters: bit for bit, with the speed schedule
+    on the planes only, through a speed that falls so far that the schedule clamps."""
+    from subpilot.actuator import PlaneActuators
+    params = dict(limiter_on=True, speed_schedule_on=True, rate_limit_deg_s=8.0, time_constant_s=0.5)
+    both = PlaneActuators(**params, initial_bow_plane_deg=3.0)
+    singles = [PlaneActuator(**params), PlaneActuator(**params, initial_angle_deg=3.0),
+               PlaneActuator(**dict(params, speed_schedule_on=False))]
+    h = 0.01
+    both.initialize(0.0, [0.0, 0.0, 0.0, 26.0])
+    for s in singles:
+        s.initialize(0.0, [0.0, 26.0])
+    clamped = False
+    for k in range(3000):
+        t = k * h
+        speed = 26.0 - 0.004 * k          # 15.4 kn down to about 5 kn
+        commands = [35.0 * math.sin(0.4 * t), -30.0, 40.0 if t < 15 else -40.0]
+        out = both.outputs(t, commands + [speed])
+        assert out == [s.outputs(t, [c, speed])[0] for s, c in zip(singles, commands)]
+        clamped |= abs(out[1]) < 29.0 < abs(out[2])
+        both.advance(t, h, commands + [speed])
+        for s, c in zip(singles, commands):
+            s.advance(t, h, [c, speed])
+    assert clamped   # the bow plane on its schedule while the rudder sat at 35 deg
+    state = both.get_state()
+    assert state == [s.get_state()[0] for s in singles]
+
+
+def test_plane_actuators_continuous_form_and_parameter_names():
+    from subpilot.actuator import PlaneActuators
+    unit = PlaneActuators(limiter_on=True, speed_schedule_on=True)
+    x = np.array([10.0, 40.0, -35.0])
+    inputs = [20.0, 50.0, -50.0, kn_to_fps(11.0)]
+    single = PlaneActuator(limiter_on=True, speed_schedule_on=True)
+    rudder = PlaneActuator(limiter_on=True)
+    expect = [single.derivatives(0.0, x[0:1], [20.0, inputs[3]])[0],
+              single.derivatives(0.0, x[1:2], [50.0, inputs[3]])[0],
+              rudder.derivatives(0.0, x[2:3], [-50.0, inputs[3]])[0]]
+    assert unit.derivatives(0.0, x, inputs).tolist() == expect
+    assert expect[1] == 0.0 and expect[2] == 0.0      # at (beyond) their limits, pushing outward
+    limit = unit.channels[1].angle_limit_deg(0.0, inputs[3])
+    assert unit.project(0.0, x, inputs).tolist() == [10.0, limit, -35.0]
+    with pytest.raises(ValueError, match="initial_rudder_deg"):
+        PlaneActuators(initial_rudder_deg=40.0)
+    with pytest.raises(ValueError, match="time_constant_s"):
+        PlaneActuators(time_constant_s=0.0)

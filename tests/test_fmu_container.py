@@ -1,8 +1,8 @@
 """An FMU container of the closed loop, built by fmu_manipulation_toolbox 2.0.
 
-One FMU (``SubmarineLoop.fmu``) embeds our three kinds of FMU as the five units of
+One FMU (``SubmarineLoop.fmu``) embeds our three kinds of FMU as the three units of
 ``scenarios/depth_change.toml``: ``SubmarinePlant``, ``SteadyStateDecoupling``
-and three ``PlaneActuator`` instances, wired by internal links exactly as the
+and ``PlaneActuators``, wired by internal links exactly as the
 scenario's connections, with the scenario's parameter values as start values.
 The scenario's external signals (the depth order, the ordered pitch, the rudder
 command) are the container's inputs, set by the host before each step.  It is

@@ -282,3 +282,32 @@ def test_native_unsupported_calls_are_logged_fmi_errors(native_fmu):
     assert info.value.status == FMI2_ERROR
     assert "fmi2GetDirectionalDerivative is not supported" in act.log.text()
     act.close(terminate=False)
+
+
+@pytest.mark.parametrize("variant", ["", "_limited"])
+def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, built_fmus, variant):
+    """``scenarios/depth_change_native_actuators.toml``: the depth change with the
+    PlaneActuators FMU replaced by three PlaneActuatorNative FMUs (C, another
+    tool's kind of FMU, one per surface), run by the same master: every shared
+    signal is identical, bit for bit (the limited variant by setting the native
+    units' limits as depth_change_limited sets the Python unit's)."""
+    from master.execution import run
+    from master.scenario import load_scenario
+    overrides = ["stop_time_s=120"]
+    native_overrides = list(overrides)
+    if variant:
+        native_overrides += [f"{u}.{k}" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")
+                             for k in ("limiter_on=true", "max_angle_deg=35")]
+        native_overrides += ["stern_actuator.speed_schedule_on=true", "bow_actuator.speed_schedule_on=true"]
+    if native_fmu.parent != built_fmus:
+        pytest.skip("PlaneActuatorNative was not built into build/fmus (no C compiler for build.py)")
+    python = run(load_scenario("depth_change" + variant, overrides))
+    native = run(load_scenario("depth_change_native_actuators", native_overrides))
+    assert python.status == native.status == "ok", (python.message, native.message)
+    renamed = {"actuators.stern_plane_deg": "stern_actuator.angle_deg", "actuators.bow_plane_deg": "bow_actuator.angle_deg",
+               "actuators.rudder_deg": "rudder_actuator.angle_deg",
+               "actuators.rudder_command_deg": "rudder_actuator.command_deg"}
+    for name in python.names:
+        assert np.array_equal(python[name], native[renamed.get(name, name)]), name
+    if variant:   # the clamp acted: the bow plane sat on the speed schedule
+        assert np.max(np.abs(python["actuators.bow_plane_deg"])) < 30.0

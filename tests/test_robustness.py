@@ -796,7 +796,7 @@ def test_random_scenario_documents_get_an_answer(ready, data):
 _SET_KEYS = st.one_of(st.sampled_from(["speed_kn", "depth_change_ft", "initial_depth_ft", "rudder_deg", "stop_time_s",
                                        "step_s", "weight_error_lb", "order_time_s", "compensator.K1",
                                        "compensator.error_limit_on", "plant.trim_mode", "plant.initial_pitch_deg",
-                                       "stern_actuator.max_angle_deg", "plant.depth_ft", "plant.stern_plane_deg",
+                                       "actuators.max_angle_deg", "plant.depth_ft", "plant.stern_plane_deg",
                                        "nounit.x", "plant.", ".x"]),
                       st.text(max_size=12))
 _SET_TEXT = st.one_of(st.sampled_from(["nan", "-inf", "1e999", "0", "-1", "9", "1e-300", "true", "'x'", '"neutral"',

@@ -246,7 +246,7 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
     generators = {f"sig_{t.replace('.', '_')}" for t in sc.signals}
     assert {e.name for e in ssd.system.elements} == set(sc.units) | generators
     with zipfile.ZipFile(depth_change_ssp) as z:
-        assert sorted(z.namelist()) == ["SystemStructure.ssd", "resources/PlaneActuator.fmu",
+        assert sorted(z.namelist()) == ["SystemStructure.ssd", "resources/PlaneActuators.fmu",
                                         "resources/SignalGenerator.fmu", "resources/SteadyStateDecoupling.fmu",
                                         "resources/SubmarinePlant.fmu"]
         root = ET.fromstring(z.read("SystemStructure.ssd"))
@@ -255,7 +255,7 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
     for source, target in sc.connections:
         assert conns[tuple(target.split("."))] == tuple(source.split("."))
     assert conns[("compensator", "ordered_depth_ft")] == ("sig_compensator_ordered_depth_ft", "y_ft")
-    assert conns[("rudder_actuator", "command_deg")] == ("sig_rudder_actuator_command_deg", "y_deg")
+    assert conns[("actuators", "rudder_command_deg")] == ("sig_actuators_rudder_command_deg", "y_deg")
     assert len(conns) == len(sc.connections) + len(sc.signals)
     assert root.find(".//ssd:Connection/ssc:LinearTransformation", NS) is None  # no unit differs here
 
@@ -266,7 +266,7 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
     assert bound("sig_compensator_ordered_depth_ft") == {"kind": "step", "time_s": "0.0", "initial": "0.0",
                                                          "final": "100.0"}
     assert bound("plant")["command_speed_kn"] == "11.0" and bound("plant")["trim_mode"] == "neutral"
-    assert bound("bow_actuator") == {"limiter_on": "false"}
+    assert bound("actuators") == {"limiter_on": "false"}
     experiment = root.find("ssd:DefaultExperiment", NS)
     assert float(experiment.get("stopTime")) == STOP_S
     fixed = experiment.find(".//{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm")
@@ -311,7 +311,7 @@ def _all_kinds_doc() -> dict:
         "compensator.ordered_depth_ft": {"kind": "piecewise", "times_s": [0.0, 2.0, 8.0],
                                          "values": [0.0, 5.0, 10.0], "interpolation": "linear"},
         "compensator.ordered_pitch_deg": {"kind": "sine", "amplitude": 1.0, "omega_rad_s": 0.5, "start_s": 3.0},
-        "rudder_actuator.command_deg": {"kind": "pulse", "value": 5.0, "start_s": 1.0, "duration_s": 4.0},
+        "actuators.rudder_command_deg": {"kind": "pulse", "value": 5.0, "start_s": 1.0, "duration_s": 4.0},
     }
     return doc
 

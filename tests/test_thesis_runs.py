@@ -47,7 +47,7 @@ def _extra_specs() -> list[RunSpec]:
         RunSpec("td_order_at_t0", "total_decoupling", "total_decoupling", td + (("order_time_s", 0.0),),
                 "order at t0"),
         RunSpec("td_fast_actuators", "total_decoupling", "total_decoupling",
-                td + (("bow_actuator.time_constant_s", 0.001), ("stern_actuator.time_constant_s", 0.001)),
+                td + (("actuators.time_constant_s", 0.001),),
                 "0.001 s actuators"),
     ]
 

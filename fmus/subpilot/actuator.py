@@ -168,3 +168,85 @@ class PlaneActuator(Unit):
             return x
         lim = self.angle_limit_deg(t, inputs[1])
         return np.array([min(lim, max(-lim, x[0]))])
+
+
+class PlaneActuators(Unit):
+    """The boat's three actuators as one unit: stern plane, bow plane and rudder,
+    each a :class:`PlaneActuator` (the same lag, limits and exact step), with the
+    measured speed shared.  One unit instead of three is one FMU, so a master makes
+    three FMI calls a step for the actuators, not nine.
+
+    Parameters are those of :class:`PlaneActuator`, for all three channels, except:
+
+    speed_schedule_on : bool
+        the speed-dependent limit for the stern and bow planes (section IV.B.c);
+        the rudder keeps its fixed ``max_angle_deg``.
+    initial_stern_plane_deg, initial_bow_plane_deg, initial_rudder_deg : float
+        each channel's ``initial_angle_deg``.
+    """
+
+    CHANNELS = ("stern_plane", "bow_plane", "rudder")
+    INPUTS = ("stern_plane_command_deg", "bow_plane_command_deg", "rudder_command_deg", "speed_fps")
+    OUTPUTS = ("stern_plane_deg", "bow_plane_deg", "rudder_deg")
+    FEEDTHROUGH: dict[str, tuple[str, ...]] = {}
+
+    def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
+                 max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
+                 schedule_gain_rad_per_ft: float = 0.015, rate_limit_deg_s: float = 0.0,
+                 initial_stern_plane_deg: float = 0.0, initial_bow_plane_deg: float = 0.0,
+                 initial_rudder_deg: float = 0.0) -> None:
+        common = dict(time_constant_s=time_constant_s, limiter_on=limiter_on, max_angle_deg=max_angle_deg,
+                      schedule_gain_rad_per_ft=schedule_gain_rad_per_ft, rate_limit_deg_s=rate_limit_deg_s)
+        initial = (initial_stern_plane_deg, initial_bow_plane_deg, initial_rudder_deg)
+        channels = []
+        for name, angle, schedule in zip(self.CHANNELS, initial, (speed_schedule_on, speed_schedule_on, False)):
+            try:
+                channels.append(PlaneActuator(**common, speed_schedule_on=schedule, initial_angle_deg=angle))
+            except ValueError as exc:   # name the parameter as this unit calls it
+                raise ValueError(str(exc).replace("initial_angle_deg", f"initial_{name}_deg")) from None
+        self.channels: tuple[PlaneActuator, PlaneActuator, PlaneActuator] = tuple(channels)
+        self.speed_schedule_on = check_bool("speed_schedule_on", speed_schedule_on)
+
+    # -- co-simulation form ------------------------------------------------------
+    def initialize(self, t0: float, inputs: Sequence[float]) -> None:
+        speed = inputs[3]
+        for i, ch in enumerate(self.channels):
+            ch.initialize(t0, (inputs[i], speed))
+
+    def outputs(self, t: float, inputs: Sequence[float]) -> list[float]:
+        s, b, r = self.channels
+        return [s._x, b._x, r._x]
+
+    def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
+        s, b, r = self.channels
+        speed = inputs[3]
+        s.advance(t, dt, (inputs[0], speed))
+        b.advance(t, dt, (inputs[1], speed))
+        r.advance(t, dt, (inputs[2], speed))
+
+    def get_state(self) -> list[float]:
+        return [ch._x for ch in self.channels]
+
+    def set_state(self, state: Sequence[float]) -> None:
+        if len(state) != 3:
+            raise ModelError(f"PlaneActuators: set_state needs three floats (stern, bow, rudder), "
+                             f"got {list(state)!r}")
+        for ch, x in zip(self.channels, state):
+            ch.set_state([x])
+
+    # -- continuous form ---------------------------------------------------------
+    def state_vector(self) -> np.ndarray:
+        return np.array(self.get_state(), dtype=float)
+
+    def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
+        speed = inputs[3]
+        return np.concatenate([ch.derivatives(t, x[i:i + 1], (inputs[i], speed))
+                               for i, ch in enumerate(self.channels)])
+
+    def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
+        return [float(v) for v in x]
+
+    def project(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
+        speed = inputs[3]
+        return np.concatenate([ch.project(t, x[i:i + 1], (inputs[i], speed))
+                               for i, ch in enumerate(self.channels)])

@@ -50,6 +50,16 @@ ACTUATOR_DOCS = {
     "angle_deg": "Actual plane or rudder angle, deg (lagged, limited)",
 }
 
+ACTUATORS_DOCS = {
+    "stern_plane_command_deg": "Commanded stern plane angle, deg",
+    "bow_plane_command_deg": "Commanded bow plane angle, deg",
+    "rudder_command_deg": "Commanded rudder angle, deg",
+    "speed_fps": "Measured forward speed, ft/s, for the speed-dependent limit schedule of the planes",
+    "stern_plane_deg": "Actual stern plane angle delta_s, deg (lagged, limited)",
+    "bow_plane_deg": "Actual bow plane angle delta_b, deg (lagged, limited)",
+    "rudder_deg": "Actual rudder angle delta_r, deg (lagged, limited)",
+}
+
 PARAMETER_DOCS = {
     # plants
     "command_speed_kn": "Command speed u_c, kn: the plants start at u = u_c, w = 0 (the linear model's "
@@ -86,7 +96,16 @@ PARAMETER_DOCS = {
     "schedule_gain_rad_per_ft": "Design gain of the speed-dependent plane limit, rad/ft (0.015)",
     "rate_limit_deg_s": "Rate limit, deg/s (0: none)",
     "initial_angle_deg": "Initial angle, deg",
+    "initial_stern_plane_deg": "Initial stern plane angle, deg",
+    "initial_bow_plane_deg": "Initial bow plane angle, deg",
+    "initial_rudder_deg": "Initial rudder angle, deg",
 }
+
+#: PlaneActuators: the schedule applies to the planes, not the rudder
+ACTUATORS_PARAMETER_DOCS = dict(
+    PARAMETER_DOCS,
+    speed_schedule_on="Stern and bow planes: use the speed-dependent limit min(max_angle, gain * LIM(U)) on the "
+                      "measured speed (the rudder keeps max_angle_deg)")
 
 PARAMETER_UNITS = {"K1": "rad/ft", "K2": "1"}
 

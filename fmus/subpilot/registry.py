@@ -6,7 +6,7 @@ parameters are that class's constructor keywords, so the monolithic reference
 """
 from __future__ import annotations
 
-from subpilot.actuator import PlaneActuator
+from subpilot.actuator import PlaneActuator, PlaneActuators
 from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
 from subpilot.plant import LinearPlant, SixDofPlant
 from subpilot.signal_generator import SignalGenerator
@@ -18,5 +18,6 @@ UNITS: dict[str, type[Unit]] = {
     "SteadyStateDecoupling": SteadyStateDecoupling,
     "TotalDecoupling": TotalDecoupling,
     "PlaneActuator": PlaneActuator,
+    "PlaneActuators": PlaneActuators,
     "SignalGenerator": SignalGenerator,
 }
