@@ -27,7 +27,7 @@ import pytest
 
 from subpilot import compiled, sixdof
 from subpilot.integrate import rk4_advance
-from subpilot.lti import ZohStepper, affine, rows
+from subpilot.lti import ZohStepper, affine, affine_function, rows
 from subpilot.plant import SixDofPlant
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -133,6 +133,9 @@ def test_compensator_float_arithmetic_matches_numpy():
             assert _relative(stepper.step_floats(x.tolist(), u.tolist(), 0.01), stepper.step(x, u, 0.01)) <= 1e-12
             y = affine(rows(system.C, system.D), x.tolist(), u.tolist())
             assert _relative(y, system.C @ x + system.D @ u) <= 1e-12
+            generated = affine_function(rows(system.C, system.D), system.n_states)
+            assert generated(x.tolist(), u.tolist()) == y      # the same products and sums
+            assert unit._output_map(x.tolist(), u.tolist()) == y
 
 
 # -- the master's step ---------------------------------------------------------------------

@@ -30,7 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
-from .lti import StateSpace, ZohStepper, affine, block_diagonal, from_transfer_matrix, gain, rows, \
+from .lti import StateSpace, ZohStepper, affine_function, block_diagonal, from_transfer_matrix, gain, rows, \
     series, transfer_function
 from .unit import ModelError, Unit
 
@@ -152,6 +152,7 @@ class _LinearCompensator(Unit):
         self._c, self._d = system.C, system.D
         # the hot path works on floats: the state as a list, [C | D] as rows
         self._cd_rows = rows(system.C, system.D)
+        self._output_map = affine_function(self._cd_rows, system.n_states)
         self._x = [0.0] * system.n_states
 
     @property
@@ -166,7 +167,7 @@ class _LinearCompensator(Unit):
         """(depth error ft, pitch error rad), ordered minus measured, unlimited."""
         e_z = inputs[0] - inputs[2]
         e_th = (inputs[1] - inputs[3]) * RAD_PER_DEG
-        if not (math.isfinite(e_z) and math.isfinite(e_th)):
+        if e_z - e_z != 0.0 or e_th - e_th != 0.0:   # inf - inf and nan are nan: not finite
             raise ModelError(f"{type(self).__name__}: non-finite input at t = {t:g} s: "
                              f"{dict(zip(self.INPUTS, inputs))}")
         return e_z, e_th
@@ -176,7 +177,7 @@ class _LinearCompensator(Unit):
         self._x = [0.0] * self._system.n_states
 
     def outputs(self, t: float, inputs: Sequence[float]) -> list[float]:
-        return affine(self._cd_rows, self._x, self._errors(t, inputs))
+        return self._output_map(self._x, self._errors(t, inputs))
 
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         if not dt >= 0.0:
@@ -292,7 +293,10 @@ class SteadyStateDecoupling(_LinearCompensator):
         if not self.error_limit_on:
             return math.inf
         if self._use_measured_speed:
-            return positive_error_limit_ft(speed_fps, t, type(self).__name__)
+            lim = error_limit_ft(speed_fps)
+            if lim > 0.0 and speed_fps - speed_fps == 0.0:   # defined, at a finite speed
+                return lim
+            return positive_error_limit_ft(speed_fps, t, type(self).__name__)  # says why it is not
         return self._command_limit_ft
 
     def _errors(self, t: float, inputs: Sequence[float]) -> tuple[float, float]:

@@ -239,6 +239,31 @@ def affine(ab_rows, x: Sequence[float], u: Sequence[float]) -> list[float]:
     return [sum(map(mul, row, xu)) for row in ab_rows]
 
 
+def affine_function(ab_rows, n_x: int):
+    """``affine(ab_rows, x, u)`` as one straight-line Python function ``f(x, u)``
+    (``n_x`` states, the rest of each row multiplies ``u``): the coefficients are
+    written into its code (``repr`` of each float, which reads back exactly) and
+    exact zeros are left out.  The same products and sums as :func:`affine`, in the
+    same order, so the same values (a signed zero aside: a sum starts at its first
+    non-zero term, not at 0); it only spares the loop.  For the compensators' hot
+    path (tests/test_performance_paths.py holds it to numpy)."""
+    width = len(ab_rows[0]) if ab_rows else n_x
+    xs = [f"x{i}" for i in range(n_x)] + [f"u{j}" for j in range(width - n_x)]
+    terms = []
+    for row in ab_rows:
+        products = [f"{c!r} * {v}" for c, v in zip(row, xs) if c != 0.0]
+        terms.append(" + ".join(products) if products else "0.0")
+    lines = ["def f(x, u):"]
+    if n_x:
+        lines.append(f"    {', '.join(xs[:n_x])}, = x")
+    if width > n_x:
+        lines.append(f"    {', '.join(xs[n_x:])}, = u")
+    lines.append(f"    return [{', '.join(terms)}]")
+    scope: dict = {}
+    exec(compile("\n".join(lines) + "\n", "<subpilot.lti affine>", "exec"), scope)
+    return scope["f"]
+
+
 class ZohStepper:
     """Exact ZOH stepping of a :class:`StateSpace`, matrices cached per step size.
 
@@ -269,11 +294,11 @@ class ZohStepper:
         return ad @ x + bd @ u
 
     def step_floats(self, x: Sequence[float], u: Sequence[float], h: float) -> list[float]:
-        """:meth:`step` on Python floats (lists in, a list out; :func:`affine`)."""
-        pair = self._rows.get(h)
-        if pair is None:
+        """:meth:`step` on Python floats (lists in, a list out; :func:`affine_function`)."""
+        f = self._rows.get(h)
+        if f is None:
             if len(self._rows) >= self._cache_size:
                 self._rows.clear()
             ad, bd = self.matrices(h)
-            pair = self._rows[h] = rows(ad, bd)
-        return affine(pair, x, u)
+            f = self._rows[h] = affine_function(rows(ad, bd), self.system.n_states)
+        return f(x, u)
