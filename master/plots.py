@@ -23,6 +23,14 @@ from master.metrics import CLOSED_LOOP_DEFAULTS
 
 #: dots per inch of the PNGs (small files, quick to write, readable on screen)
 DPI = 90
+#: zlib level of the overview sheets: level 1 writes them in about two thirds of
+#: the time of PIL's default 6, for files about 7 % larger
+PNG_COMPRESS_LEVEL = 1
+
+
+#: the rudder angle, by the first of these names recorded (the combined
+#: ``actuators`` unit, or the former separate ``rudder_actuator``)
+RUDDER_SIGNALS = ("actuators.rudder_deg", "rudder_actuator.angle_deg")
 
 
 @dataclass
@@ -136,8 +144,9 @@ def panels(results) -> list[Panel]:
     out.append(Panel("pitch", "PITCH (DEG)", [s for s in [Series(d["pitch"], "PITCH")] if have(s.name)]))
     planes = [Series(d["bow_plane"], "FAIRWATER (BOW)", "-", "k"),
               Series(d["stern_plane"], "STERN", "--", "tab:blue")]
-    if have("rudder_actuator.angle_deg") and np.any(results["rudder_actuator.angle_deg"] != 0.0):
-        planes.append(Series("rudder_actuator.angle_deg", "RUDDER", "-.", "tab:green"))
+    rudder = next((n for n in RUDDER_SIGNALS if have(n)), None)
+    if rudder is not None and np.any(results[rudder] != 0.0):
+        planes.append(Series(rudder, "RUDDER", "-.", "tab:green"))
     out.append(_planes_panel(results, [s for s in planes if have(s.name)]))
     if have(d["speed"]) and np.ptp(results[d["speed"]]) > 1e-9:
         out.append(Panel("speed", "SPEED (KN)", [Series(d["speed"], "SPEED")]))
@@ -174,14 +183,22 @@ def _planes_panel(results, series: list[Series]) -> Panel:
     return panel
 
 
-def _draw(ax, results, panel: Panel) -> None:
+def _style(ax) -> None:
+    """The look of every axes (tick labels, grid): kept by a reused sheet's axes."""
+    ax.tick_params(labelsize=7)
+    ax.grid(True, lw=0.4, color="0.8")
+
+
+def _draw(ax, results, panel: Panel, styled: bool = False) -> None:
+    """Draw ``panel`` on ``ax``: a fresh axes, or one :func:`_reset` left empty
+    (``styled``: :func:`_style` already applied)."""
     x = results.time if panel.x is None else results[panel.x]
     for s in panel.series:
         ax.plot(x, results[s.name], s.style, color=s.color, lw=1.2, label=s.label)
     ax.set_xlabel(panel.xlabel, fontsize=8)
     ax.set_ylabel(panel.ylabel, fontsize=8)
-    ax.tick_params(labelsize=7)
-    ax.grid(True, lw=0.4, color="0.8")
+    if not styled:
+        _style(ax)
     if panel.x is None and results.time.size:
         ax.set_xlim(results.time[0], results.time[-1])
     if panel.ylim is not None:
@@ -217,25 +234,182 @@ def plot_results(results, out_dir, title: str | None = None) -> list[Path]:
     return paths
 
 
-def plot_overview(results, path, title: str | None = None) -> Path:
-    """All panels of a run on one sheet (one PNG per run, for the report)."""
-    plt = _pyplot()
+# -- the overview sheet -----------------------------------------------------------------------
+# ``report`` draws one sheet per run (136 of them, in a few worker processes).  Making a
+# figure, its axes and their ticks, ``tight_layout`` and matplotlib's placing of the axis
+# labels (which lays every tick out a second time) cost more than the drawing itself.  So
+# each process keeps one sheet per grid shape and redraws it: the axes keep their ticks
+# and style, lose their lines, texts and legend and get the next run's; the margins are
+# fixed in inches (room for every run of the report); the axis labels are placed where
+# matplotlib would place them, computed from the tick strings.  Should a run's labels not
+# fit the margins after all, its sheet falls back to ``tight_layout`` (drawn twice).
+# The sheets are module state: not for concurrent use from several threads.
+
+#: the sheet: width, height per row of panels and for the title (in)
+SHEET_WIDTH_IN = 10.0
+ROW_HEIGHT_IN = 2.9
+TITLE_HEIGHT_IN = 0.6
+#: fixed margins and gaps between the panels (in), for the tick and axis labels
+LEFT_IN, RIGHT_IN, BOTTOM_IN = 0.80, 0.25, 0.55
+COLUMN_GAP_IN, ROW_GAP_IN = 0.85, 0.66
+#: the title's margin at the top: its first line and each further line (in)
+TITLE_TOP_IN, TITLE_LINE_IN = 0.25, 0.2
+
+
+@dataclass
+class _Sheet:
+    fig: object                   #: matplotlib Figure (Agg canvas)
+    axes: np.ndarray              #: (rows, cols) of Axes
+    title: object                 #: the suptitle Text
+    extents: dict = field(default_factory=dict)  #: tick label (width, height) in pt by axis and text
+
+
+_SHEETS: dict[tuple[int, int], _Sheet] = {}
+
+
+def _sheet(rows: int, cols: int) -> _Sheet:
+    """The process's sheet of ``rows`` x ``cols`` panels (made on first use)."""
+    sheet = _SHEETS.get((rows, cols))
+    if sheet is None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=(SHEET_WIDTH_IN, ROW_HEIGHT_IN * rows + TITLE_HEIGHT_IN), dpi=DPI)
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(rows, cols, squeeze=False)
+        for ax in axes.flat:
+            _style(ax)
+        sheet = _SHEETS[(rows, cols)] = _Sheet(fig, axes, fig.suptitle("", fontsize=10))
+    return sheet
+
+
+def _layout(fig, rows: int, cols: int, title_lines: int) -> None:
+    """The fixed margins (in inches) as the figure's subplot parameters."""
+    w, h = fig.get_size_inches()
+    top = TITLE_TOP_IN + TITLE_LINE_IN * title_lines
+    aw = (w - LEFT_IN - RIGHT_IN - COLUMN_GAP_IN * (cols - 1)) / cols
+    ah = (h - top - BOTTOM_IN - ROW_GAP_IN * (rows - 1)) / rows
+    fig.subplots_adjust(left=LEFT_IN / w, right=1.0 - RIGHT_IN / w, bottom=BOTTOM_IN / h, top=1.0 - top / h,
+                        wspace=COLUMN_GAP_IN / aw, hspace=ROW_GAP_IN / ah)
+
+
+def _reset(ax) -> None:
+    """Empty a reused axes back to a fresh one's state (its ticks and style kept)."""
+    for artist in [*ax.lines, *ax.texts]:
+        artist.remove()
+    if ax.get_legend() is not None:
+        ax.get_legend().remove()
+    ax.set_aspect("auto", adjustable="box")
+    ax.xaxis.set_inverted(False)
+    ax.yaxis.set_inverted(False)
+    ax.relim()
+    ax.set_autoscale_on(True)
+
+
+def _place_axis_labels(ax, renderer, extents: dict) -> None:
+    """Put the axis labels where matplotlib's automatic placement would: the y
+    label ``labelpad`` left of the widest tick label shown, the x label below the
+    tick labels; from the tick strings and their sizes (cached in ``extents``)
+    instead of a layout of the ticks at draw time.  Call with the limits final."""
+    from matplotlib.transforms import ScaledTranslation
+    fig = ax.get_figure()
+    for axis in (ax.xaxis, ax.yaxis):
+        lo, hi = sorted(axis.get_view_interval())
+        tol = 1e-10 * max(hi - lo, abs(lo), abs(hi), 1e-300)
+        locs = [v for v in axis.get_majorticklocs() if lo - tol <= v <= hi + tol]
+        tick = axis.get_major_ticks(max(len(locs), 1))[0]
+        sizes = []
+        for text in axis.get_major_formatter().format_ticks(locs) if locs else []:
+            key = (axis.axis_name, text)
+            if key not in extents:
+                probe = tick.label1
+                shown = probe.get_text()
+                probe.set_text(text)
+                bb = probe.get_window_extent(renderer)
+                probe.set_text(shown)
+                extents[key] = (bb.width * 72.0 / fig.dpi, bb.height * 72.0 / fig.dpi)
+            sizes.append(extents[key])
+        pad = tick.get_pad() + tick.get_tick_padding()  # pt from the spine to the tick label
+        if axis is ax.yaxis:
+            gap = (pad + max(w for w, _ in sizes) if sizes else 0.0) + axis.labelpad
+            axis.set_label_coords(0.0, 0.5, transform=ax.transAxes
+                                  + ScaledTranslation(-gap / 72.0, 0.0, fig.dpi_scale_trans))
+        else:
+            gap = (pad + max(h for _, h in sizes) if sizes else 0.0) + axis.labelpad
+            axis.set_label_coords(0.5, 0.0, transform=ax.transAxes
+                                  + ScaledTranslation(0.0, -gap / 72.0, fig.dpi_scale_trans))
+
+
+def _fits(fig, used: dict, title) -> bool:
+    """Whether the labels drawn last stay on the sheet and off the other panels.
+    The axis labels lie beyond the tick labels, so checking the y labels against
+    the left edge or the panel on the left, the x labels against the bottom edge
+    or the panel below (with its offset text, ``1e3``), the title against the top
+    row and the last x tick label against the right edge checks the tick labels too."""
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.bbox.width, fig.bbox.height
+    box = {rc: ax.get_position().transformed(fig.transFigure) for rc, ax in used.items()}
+    extent = lambda text: text.get_window_extent(renderer)
+    tol = 1.0  # px
+
+    def top(rc):  # the panel's top, with its y offset text
+        off = used[rc].yaxis.offsetText
+        return max(box[rc].y1, extent(off).y1) if off.get_text() else box[rc].y1
+
+    for (r, c), ax in used.items():
+        left = box[(r, c - 1)].x1 if (r, c - 1) in box else 0.0
+        floor = top((r + 1, c)) if (r + 1, c) in box else 0.0
+        if extent(ax.yaxis.label).x0 < left - tol or extent(ax.xaxis.label).y0 < floor - tol:
+            return False
+        if r == 0 and (extent(title).y0 < top((r, c)) - tol or top((r, c)) > height + tol):
+            return False
+        xaxis = ax.xaxis
+        lo, hi = sorted(xaxis.get_view_interval())
+        shown = [t for t, loc in zip(xaxis.get_major_ticks(), xaxis.get_majorticklocs()) if lo <= loc <= hi]
+        right = [extent(t.label1).x1 for t in shown[-1:]]
+        if xaxis.offsetText.get_text():
+            right.append(extent(xaxis.offsetText).x1)
+        if right and max(right) > width + tol:
+            return False
+    return extent(title).y1 <= height + tol
+
+
+def _overview(results, path, title: str | None = None):
+    """:func:`plot_overview`, also returning the sheet's Figure (reused: valid
+    until the next call)."""
     ps = panels(results)
     n = len(ps)
     cols = 2 if n > 1 else 1
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(10.0, 2.9 * rows + 0.6), squeeze=False)
-    for ax, panel in zip(axes.flat, ps):
-        _draw(ax, results, panel)
-    for ax in list(axes.flat)[n:]:
-        ax.set_visible(False)
-    fig.suptitle(title or title_of(results), fontsize=10)
-    fig.tight_layout()
+    sheet = _sheet(rows, cols)
+    fig = sheet.fig
+    used = {}
+    for k, ax in enumerate(sheet.axes.flat):
+        _reset(ax)
+        ax.set_visible(k < n)
+        if k < n:
+            _draw(ax, results, ps[k], styled=True)
+            used[divmod(k, cols)] = ax
+    text = title or title_of(results)
+    sheet.title.set_text(text)
+    _layout(fig, rows, cols, text.count("\n") + 1)
+    renderer = fig.canvas.get_renderer()
+    for (r, c), ax in used.items():
+        if ps[r * cols + c].equal:
+            ax.apply_aspect()          # the limits the drawing will use
+        _place_axis_labels(ax, renderer, sheet.extents)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    if not _fits(fig, used, sheet.title):
+        fig.tight_layout()
+        fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    return path, fig
+
+
+def plot_overview(results, path, title: str | None = None) -> Path:
+    """All panels of a run on one sheet (one PNG per run, for the report).  The
+    sheet's figure is kept for the next call of the same grid shape (see above)."""
+    return _overview(results, path, title)[0]
 
 
 __all__: Sequence[str] = ("plot_results", "plot_overview", "panels", "title_of")

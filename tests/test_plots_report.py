@@ -7,8 +7,10 @@ import sys
 from pathlib import Path
 
 
+import numpy as np
+
 from master import load_scenario, run
-from master.plots import plot_overview, plot_results, title_of
+from master.plots import _overview, panels, plot_overview, plot_results, title_of
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -42,6 +44,56 @@ def test_plot_results_of_an_open_loop_run_compares_the_two_plants(built_fmus, tm
     res = run(sc, step_s=0.05)
     assert title_of(res).startswith("OPEN LOOP, STERN PLANES 15 DEG SIN(0.1 T), 9 KN")
     _assert_pngs(plot_results(res, tmp_path), ["depth", "pitch", "z_dot", "speed", "planes"])
+
+
+def _assert_sheet_shows_exactly(fig, res):
+    """The overview's visible axes hold the run's panels and series, nothing left over."""
+    expected = panels(res)
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(fig.axes) == 2 * ((len(expected) + 1) // 2)
+    assert fig.get_suptitle() == title_of(res)
+    assert [(ax.get_ylabel(), ax.get_xlabel()) for ax in shown] == [(p.ylabel, p.xlabel) for p in expected]
+    for ax, panel in zip(shown, expected):
+        assert [line.get_label() for line in ax.lines] == [s.label for s in panel.series], panel.key
+        x = res.time if panel.x is None else res[panel.x]
+        for line, s in zip(ax.lines, panel.series):
+            np.testing.assert_array_equal(line.get_xdata(), x)
+            np.testing.assert_array_equal(line.get_ydata(), res[s.name])
+            assert (line.get_linestyle(), line.get_color()) == ({"-": "-", "--": "--", ":": ":", "-.": "-."}[s.style],
+                                                                s.color)
+        legend = ax.get_legend()
+        if len(panel.series) > 1:
+            assert [t.get_text() for t in legend.get_texts()] == [s.label for s in panel.series]
+        else:
+            assert legend is None
+        assert [t.get_text() for t in ax.texts] == panel.notes
+        assert ax.yaxis_inverted() == panel.invert_y and not ax.xaxis_inverted()
+        assert ax.get_aspect() == (1.0 if panel.equal else "auto")
+        if panel.x is None:
+            assert ax.get_xlim() == (res.time[0], res.time[-1])
+        if panel.ylim is not None:
+            assert sorted(ax.get_ylim()) == sorted(panel.ylim)
+        else:  # autoscaled to this run's series
+            lo = min(float(np.min(res[s.name])) for s in panel.series)
+            hi = max(float(np.max(res[s.name])) for s in panel.series)
+            ylo, yhi = sorted(ax.get_ylim())
+            assert ylo <= lo and yhi >= hi and (yhi - ylo) < 1.5 * (hi - lo) + 1e-9, panel.key
+
+
+def test_overview_sheets_reused_across_runs_show_only_their_own_run(built_fmus, tmp_path):
+    """The overview reuses one figure per grid shape: a turn (3 x 2, rudder, track),
+    a closed-loop depth change (2 x 2, no rudder), an open-loop run with two plants
+    (3 x 2, planes where the turn had its track) and the turn again."""
+    turn = run(load_scenario("turn", ["stop_time_s=60"]), step_s=0.05)
+    linear = run(load_scenario("linear_depth_change", ["stop_time_s=60"]), step_s=0.05)
+    forced = run(load_scenario("forced_planes", ["stop_time_s=30"]), step_s=0.05)
+    assert [p.key for p in panels(turn)] == ["depth", "pitch", "planes", "speed", "track"]
+    assert [p.key for p in panels(forced)] == ["depth", "pitch", "z_dot", "speed", "planes"]
+    assert "RUDDER" in [s.label for s in panels(turn)[2].series]
+    for k, res in enumerate([turn, linear, forced, turn, linear]):
+        path, fig = _overview(res, tmp_path / f"sheet{k}.png")
+        _assert_sheet_shows_exactly(fig, res)
+        _assert_pngs([path], [f"sheet{k}"])
 
 
 def _report(*args, cwd=ROOT):
