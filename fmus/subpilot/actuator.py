@@ -108,35 +108,51 @@ class PlaneActuator(Unit):
         return [self._x]
 
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
-        if not dt >= 0.0:
-            raise ModelError(f"{type(self).__name__}: step dt = {dt!r} at t = {t:g} s must be >= 0")
-        c = self._command(t, inputs)
-        lim = self.angle_limit_deg(t, inputs[1])
-        x = min(lim, max(-lim, self._x))
+        c = inputs[0]
+        if not dt > 0.0 or c - c != 0.0:      # dt <= 0 or NaN, or a command that is not finite
+            if not dt >= 0.0:
+                raise ModelError(f"{type(self).__name__}: step dt = {dt!r} at t = {t:g} s must be >= 0")
+            c = self._command(t, inputs)      # raises for a command that is not finite
+        if self.limiter_on:
+            lim = self.angle_limit_deg(t, inputs[1])
+            x = self._x
+            x = -lim if x < -lim else (lim if x > lim else x)
+        else:
+            lim, x = math.inf, self._x
         if dt == 0.0:
             self._x = x
             return
-        T = self.time_constant_s
-        gap = c - x
-        # linear phase: the lag would move faster than the rate limit while
-        # |c - x| > rate * T; it lasts until the gap has shrunk to rate * T
-        linear_s = (abs(gap) - self._rate * T) / self._rate if self._rate < math.inf else -1.0
-        if linear_s >= dt:
-            x += math.copysign(self._rate * dt, gap)
-        else:
-            h = dt
-            if linear_s > 0.0:
-                x = c - math.copysign(self._rate * T, gap)
-                h = dt - linear_s
-                decay = math.exp(-h / T)
-            else:
-                decay = self._decay.get(h)
-                if decay is None:
-                    if len(self._decay) >= 32:
-                        self._decay.clear()
-                    decay = self._decay[h] = math.exp(-h / T)
+        rate = self._rate
+        if rate == math.inf:                  # no rate limit: the exponential approach only
+            decay = self._decay.get(dt)
+            if decay is None:
+                decay = self._new_decay(dt)
             x = c + (x - c) * decay
-        self._x = min(lim, max(-lim, x))
+        else:
+            T = self.time_constant_s
+            gap = c - x
+            # linear phase: the lag would move faster than the rate limit while
+            # |c - x| > rate * T; it lasts until the gap has shrunk to rate * T
+            linear_s = (abs(gap) - rate * T) / rate
+            if linear_s >= dt:
+                x += math.copysign(rate * dt, gap)
+            else:
+                if linear_s > 0.0:
+                    x = c - math.copysign(rate * T, gap)
+                    decay = math.exp(-(dt - linear_s) / T)
+                else:
+                    decay = self._decay.get(dt)
+                    if decay is None:
+                        decay = self._new_decay(dt)
+                x = c + (x - c) * decay
+        self._x = -lim if x < -lim else (lim if x > lim else x)
+
+    def _new_decay(self, h: float) -> float:
+        """exp(-h/T), cached per step size."""
+        if len(self._decay) >= 32:
+            self._decay.clear()
+        decay = self._decay[h] = math.exp(-h / self.time_constant_s)
+        return decay
 
     def get_state(self) -> list[float]:
         return [self._x]

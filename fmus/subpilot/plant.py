@@ -155,6 +155,7 @@ class SixDofPlant(_PlantUnit):
                                       _check_finite("forward_trim_lb", forward_trim_lb))
         self.model = SixDofModel(self.u_c, self.tanks)
         self._x = self._initial_state()
+        self._last_dt, self._last_n = math.nan, 0   # substeps() of the last step size
 
     def _initial_state(self) -> list[float]:
         x = [0.0] * 12
@@ -165,6 +166,8 @@ class SixDofPlant(_PlantUnit):
         return x
 
     def _check(self, t: float, x: Sequence[float]) -> None:
+        if x[U] > 0.0 and abs(x[THETA] * DEG_PER_RAD) < MAX_PITCH_DEG and all(map(math.isfinite, x)):
+            return  # the usual case, in one test
         super()._check(t, x)
         pitch_deg = x[THETA] * DEG_PER_RAD
         if abs(pitch_deg) >= MAX_PITCH_DEG:
@@ -178,7 +181,11 @@ class SixDofPlant(_PlantUnit):
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         # RK4 in equal sub-steps, as subpilot.integrate.rk4_advance, on the
         # model's (possibly compiled) path
-        n = substeps(dt, self.max_substep_s)
+        if dt == self._last_dt:
+            n = self._last_n
+        else:
+            n = self._last_n = substeps(dt, self.max_substep_s)
+            self._last_dt = dt
         if n == 0:
             return
         x = self.model.advance(self._x, n, dt / n, inputs[0] * RAD_PER_DEG, inputs[1] * RAD_PER_DEG,
