@@ -84,6 +84,10 @@ class SignalJumps:
         if not times:
             return False, False
         tol = self.TOLERANCE_S
+        # the usual case first: every breakpoint behind (t - h_previous, or t),
+        # or every one beyond t + h: no jump either side
+        if times[-1] <= (t - h_previous if h_previous > 0.0 else t) + tol or times[0] > t + h + tol:
+            return False, False
         now = bisect.bisect_right(times, t + tol)
         before = bisect.bisect_right(times, t - h_previous + tol) if h_previous > 0.0 else now
         return now > before, bisect.bisect_right(times, t + h + tol) > now
@@ -159,7 +163,7 @@ class Bus:
         self.Y0 = (c_double * max(n_y, 1))()              # outputs at the start of the step
         self.Ym = (c_double * max(n_y, 1))()              # outputs one step earlier
         self._y_bytes = ctypes.sizeof(self.Y)
-        self._history = [False, 0.0]                      # has_history, h_previous (read by the generated step)
+        self._history = (c_double * 2)(0.0, 0.0)          # has_history (0/1), h_previous (the generated step's)
         self.C = (c_double * 1)(0.0)                      # extrapolation factor (h/2) / h_previous
         self.W = (c_double * 1)(0.5)                      # weight of y(t + h) in a Gauss-Seidel mean
         self.jumps = SignalJumps(self.signals)
@@ -235,11 +239,11 @@ class Bus:
     @property
     def has_history(self) -> bool:
         """Whether the outputs one step back (``Ym``) are known (midpoint hold)."""
-        return self._history[0]
+        return self._history[0] != 0.0
 
     @has_history.setter
     def has_history(self, value: bool) -> None:
-        self._history[0] = bool(value)
+        self._history[0] = 1.0 if value else 0.0
 
     @property
     def h_previous(self) -> float:
@@ -310,11 +314,17 @@ class Bus:
                 if not constant[i] and f"{into}[{i}]" in used:
                     L.append(f"    {into}[{i}] = SIG{i}({time})")
 
-        def prelude() -> None:
-            # the prelude (Python in both forms): the midpoint hold's bookkeeping
-            # and the external signals the step reads (pure functions of time, so
-            # sampling them first changes no value; the recorder samples its own)
-            if midpoint:
+        def prelude(native: bool) -> None:
+            # the prelude: the external signals the step reads (pure functions of
+            # time, so sampling them first changes no value; the recorder samples
+            # its own) and the midpoint hold's bookkeeping (the compiled step does
+            # the latter itself, from the jumps found here)
+            if midpoint and native:
+                L.extend(["    js, je = JUMPS(t, h, HIST[1] if HIST[0] else 0.0)",
+                          "    tm = t + 0.5 * h"])
+                sample("S_mid", "tm")
+                sample("S", "th")
+            elif midpoint:
                 L.extend(["    js, je = JUMPS(t, h, HIST[1] if HIST[0] else 0.0)",
                           "    if HIST[0]:",
                           "        MOVE(Ym, Y0, NB)",
@@ -384,12 +394,11 @@ class Bus:
         for op in ops:
             if op[0] == "set":
                 used.update(re.findall(r"\bS(?:_mid)?\[\d+\]", " ".join(e for _, e in pulls(op[1], op[2]))))
-        prelude()
 
         self.step_backend = "python"
         c_step = None
         if self.native is not False and native_step.choice() != "python":
-            c = native_step.CStep()
+            c = native_step.CStep(midpoint)
             for op in ops:
                 k = index[op[1].name]
                 if op[0] == "set":
@@ -417,15 +426,22 @@ class Bus:
             self._c_table = table    # kept alive with the bus
             self._c_args = (c_double * 4)()
             self._c_error = (ctypes.c_int * 4)()
-            ns.update(CSTEP=c_step, PORTS=table, ARGS=self._c_args, ERR=self._c_error, CFAIL=self._c_fail)
+            self._c_context = native_step.Context(
+                *(ctypes.addressof(a) for a in (self.U, self.Y, self.Y0, self.Ym, self.S, self.S_mid,
+                                                self._c_args, self._history, self.C, self.W, self._c_error)),
+                self._y_bytes)
+            ns.update(CSTEP=c_step, PORTS=table, CTX=ctypes.byref(self._c_context), ARGS=self._c_args,
+                      CFAIL=self._c_fail)
+            prelude(native=True)
             L.append("    ARGS[0] = t")
             L.append("    ARGS[1] = h")
             if midpoint:
-                L.append("    ARGS[2] = cx")
-                L.append("    ARGS[3] = wx")
-            L.append("    if CSTEP(PORTS, U, Y, Y0, Ym, S, S_mid, ARGS, ERR):")
+                L.append("    ARGS[2] = js")
+                L.append("    ARGS[3] = je")
+            L.append("    if CSTEP(PORTS, CTX):")
             L.append("        CFAIL(t, th)")
         else:
+            prelude(native=False)
             L.append("    T.value = t")
             L.append("    H.value = h")
             for op in ops:

@@ -297,3 +297,29 @@ def test_without_a_working_compiler_the_python_step_runs(built_fmus, monkeypatch
     monkeypatch.undo()
     reference = _run_with(monkeypatch, sc, True, True, native=False)
     assert np.array_equal(fallback.data, reference.data, equal_nan=True)
+
+
+def test_signal_jumps_short_cut_answers_as_the_bisection():
+    """SignalJumps answers the usual case (every breakpoint behind or beyond the
+    step) without bisecting; over random steps around the breakpoints, its answers
+    are those of the three bisections alone."""
+    import bisect
+    from master.algorithm import SignalJumps
+    from master.signals import make_signal
+    jumps = SignalJumps([make_signal({"kind": "step", "time_s": 2.0, "initial": 0.0, "final": 1.0}),
+                         make_signal({"kind": "pulse", "value": 5.0, "start_s": 3.0, "duration_s": 0.5})])
+    times, tol = jumps.times, jumps.TOLERANCE_S
+
+    def bisected(t, h, h_previous):
+        now = bisect.bisect_right(times, t + tol)
+        before = bisect.bisect_right(times, t - h_previous + tol) if h_previous > 0.0 else now
+        return now > before, bisect.bisect_right(times, t + h + tol) > now
+
+    rng = np.random.default_rng(3)
+    cases = [(k * 0.01, 0.01, 0.01 if k else 0.0) for k in range(500)]
+    cases += [(float(rng.uniform(0.0, 5.0)), float(rng.choice([0.01, 0.1, 1.0])), float(rng.choice([0.0, 0.01, 0.5])))
+              for _ in range(2000)]
+    cases += [(b + d, 0.01, 0.01) for b in times for d in (-0.01, -1e-9, -5e-10, 0.0, 5e-10, 1e-9)]
+    assert any(jumps(*c) != (False, False) for c in cases)
+    for c in cases:
+        assert jumps(*c) == bisected(*c), c

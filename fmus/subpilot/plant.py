@@ -242,6 +242,7 @@ class LinearPlant(_PlantUnit):
         self._b = tuple(tuple(float(b) for b in row) for row in B[:2])
         self._rk4_maps: dict[float, tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]] = {}
         self._x = self._initial_state()
+        self._last_dt, self._last_n = math.nan, 0   # substeps() of the last step size
 
     def _initial_state(self) -> list[float]:
         theta0 = self.initial_pitch_deg * RAD_PER_DEG
@@ -283,7 +284,11 @@ class LinearPlant(_PlantUnit):
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         # RK4 in equal sub-steps (subpilot.integrate.rk4_advance), each the
         # closed-form map of rk4_map
-        n = substeps(dt, self.max_substep_s)
+        if dt == self._last_dt:
+            n = self._last_n
+        else:
+            n = self._last_n = substeps(dt, self.max_substep_s)
+            self._last_dt = dt
         if n == 0:
             return
         (p0, p1, p2, p3), (g0, g1, g2, g3) = self.rk4_map(dt / n)
