@@ -169,8 +169,12 @@ def compile_step(source: str) -> ctypes._CFuncPtr:
             _FAILED[digest] = f"cannot load {so}: {exc}"
             raise RuntimeError(_FAILED[digest]) from exc
     fn = lib.subpilot_step
-    # called without argtypes, with ready-made ctypes arguments (see master.fmi.raw_function)
-    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(fn, c_void_p).value)
+    # called without argtypes, with ready-made ctypes arguments (see
+    # master.fmi.raw_function), and *holding the GIL* (PYFUNCTYPE): a pythonfmu
+    # FMU takes the GIL at every FMI call (PyGILState_Ensure), which for the
+    # thread that holds it is a counter, not a lock to acquire and release again
+    # (ten calls a step: about 5 % of a closed-loop run, measured)
+    return ctypes.PYFUNCTYPE(ctypes.c_int)(ctypes.cast(fn, c_void_p).value)
 
 
 def c_expression(python_expr: str) -> str:

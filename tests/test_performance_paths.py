@@ -323,3 +323,16 @@ def test_signal_jumps_short_cut_answers_as_the_bisection():
     assert any(jumps(*c) != (False, False) for c in cases)
     for c in cases:
         assert jumps(*c) == bisected(*c), c
+
+
+def test_finite_checks_by_sum_accept_overflowing_sums_and_catch_every_non_finite():
+    """The hot paths test finiteness by one sum (finite only if every term is);
+    a sum that overflows from finite terms takes the long way and passes; a NaN,
+    or infinities of either sign (even cancelling ones), never pass."""
+    from subpilot.plant import LinearPlant
+    from subpilot.unit import ModelError
+    plant = LinearPlant()
+    plant._check(0.0, [1e308, 1e308, 1e308, 1.0])           # sum overflows, every state finite
+    for bad in ([math.nan, 0.0, 0.0, 0.0], [math.inf, -math.inf, 0.0, 0.0], [0.0, 0.0, 0.0, -math.inf]):
+        with pytest.raises(ModelError, match="state"):
+            plant._check(0.0, bad)

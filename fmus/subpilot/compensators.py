@@ -188,7 +188,8 @@ class _LinearCompensator(Unit):
         # decoupling's schedule) is taken at the middle of the step, the value
         # that keeps the held limited error second-order accurate
         x = self._stepper.step_floats(self._x, self._errors(t + 0.5 * dt, inputs), dt)
-        if not all(map(math.isfinite, x)):
+        total = sum(x)   # finite only if every state is
+        if total - total != 0.0 and not all(map(math.isfinite, x)):
             raise ModelError(f"{type(self).__name__}: non-finite state at t = {t + dt:g} s")
         self._x = x
 

@@ -253,10 +253,12 @@ class UnitSlave(_PythonFmuSlave):
                 self._dirty = True
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
-        if vrs == self._input_vrs and all(map(math.isfinite, values)):  # every input, finite: the hot path
-            self._values[self._input_slice] = values
-            self._dirty = True
-            return
+        if vrs == self._input_vrs:
+            total = sum(values)   # finite only if every value is (a finite overflow takes the long way)
+            if total - total == 0.0:  # every input, finite: the hot path
+                self._values[self._input_slice] = values
+                self._dirty = True
+                return
         vals = self._values
         n_in = self._n_in
         for vr, v in zip(vrs, values):
@@ -309,7 +311,8 @@ class UnitSlave(_PythonFmuSlave):
             return
         self._values[self._output_slice] = outs
         self._dirty = False
-        if all(map(math.isfinite, outs)):
+        total = sum(outs)
+        if total - total == 0.0 or all(map(math.isfinite, outs)):   # the sum is finite only if all are
             return
         for v, name in zip(outs, type(self).UNIT.OUTPUTS):
             if not math.isfinite(v):

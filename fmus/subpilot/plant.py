@@ -63,7 +63,8 @@ class _PlantUnit(Unit):
 
     def _check(self, t: float, x: Sequence[float]) -> None:
         """Raise :class:`ModelError` if ``x`` (at time ``t``) cannot go on."""
-        if all(map(math.isfinite, x)):
+        total = sum(x)
+        if total - total == 0.0 or all(map(math.isfinite, x)):   # the sum is finite only if all are
             return
         for name, value in zip(self.STATE_NAMES, x):
             if not math.isfinite(value):
@@ -166,7 +167,8 @@ class SixDofPlant(_PlantUnit):
         return x
 
     def _check(self, t: float, x: Sequence[float]) -> None:
-        if x[U] > 0.0 and abs(x[THETA] * DEG_PER_RAD) < MAX_PITCH_DEG and all(map(math.isfinite, x)):
+        total = sum(x)   # finite only if every state is (a finite overflow takes the long way)
+        if x[U] > 0.0 and abs(x[THETA] * DEG_PER_RAD) < MAX_PITCH_DEG and total - total == 0.0:
             return  # the usual case, in one test
         super()._check(t, x)
         pitch_deg = x[THETA] * DEG_PER_RAD
