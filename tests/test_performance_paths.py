@@ -169,14 +169,18 @@ def test_generated_step_and_skipping_give_the_plain_results(built_fmus, monkeypa
         assert np.array_equal(res.data, plain.data, equal_nan=True), (fast, skip, native)
 
 
-def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, monkeypatch):
-    """Rollbacks (adaptive step) with the generated step and skipping: as plain."""
+@pytest.mark.parametrize("native", [False, True])
+def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, monkeypatch, native):
+    """Rollbacks (adaptive step: every step of H is rolled back before its two
+    half steps; states restored, inputs forgotten, the midpoint history saved and
+    put back) with the generated step, Python or compiled, and skipping: as plain."""
     from master.scenario import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=3"])
     plain = _run_with(monkeypatch, sc, False, False, adaptive=True)
-    fast = _run_with(monkeypatch, sc, True, True, adaptive=True)
+    fast = _run_with(monkeypatch, sc, True, True, native, adaptive=True)
     assert np.array_equal(fast.data, plain.data, equal_nan=True)
     assert fast.info["accepted_steps"] == plain.info["accepted_steps"]
+    assert fast.info["rejected_steps"] == plain.info["rejected_steps"]
 
 
 @pytest.fixture(scope="module")
