@@ -154,6 +154,7 @@ class _LinearCompensator(Unit):
         self._cd_rows = rows(system.C, system.D)
         self._output_map = affine_function(self._cd_rows, system.n_states)
         self._x = [0.0] * system.n_states
+        self._step_dt, self._step_map = math.nan, None
 
     @property
     def system(self) -> StateSpace:
@@ -180,14 +181,16 @@ class _LinearCompensator(Unit):
         return self._output_map(self._x, self._errors(t, inputs))
 
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
-        if not dt >= 0.0:
-            raise ModelError(f"{type(self).__name__}: step dt = {dt!r} at t = {t:g} s must be >= 0")
-        if dt == 0.0:
+        if not dt > 0.0:
+            if not dt >= 0.0:
+                raise ModelError(f"{type(self).__name__}: step dt = {dt!r} at t = {t:g} s must be >= 0")
             return
         # inputs are held over the step; a time-varying error limit (total
         # decoupling's schedule) is taken at the middle of the step, the value
         # that keeps the held limited error second-order accurate
-        x = self._stepper.step_floats(self._x, self._errors(t + 0.5 * dt, inputs), dt)
+        if dt != self._step_dt:   # the stepper's map for dt, kept for the next steps of the same size
+            self._step_map, self._step_dt = self._stepper.step_function(dt), dt
+        x = self._step_map(self._x, self._errors(t + 0.5 * dt, inputs))
         total = sum(x)   # finite only if every state is
         if total - total != 0.0 and not all(map(math.isfinite, x)):
             raise ModelError(f"{type(self).__name__}: non-finite state at t = {t + dt:g} s")

@@ -295,10 +295,14 @@ class ZohStepper:
 
     def step_floats(self, x: Sequence[float], u: Sequence[float], h: float) -> list[float]:
         """:meth:`step` on Python floats (lists in, a list out; :func:`affine_function`)."""
+        return self.step_function(h)(x, u)
+
+    def step_function(self, h: float):
+        """``f(x, u)``: :meth:`step_floats` for the step ``h``, as one function."""
         f = self._rows.get(h)
         if f is None:
             if len(self._rows) >= self._cache_size:
                 self._rows.clear()
             ad, bd = self.matrices(h)
             f = self._rows[h] = affine_function(rows(ad, bd), self.system.n_states)
-        return f(x, u)
+        return f
