@@ -284,6 +284,10 @@ class Bus:
         so the call would change nothing.  ``U`` records what each unit was last
         given; :meth:`forget_inputs` (after a rollback) makes the next calls
         unconditional.
+
+        The FMI calls and the holds' arithmetic are compiled to C when a
+        compiler works (:mod:`master.native_step`; ``step_backend`` says which
+        ran), bit for bit the same.
         """
         midpoint = self.coupling == "midpoint"
         zoh = not midpoint

@@ -6,17 +6,18 @@ per input an expression, a comparison and a store, per FMI call one ctypes
 foreign call (about 0.35 us each).  Here the same statements, in the same order,
 with the same IEEE double arithmetic (``-ffp-contract=off``: no fused
 multiply-add, so the values are bit for bit those of the Python step), are one C
-function; the master calls it once per communication step with the step's times
-and holds, and it makes every fmi2SetReal / fmi2DoStep / fmi2GetReal itself
-through the FMUs' own function pointers.  What stays in Python is what is Python:
-the external signals (sampled into ``S``/``S_mid`` before the call), the
-midpoint hold's bookkeeping, and the error (the C function returns which unit,
-which function, which status, and the master raises the same
+function; the master calls it once per communication step, holding the GIL (a
+pythonfmu FMU then takes it back at no cost), and it makes every fmi2SetReal /
+fmi2DoStep / fmi2GetReal itself through the FMUs' own function pointers, and the
+midpoint hold's bookkeeping (``Bus.begin_midpoint_step``).  What stays in Python
+is what is Python: the external signals and where they jump (sampled into
+``S``/``S_mid`` before the call), and the error (the C function returns which
+unit, which function, which status, and the master raises the same
 :class:`master.fmi.FmiError` as the Python step).
 
 The C source depends only on the system's shape (indices, unit conversions,
-order), never on addresses: those are passed in a table of :class:`Port` at
-run time.  So one compiled library serves every run of one scenario shape, and
+order), never on addresses: those are passed at run time in a table of
+:class:`Port` and a :class:`Context` of the bus's buffers.  So one compiled library serves every run of one scenario shape, and
 is cached on disk under its source's hash (``$SUBPILOT_CACHE_DIR`` or
 ``~/.cache/subpilot``, ``master-steps/``).  The compiler is ``$CC`` or ``cc``;
 without one (or with ``SUBPILOT_MASTER_STEP=python``) the Python generated step
