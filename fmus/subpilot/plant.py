@@ -57,6 +57,13 @@ class _PlantUnit(Unit):
 
     STATE_NAMES: tuple[str, ...] = ()
     max_substep_s: float
+    _last_dt, _last_n = math.nan, 0   # substeps() of the last step size (set per instance by _substeps)
+
+    def _substeps(self, dt: float) -> int:
+        """:func:`subpilot.integrate.substeps` of ``dt``, kept for the next step of the same size."""
+        if dt != self._last_dt:
+            self._last_n, self._last_dt = substeps(dt, self.max_substep_s), dt
+        return self._last_n
 
     def _initial_state(self) -> list[float]:
         raise NotImplementedError
@@ -156,7 +163,6 @@ class SixDofPlant(_PlantUnit):
                                       _check_finite("forward_trim_lb", forward_trim_lb))
         self.model = SixDofModel(self.u_c, self.tanks)
         self._x = self._initial_state()
-        self._last_dt, self._last_n = math.nan, 0   # substeps() of the last step size
 
     def _initial_state(self) -> list[float]:
         x = [0.0] * 12
@@ -183,11 +189,7 @@ class SixDofPlant(_PlantUnit):
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         # RK4 in equal sub-steps, as subpilot.integrate.rk4_advance, on the
         # model's (possibly compiled) path
-        if dt == self._last_dt:
-            n = self._last_n
-        else:
-            n = self._last_n = substeps(dt, self.max_substep_s)
-            self._last_dt = dt
+        n = self._substeps(dt)
         if n == 0:
             return
         x = self.model.advance(self._x, n, dt / n, inputs[0] * RAD_PER_DEG, inputs[1] * RAD_PER_DEG,
@@ -244,7 +246,6 @@ class LinearPlant(_PlantUnit):
         self._b = tuple(tuple(float(b) for b in row) for row in B[:2])
         self._rk4_maps: dict[float, tuple[tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...]]] = {}
         self._x = self._initial_state()
-        self._last_dt, self._last_n = math.nan, 0   # substeps() of the last step size
 
     def _initial_state(self) -> list[float]:
         theta0 = self.initial_pitch_deg * RAD_PER_DEG
@@ -286,11 +287,7 @@ class LinearPlant(_PlantUnit):
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         # RK4 in equal sub-steps (subpilot.integrate.rk4_advance), each the
         # closed-form map of rk4_map
-        if dt == self._last_dt:
-            n = self._last_n
-        else:
-            n = self._last_n = substeps(dt, self.max_substep_s)
-            self._last_dt = dt
+        n = self._substeps(dt)
         if n == 0:
             return
         (p0, p1, p2, p3), (g0, g1, g2, g3) = self.rk4_map(dt / n)
