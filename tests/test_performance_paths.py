@@ -340,3 +340,21 @@ def test_finite_checks_by_sum_accept_overflowing_sums_and_catch_every_non_finite
     for bad in ([math.nan, 0.0, 0.0, 0.0], [math.inf, -math.inf, 0.0, 0.0], [0.0, 0.0, 0.0, -math.inf]):
         with pytest.raises(ModelError, match="state"):
             plant._check(0.0, bad)
+
+
+def test_generated_affine_maps_survive_overflowed_matrices():
+    """A step far too long for a filter overflows its ZOH matrices: the generated
+    map then keeps the generic arithmetic (no literal 'inf' or 'nan' in code), and
+    the compensator reports the non-finite state as a ModelError, which the FMU
+    adapter turns into a logged error and a discarded step."""
+    from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
+    from subpilot.unit import ModelError
+    ab = ((1.0, math.inf, 0.0), (math.nan, 0.0, 2.0))
+    assert str(affine_function(ab, 1)([1.0], [2.0, 3.0])) == str(affine(ab, [1.0], [2.0, 3.0]))
+    inputs = [10.0, 0.0, 0.0, 0.0, 15.0]
+    for unit in (SteadyStateDecoupling(), TotalDecoupling()):
+        unit.initialize(0.0, inputs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)   # scipy's expm overflows on the way
+            with pytest.raises(ModelError, match="non-finite state"):
+                unit.advance(0.0, 1e300, inputs)

@@ -16,6 +16,8 @@ written once, block by block as in the DSL, and used twice:
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from operator import mul
 from typing import Sequence
@@ -247,6 +249,10 @@ def affine_function(ab_rows, n_x: int):
     same order, so the same values (a signed zero aside: a sum starts at its first
     non-zero term, not at 0); it only spares the loop.  For the compensators' hot
     path (tests/test_performance_paths.py holds it to numpy)."""
+    if not all(math.isfinite(c) for row in ab_rows for c in row):
+        # an overflowed matrix (a step far too long for the filter): keep the
+        # generic form, whose non-finite result the caller reports
+        return lambda x, u: affine(ab_rows, x, u)
     width = len(ab_rows[0]) if ab_rows else n_x
     xs = [f"x{i}" for i in range(n_x)] + [f"u{j}" for j in range(width - n_x)]
     terms = []
