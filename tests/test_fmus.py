@@ -293,3 +293,72 @@ def test_repeated_instantiation_in_one_process_is_safe(built_fmus, name):
         assert math.isfinite(slave.getReal([out_vr])[0])
         slave.terminate()
         _free(slave)
+
+
+def test_a_defect_of_the_model_code_is_a_logged_error_not_an_exception():
+    """pythonfmu 0.7.0 cannot survive a Python exception in an FMI call, so the
+    adapter catches any exception of the model code (not only ModelError): the
+    step is refused (fmi2Discard) and the log names the defect, the instance, the
+    time; outputs that fail to compute become NaN with the same kind of message."""
+    from pythonfmu.enums import Fmi2Status
+    from subpilot.fmi_adapter import Parameter, UnitSlave
+    from subpilot.unit import Unit
+
+    class Faulty(Unit):
+        INPUTS, OUTPUTS, FEEDTHROUGH = ("u",), ("y",), {"y": ("u",)}
+
+        def __init__(self, *, bad_outputs: bool = False):
+            self.bad_outputs = bad_outputs
+
+        def initialize(self, t0, inputs):
+            pass
+
+        def outputs(self, t, inputs):
+            if self.bad_outputs and t > 0.0:
+                return [None + 1.0]          # a TypeError: a defect, not a ModelError
+            return [inputs[0]]
+
+        def advance(self, t, dt, inputs):
+            if t >= 0.02:
+                raise ZeroDivisionError("division by zero")
+
+        def get_state(self):
+            return []
+
+        def set_state(self, state):
+            pass
+
+        def state_vector(self):
+            return np.zeros(0)
+
+        def derivatives(self, t, x, inputs):
+            return np.zeros(0)
+
+        def outputs_at(self, t, x, inputs):
+            return self.outputs(t, inputs)
+
+    for bad_outputs in (False, True):
+        class FaultySlave(UnitSlave):
+            UNIT = Faulty
+            VARIABLE_DOCS = {"u": "in", "y": "out"}
+            PARAMETERS = (Parameter("bad_outputs", bad_outputs, "outputs fail"),)
+
+        logged = []
+        slave = FaultySlave(instance_name="faulty", resources=None)
+        slave.log = lambda msg, status=Fmi2Status.ok, *a, **k: logged.append((status, msg))
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        slave.set_real([0], [1.5])
+        if bad_outputs:
+            assert slave.do_step(0.0, 0.01) is True
+            assert math.isnan(slave.get_real([1])[0])
+            assert "internal error in the model code: TypeError" in logged[-1][1]
+        else:
+            assert slave.do_step(0.0, 0.01) and slave.do_step(0.01, 0.01)
+            assert slave.do_step(0.02, 0.01) is False
+            status, msg = logged[-1]
+            assert status == Fmi2Status.error
+            assert "FaultySlave instance 'faulty' at t = 0.02 s" in msg
+            assert "internal error in the model code: ZeroDivisionError: division by zero" in msg
+            assert slave.do_step(0.03, 0.01) is False          # and every later step

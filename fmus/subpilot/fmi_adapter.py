@@ -97,6 +97,16 @@ def declared_type(unit: str) -> str:
     return f"{quantity}_{unit.replace('/', '_per_')}" if unit != "1" else quantity
 
 
+def _reason(exc: Exception) -> str:
+    """What a failure of the model code says: a :class:`ModelError`'s (or a
+    ValueError's) own message; any other exception is a defect of the model code,
+    named as such, caught all the same (a Python exception inside an FMI call
+    tears a pythonfmu 0.7.0 instance down, see :meth:`UnitSlave._fail`)."""
+    if isinstance(exc, (ModelError, ValueError)):
+        return str(exc)
+    return f"internal error in the model code: {type(exc).__name__}: {exc}"
+
+
 @dataclass(frozen=True)
 class Parameter:
     """A parameter of an FMU: its value maps onto the unit constructor's keyword."""
@@ -304,8 +314,8 @@ class UnitSlave(_PythonFmuSlave):
         current inputs), checked: a failure is logged and poisons them."""
         try:
             outs = self._unit.outputs(self._time, self._values[:self._n_in] if inputs is None else inputs)
-        except (ModelError, ValueError) as exc:  # e.g. a limit undefined at the inputs' speed
-            self._fail(str(exc))
+        except Exception as exc:  # e.g. a limit undefined at the inputs' speed (ModelError)
+            self._fail(_reason(exc))
             self._poison_outputs()
             self._dirty = False
             return
@@ -337,8 +347,8 @@ class UnitSlave(_PythonFmuSlave):
         try:
             unit = type(self).UNIT(**self.parameters())
             unit.initialize(self._t0, self._inputs())
-        except (ValueError, ModelError) as exc:
-            self._fail(f"invalid parameter: {exc}" if isinstance(exc, ValueError) else str(exc))
+        except Exception as exc:
+            self._fail(f"invalid parameter: {exc}" if isinstance(exc, ValueError) else _reason(exc))
             self._poison_outputs()
             return
         self._unit = unit
@@ -354,8 +364,8 @@ class UnitSlave(_PythonFmuSlave):
         inputs = self._values[:self._n_in]
         try:
             self._unit.advance(current_time, step_size, inputs)
-        except ModelError as exc:
-            self._fail(f"step of {step_size:.6g} s failed: {exc}")
+        except Exception as exc:
+            self._fail(f"step of {step_size:.6g} s failed: {_reason(exc)}")
             return False
         self._time = current_time + step_size
         if self._has_feedthrough:
