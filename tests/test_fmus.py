@@ -362,3 +362,27 @@ def test_a_defect_of_the_model_code_is_a_logged_error_not_an_exception():
             assert "FaultySlave instance 'faulty' at t = 0.02 s" in msg
             assert "internal error in the model code: ZeroDivisionError: division by zero" in msg
             assert slave.do_step(0.03, 0.01) is False          # and every later step
+
+
+def test_a_state_the_unit_cannot_take_is_refused_not_raised():
+    """fmi2SetFMUstate with a state the unit refuses (here: an actuator state
+    that is not finite): logged as an error, outputs NaN, the next step discarded."""
+    from pythonfmu.enums import Fmi2Status
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("plane_actuator_fmu_state_test",
+                                                  Path(__file__).resolve().parents[1] / "fmus" / "plane_actuator_fmu.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    logged = []
+    slave = module.PlaneActuator(instance_name="state", resources=None)
+    slave.log = lambda msg, status=Fmi2Status.ok, *a, **k: logged.append((status, msg))
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert slave.do_step(0.0, 0.01)
+    state = slave._get_fmu_state()
+    state["unit"] = [math.nan]
+    slave._set_fmu_state(state)
+    assert logged and logged[-1][0] == Fmi2Status.error and "cannot restore the FMU state" in logged[-1][1]
+    assert math.isnan(slave.get_real([2])[0])
+    assert slave.do_step(0.01, 0.01) is False

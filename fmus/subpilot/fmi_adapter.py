@@ -290,7 +290,7 @@ class UnitSlave(_PythonFmuSlave):
             unit = type(self).UNIT(**self.parameters())
             unit.initialize(self._t0, self._inputs())
             outs = unit.outputs(self._t0, self._inputs())
-        except (ValueError, ModelError):
+        except Exception:   # exit_initialization_mode names it, with what is set by then
             return
         if all(map(math.isfinite, outs)):
             self._values[self._output_slice] = outs
@@ -395,14 +395,18 @@ class UnitSlave(_PythonFmuSlave):
         self._time = state["time"]
         self._t0 = state["t0"]
         self._failure = state["failure"]
+        self._dirty = False
         if state["initialized"]:
-            if self._unit is None:
-                self._unit = type(self).UNIT(**self.parameters())
-                self._unit.initialize(self._t0, self._inputs())
-            self._unit.set_state(state["unit"])
+            try:
+                if self._unit is None:
+                    self._unit = type(self).UNIT(**self.parameters())
+                    self._unit.initialize(self._t0, self._inputs())
+                self._unit.set_state(state["unit"])
+            except Exception as exc:   # a state this unit cannot take: refused, never raised
+                self._fail(f"cannot restore the FMU state: {_reason(exc)}")
+                self._poison_outputs()
         else:
             self._unit = None
-        self._dirty = False
 
     # -- model description ----------------------------------------------------------
     def to_xml(self, model_options: dict[str, str] = dict()) -> Element:
