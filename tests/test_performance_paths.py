@@ -355,6 +355,6 @@ def test_generated_affine_maps_survive_overflowed_matrices():
     for unit in (SteadyStateDecoupling(), TotalDecoupling()):
         unit.initialize(0.0, inputs)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)   # scipy's expm overflows on the way
+            warnings.simplefilter("error")      # the overflow on the way is quiet: no stray warning
             with pytest.raises(ModelError, match="non-finite state"):
                 unit.advance(0.0, 1e300, inputs)

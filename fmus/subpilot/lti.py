@@ -218,12 +218,15 @@ def from_transfer_matrix(rows: Sequence[Sequence[StateSpace]]) -> StateSpace:
 # -- exact zero-order-hold discretisation ----------------------------------------
 def zoh_matrices(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """``(Ad, Bd)`` with ``x(t + h) = Ad x(t) + Bd u`` for ``u`` held over the step:
-    ``expm([[A, B], [0, 0]] h) = [[Ad, Bd], [0, I]]``."""
+    ``expm([[A, B], [0, 0]] h) = [[Ad, Bd], [0, I]]``.  A step far too long for the
+    filter overflows (quietly: the non-finite matrices make a non-finite state,
+    which the compensator reports as a :class:`subpilot.unit.ModelError`)."""
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a * h
     augmented[:n, n:] = b * h
-    phi = scipy.linalg.expm(augmented)
+    with np.errstate(over="ignore", invalid="ignore"):
+        phi = scipy.linalg.expm(augmented)
     return np.ascontiguousarray(phi[:n, :n]), np.ascontiguousarray(phi[:n, n:])
 
 
