@@ -124,9 +124,7 @@ class PlaneActuator(Unit):
             return
         rate = self._rate
         if rate == math.inf:                  # no rate limit: the exponential approach only
-            decay = self._decay.get(dt)
-            if decay is None:
-                decay = self._new_decay(dt)
+            decay = self._decay.get(dt) or self._new_decay(dt)
             x = c + (x - c) * decay
         else:
             T = self.time_constant_s
@@ -141,14 +139,12 @@ class PlaneActuator(Unit):
                     x = c - math.copysign(rate * T, gap)
                     decay = math.exp(-(dt - linear_s) / T)
                 else:
-                    decay = self._decay.get(dt)
-                    if decay is None:
-                        decay = self._new_decay(dt)
+                    decay = self._decay.get(dt) or self._new_decay(dt)
                 x = c + (x - c) * decay
         self._x = -lim if x < -lim else (lim if x > lim else x)
 
     def _new_decay(self, h: float) -> float:
-        """exp(-h/T), cached per step size."""
+        """exp(-h/T), cached per step size (a lookup that finds 0.0, an underflow, computes it again)."""
         if len(self._decay) >= 32:
             self._decay.clear()
         decay = self._decay[h] = math.exp(-h / self.time_constant_s)
