@@ -10,11 +10,13 @@ import inspect
 from subpilot.fmi_adapter import Parameter
 
 PLANE_INPUT_DOCS = {
-    "stern_plane_deg": "Stern plane angle delta_s, deg; positive gives a negative (upward) normal force "
-                       "and a bow-up pitching moment (Z'ds < 0, M'ds < 0)",
-    "bow_plane_deg": "Bow (fairwater) plane angle delta_b, deg; positive gives an upward force and a bow-up "
-                     "moment (Z'db < 0, M'db > 0)",
-    "rudder_deg": "Rudder angle delta_r, deg; positive turns the boat to port (yaw decreasing; Y'dr > 0, N'dr < 0)",
+    "stern_plane_deg": "Stern plane angle delta_s, deg; positive dives the boat: trailing edge down, an upward "
+                       "normal force at the stern (Z'ds < 0) and a bow-down pitching moment (M'ds < 0), so the "
+                       "boat pitches bow down and goes deeper; negative rises it",
+    "bow_plane_deg": "Bow (fairwater) plane angle delta_b, deg; positive rises the boat: an upward force and a "
+                     "bow-up pitching moment (Z'db < 0, M'db > 0); negative dives it",
+    "rudder_deg": "Rudder angle delta_r, deg; positive turns the boat to port (yaw decreasing; Y'dr > 0, "
+                  "N'dr < 0); negative to starboard",
 }
 
 PLANT_OUTPUT_DOCS = {
