@@ -3,7 +3,9 @@
 ``python -m master export-ssp SCENARIO [--set K=V]... --out FILE.ssp`` writes a
 standard SSP archive (System Structure and Parameterization 1.0, Modelica
 Association): ``SystemStructure.ssd`` at its root and the FMUs in ``resources/``.
-libcosim (``libcosimpy``: ``CosimExecution.from_ssp_file``) loads and runs it.
+libcosim (``libcosimpy``: ``CosimExecution.from_ssp_file``) and Ecos (``ecospy``:
+``EcosSimulation(ssp_path=...)`` then ``init(parameter_set=<scenario name>)``, or
+``ecos simulate --path FILE.ssp --parameterSet <scenario name> ...``) load and run it.
 ``python -m master run FILE.ssp`` (or :func:`scenario_from_ssp`) runs an SSP
 system in our master.
 
@@ -13,7 +15,12 @@ What the export holds, from the resolved scenario (``--set`` applied):
   ``ssd:Connectors`` list every input, output and parameter, Reals with the unit
   the FMU declares (defined in ``ssd:Units`` from the FMUs' ``UnitDefinitions``);
 * the unit's parameter values, and start values of inputs, as an inline
-  ``ssd:ParameterBinding`` (``ssv:ParameterSet``);
+  ``ssd:ParameterBinding`` (``ssv:ParameterSet``); every set of the system has
+  one name, the scenario's (:func:`parameter_set_name`), because hosts apply
+  parameter sets by name: Ecos applies exactly one named set per run
+  (``ecos simulate --parameterSet NAME``, ``EcosSimulation.init(parameter_set=NAME)``)
+  and silently nothing else, so a name per component would leave all but one
+  unit at its FMU's start values; libcosim applies every binding, named or not;
 * one ``ssd:Connection`` per connection; where the master converts units (ft to
   m, kn to ft/s ...) the connection carries the same ``ssc:LinearTransformation``
   with ``suppressUnitConversion="true"`` (SSP 1.0: the transformation then
@@ -218,6 +225,13 @@ def _parameter_value(var, value: Any) -> tuple[str, str]:
     return "String", str(value)
 
 
+def parameter_set_name(scenario: Scenario) -> str:
+    """The name of every ``ssv:ParameterSet`` of the scenario's export: the
+    scenario's name (one name for the whole system, so that a host applying one
+    named set, as Ecos does, applies every binding)."""
+    return scenario.name
+
+
 def ssd_tree(scenario: Scenario, components: list[_Component],
              connections: list[tuple[str, str, str, str, float, float]]) -> ET.ElementTree:
     """The ``SystemStructure.ssd`` of a planned export."""
@@ -250,7 +264,8 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
             bindings = ET.SubElement(el, _q("ssd", "ParameterBindings"))
             binding = ET.SubElement(bindings, _q("ssd", "ParameterBinding"))
             values = ET.SubElement(binding, _q("ssd", "ParameterValues"))
-            pset = ET.SubElement(values, _q("ssv", "ParameterSet"), version="1.0", name=f"{comp.name}_values")
+            pset = ET.SubElement(values, _q("ssv", "ParameterSet"), version="1.0",
+                                 name=parameter_set_name(scenario))
             params = ET.SubElement(pset, _q("ssv", "Parameters"))
             for pname, value in comp.parameters.items():
                 var = info.variables.get(pname)

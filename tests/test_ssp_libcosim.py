@@ -22,8 +22,10 @@ Measured (all 19 outputs of plant, compensator and actuators, every step):
 * libcosim vs its re-enactment: 6e-14 at most -- libcosim runs exactly our
   system with our parameters, connections and signals;
 * libcosim vs our master with Jacobi, the zero-order hold and libcosim's own
-  exchange (``exchange="direct"``): 7e-14 -- within the 1e-6 asked for.  Two
-  things make them one algorithm:
+  exchange (``exchange="direct"``): 7e-14 -- within the 1e-6 asked for; and
+  ``max_t |a - b| / max(1, |b|)``, the agreement every SSP host is held to
+  (1e-9; Ecos in tests/test_ssp_ecos.py), 5e-12.  Two things make them one
+  algorithm:
 
   - *initialization*: libcosim propagates initial values by N rounds of
     fmi2SetReal/fmi2GetReal in Initialization Mode, then calls
@@ -41,7 +43,11 @@ Measured (all 19 outputs of plant, compensator and actuators, every step):
     compensator path (0.14 ft of depth apart; the FMU container's parallel mode
     is libcosim's exchange too, tests/test_fmu_container.py).
 * the forced-plane run (open loop, no feedthrough anywhere): libcosim vs our
-  Jacobi/zoh 1.4e-14 with either exchange.
+  Jacobi/zoh 1.4e-14 with either exchange (1.2e-13 of max(1, |b|)).
+
+The libcosim tests carry the pytest marker ``hosts``; the export's parameter
+sets all have the scenario's name (one name for the system: Ecos applies one
+named set per run, libcosim every binding).
 """
 from __future__ import annotations
 
@@ -113,6 +119,13 @@ LIBCOSIM_RUNNER = textwrap.dedent("""
 def relative_difference(a: np.ndarray, b: np.ndarray) -> float:
     """``max_t |a - b| / scale``, ``scale = max(max_t |b|, SCALE_FLOOR)`` (module doc)."""
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(float(np.max(np.abs(b))), SCALE_FLOOR))
+
+
+def pointwise_difference(a: np.ndarray, ref: np.ndarray) -> float:
+    """``max_t |a - ref| / max(1, |ref|)``: the agreement every SSP host is held to
+    against our master's matching run (1e-9; tests/test_ssp_ecos.py too)."""
+    a, ref = np.asarray(a), np.asarray(ref)
+    return float(np.max(np.abs(a - ref) / np.maximum(1.0, np.abs(ref))))
 
 
 def fixed_step_like_libcosim(scenario, step_s: float, n_steps: int, init: str = "libcosim",
@@ -267,6 +280,10 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
                                                          "final": "100.0"}
     assert bound("plant")["command_speed_kn"] == "11.0" and bound("plant")["trim_mode"] == "neutral"
     assert bound("actuators") == {"limiter_on": "false"}
+    # one parameter-set name for the whole system, the scenario's: Ecos applies one
+    # named set per run (tests/test_ssp_ecos.py), libcosim every binding
+    sets = list(root.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet"))
+    assert len(sets) == len(sc.units) + len(sc.signals) and {s.get("name") for s in sets} == {"depth_change"}
     experiment = root.find("ssd:DefaultExperiment", NS)
     assert float(experiment.get("stopTime")) == STOP_S
     fixed = experiment.find(".//{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm")
@@ -483,6 +500,7 @@ def test_an_ssp_system_made_elsewhere_runs_in_our_master(built_fmus, tmp_path):
 
 
 # -- libcosim -------------------------------------------------------------------------------
+@pytest.mark.hosts
 def test_libcosim_runs_the_export_exactly_as_its_fixed_step_algorithm_prescribes(depth_change_ssp, libcosim_result):
     """libcosim gives, to 1e-9 relative (measured 6e-14), what its documented
     fixed-step algorithm does with our FMUs, parameters, connections and signals."""
@@ -495,6 +513,7 @@ def test_libcosim_runs_the_export_exactly_as_its_fixed_step_algorithm_prescribes
     assert max(worst.values()) <= 1e-9, worst
 
 
+@pytest.mark.hosts
 def test_libcosim_against_our_jacobi_zoh_differs_only_by_its_documented_algorithm(
         depth_change_ssp, libcosim_result, master_jacobi_zoh):
     """libcosim vs our Jacobi with the zero-order hold and our default
@@ -523,6 +542,7 @@ def test_libcosim_against_our_jacobi_zoh_differs_only_by_its_documented_algorith
     print(f"  depth, our initialization + libcosim's exchange: max |diff| {remaining:.3g} ft")
 
 
+@pytest.mark.hosts
 def test_libcosim_matches_our_master_in_its_own_jacobi_exchange(libcosim_result, built_fmus):
     """The depth change (the compensator has direct feedthrough) run by libcosim
     from our SSP export and by our master with Jacobi, the zero-order hold and
@@ -535,11 +555,14 @@ def test_libcosim_matches_our_master_in_its_own_jacobi_exchange(libcosim_result,
     lc = libcosim_result["data"]
     compared = _compared(libcosim_result)
     worst = {n: relative_difference(lc[n], res[n]) for n in compared}
+    pointwise = {n: pointwise_difference(lc[n], res[n]) for n in compared}
     print("\nlibcosim vs master (jacobi, zoh, direct exchange), max relative difference:",
-          f"{max(worst.values()):.2e}")
+          f"{max(worst.values()):.2e}; max |d| / max(1, |ref|): {max(pointwise.values()):.2e}")
     assert max(worst.values()) <= 1e-6, worst
+    assert max(pointwise.values()) <= 1e-9, pointwise
 
 
+@pytest.mark.hosts
 def test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough(built_fmus, tmp_path):
     """The open-loop forced-plane run (Tables 03-05: the stern plane at
     15 deg sin(0.1 t) on the non-linear and the linear plant, four sine
@@ -555,3 +578,9 @@ def test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough(built_f
     assert {n.split(".")[0] for n in compared} == {"plant", "linear_plant"}
     worst = {n: relative_difference(lc["data"][n], res[n]) for n in compared}
     assert max(worst.values()) <= 1e-6, worst
+    direct = master_run("forced_planes", exchange="direct")  # the same run: no feedthrough anywhere
+    assert np.array_equal(direct.data, res.data)
+    pointwise = {n: pointwise_difference(lc["data"][n], res[n]) for n in compared}
+    print(f"\nforced planes, libcosim vs master (jacobi, zoh, direct): max |d| / max(1, |ref|) "
+          f"{max(pointwise.values()):.2e}")
+    assert max(pointwise.values()) <= 1e-9, pointwise

@@ -1,0 +1,397 @@
+"""Ecos (pip ``ecospy`` 0.7.2) runs our SSP exports of every closed-loop scenario.
+
+Ecos applies the parameter bindings of an SSP only through one *named*
+``ssv:ParameterSet`` per run (``ecos simulate --parameterSet NAME``,
+``EcosSimulation.init(parameter_set=NAME)``) and, without one, silently none:
+the export names every set of the system after the scenario
+(``master.ssp.parameter_set_name``), so that one name applies them all.
+
+Every scenario of ``scenarios/`` with a compensator is exported shortened to
+:data:`STOP_S` and run, each in its own process, three ways:
+
+* the Python API (``EcosSimulation(ssp_path=...)``, whose fixed-step algorithm
+  steps the units in parallel; the API has no single-threaded switch), every
+  recorded signal read with ``get_real`` after every step: equal to our master's
+  matching run (``algorithm="jacobi", coupling="zoh", exchange="direct"``, same
+  step) within ``|d| <= 1e-9 max(1, |ref|)`` (measured: bit-identical);
+* the CLI, ``ecos simulate`` with its default parallel stepping and with
+  ``--noParallel``: the two CSV files are identical, and each value is the
+  Python API's printed as the CLI prints (``std::to_string``, six decimals),
+  digit for digit;
+* every run under ``MALLOC_CHECK_=3`` (with glibc's ``libc_malloc_debug.so.0``
+  preloaded, without which glibc >= 2.34 ignores it), and it must leave with
+  return code 0: heap corruption at exit is intermittent, so with the extra
+  short runs of :func:`test_ecos_leaves_cleanly_under_malloc_check` Ecos runs at
+  least :data:`MIN_HEAP_RUNS` times.  Measured with ecospy 0.7.2 and tbb 2023.2.0:
+  the CLI always exits 0 (0 of some 170 runs); a Python API process segfaults at
+  exit now and then (about 1 run in 20), after its results are written, inside
+  TBB's teardown: a TBB worker thread unloads tbbbind and libhwloc
+  (``governor::release_resources`` -> ``dynamic_unlink_all``) while the main
+  thread's exit handlers are still destroying the hwloc topology.  It happens as
+  well with only our native C FMU in Ecos (six instances: 7 of 200 runs), so it
+  is not our pythonfmu FMUs' doing.
+
+Ecos's fixed-step algorithm (``fixed_step_algorithm.cpp``, ``simulation.cpp``)
+is libcosim's: every unit sets its inputs, steps from t and gets its outputs;
+then the outputs are transferred and set.  Then it gets every output once more,
+so that the value it holds of an output with direct feedthrough (the
+compensator's plane commands) at t + h is y(x(t + h), u(t + h)), while the
+value it transferred, the one the actuators run on and our master records
+with ``exchange="direct"``, is y(x(t + h), u(t)).  Such an output is therefore
+compared where Ecos delivered it: at the input it is connected to
+(``actuators::stern_plane_command_deg``).
+
+The Ecos CLI needs what every C host of our pythonfmu FMUs needs (README,
+"Running our FMUs from a C (non-Python) host"): libpython preloaded,
+``PYTHONHOME`` and ``PYTHONPATH``; both the CLI and ``ecospy`` need
+``libtbb.so.12`` (pip ``tbb``, in the environment's ``lib/``) on
+``LD_LIBRARY_PATH``.  The wheel installs the CLI binary without its execute bit:
+the tests run a copy.  Ecos leaves its extracted archives in the temporary
+folder: each run gets its own ``TMPDIR``.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import json
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+import textwrap
+import time
+import tomllib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from master.execution import run
+from master.scenario import build_system, from_document, load_scenario
+from master.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
+
+pytestmark = pytest.mark.hosts
+
+ROOT = Path(__file__).resolve().parents[1]
+STOP_S = 3.0            #: short runs (total_decoupling orders its step at 2 s)
+RTOL = 1e-9             #: |d| <= RTOL * max(1, |ref|)
+MIN_HEAP_RUNS = 50      #: Ecos runs under MALLOC_CHECK_=3 in all
+WORKERS = 2             #: Ecos processes at a time (2 cores)
+TIMEOUT_S = 120
+CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
+                     if "compensator" in tomllib.loads(p.read_text(encoding="utf-8")).get("units", {}))
+MALLOC_DEBUG = next((p for p in ("/lib/x86_64-linux-gnu/libc_malloc_debug.so.0", "/usr/lib64/libc_malloc_debug.so.0",
+                                 "/lib64/libc_malloc_debug.so.0") if Path(p).is_file()), None)
+
+#: the Python API in its own process: init with the scenario's parameter set,
+#: every signal read after init and after every step; leaves normally (the
+#: return code is the point)
+API_RUNNER = textwrap.dedent("""
+    import json, sys
+    from ecospy import EcosLib, EcosSimulation
+
+    ssp, parameter_set, step, n, ids_file, out = sys.argv[1], sys.argv[2], float(sys.argv[3]), int(sys.argv[4]), \\
+        sys.argv[5], sys.argv[6]
+    with open(ids_file) as f:
+        wanted = json.load(f)
+    ids = wanted["signals"]
+    EcosLib.set_log_level("warn")
+    sim = EcosSimulation(step_size=step, ssp_path=ssp)
+    if not sim.init(parameter_set=parameter_set):
+        sys.exit("init failed: " + EcosLib.get_last_error())
+    get = {"Real": sim.get_real, "Integer": sim.get_integer, "Boolean": sim.get_bool, "String": sim.get_string}
+    parameters = {i: get[kind](i) for i, kind in wanted["parameters"].items()}
+    rows = [[sim.get_time()] + [sim.get_real(i) for i in ids]]
+    for _ in range(n):
+        sim.step()
+        rows.append([sim.get_time()] + [sim.get_real(i) for i in ids])
+    sim.terminate()
+    with open(out, "w") as f:
+        json.dump({"ids": ids, "rows": rows, "parameters": parameters}, f)
+    sim.free()
+""")
+
+
+# -- Ecos, as a process ------------------------------------------------------------------------
+def ecos_env(tmp: Path, cli: bool) -> dict[str, str]:
+    """The environment of an Ecos process: ``libtbb.so.12`` on the library path,
+    ``MALLOC_CHECK_=3``, its own ``TMPDIR``; for the CLI, what a C host of our
+    pythonfmu FMUs needs (libpython preloaded, ``PYTHONHOME``, ``PYTHONPATH``)."""
+    env = dict(os.environ)
+    lib = str(Path(sys.prefix) / "lib")
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(p for p in (lib, env.get("LD_LIBRARY_PATH")) if p)
+    env["MALLOC_CHECK_"] = "3"
+    preload = [MALLOC_DEBUG] if MALLOC_DEBUG else []
+    if cli:
+        import site
+        preload.append(str(Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")))
+        env["PYTHONHOME"] = sys.base_prefix
+        env["PYTHONPATH"] = os.pathsep.join(site.getsitepackages())
+    if preload:
+        env["LD_PRELOAD"] = " ".join(preload + ([env["LD_PRELOAD"]] if env.get("LD_PRELOAD") else []))
+    env["TMPDIR"] = str(tmp)
+    return env
+
+
+@pytest.fixture(scope="module")
+def ecos_cli(tmp_path_factory) -> Path:
+    """An executable copy of the ``ecos`` CLI of the ecospy wheel (installed
+    without its execute bit)."""
+    import importlib.util
+    spec = importlib.util.find_spec("ecospy")  # not imported here: Ecos runs in its own processes only
+    if spec is None or not spec.submodule_search_locations:
+        pytest.skip("Ecos: pip install ecospy tbb")
+    if not (Path(sys.prefix) / "lib" / "libtbb.so.12").is_file():
+        pytest.skip("Ecos needs libtbb.so.12: pip install tbb")
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        pytest.skip("the Ecos CLI runs pythonfmu FMUs only with a shared libpython")
+    binary = Path(spec.submodule_search_locations[0]) / "binaries" / "ecos"
+    copy = tmp_path_factory.mktemp("ecos_bin") / "ecos"
+    shutil.copy(binary, copy)
+    copy.chmod(copy.stat().st_mode | stat.S_IXUSR)
+    return copy
+
+
+def _run(cmd: list[str], cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess:
+    """A process to its end, or killed after TIMEOUT_S (return code "timeout")."""
+    try:
+        return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=TIMEOUT_S)
+    except subprocess.TimeoutExpired as exc:
+        def text(b):
+            return b.decode(errors="replace") if isinstance(b, bytes) else (b or "")
+        return subprocess.CompletedProcess(cmd, "timeout", text(exc.stdout), text(exc.stderr) + "\n(killed: timeout)")
+
+
+def run_cli(ecos: Path, ssp: Path, name: str, step: float, n: int, parallel: bool, tmp: Path) -> dict:
+    """``ecos simulate`` of an archive for ``n`` steps in ``tmp``; the CSV it
+    writes (``<stem>.csv``), as header and rows of strings, and the process."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    cmd = [str(ecos), "simulate", "--path", str(ssp), "--stepSize", repr(step),
+           "--stopTime", repr((n + 0.5) * step), "--parameterSet", name, "--logLevel", "warn"]
+    if not parallel:
+        cmd.append("--noParallel")
+    t0 = time.perf_counter()
+    proc = _run(cmd, cwd=tmp, env=ecos_env(tmp, cli=True))
+    result = {"kind": "cli" if parallel else "cli-noParallel", "ssp": ssp.name, "returncode": proc.returncode,
+              "output": proc.stdout + proc.stderr, "wall_s": time.perf_counter() - t0}
+    out = tmp / f"{ssp.stem}.csv"
+    if out.is_file():
+        result["text"] = out.read_text()
+        with out.open(newline="") as f:
+            rows = list(csv.reader(f, skipinitialspace=True))
+        result["header"], result["rows"] = [h.strip() for h in rows[0]], rows[1:]
+    return result
+
+
+def run_api(ssp: Path, name: str, step: float, n: int, ids: list[str], parameters: dict[str, str],
+            tmp: Path) -> dict:
+    """The ecospy Python API runs an archive for ``n`` steps (:data:`API_RUNNER`,
+    in a subprocess): the signals ``ids`` at every step (``"time"``, ``"data"``:
+    arrays), the values of ``parameters`` (id -> SSP type) after init, and the
+    process."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    script, ids_file, out = tmp / "run_ecos.py", tmp / "ids.json", tmp / "out.json"
+    script.write_text(API_RUNNER)
+    ids_file.write_text(json.dumps({"signals": ids, "parameters": parameters}))
+    t0 = time.perf_counter()
+    proc = _run([sys.executable, str(script), str(ssp), name, repr(step), str(n), str(ids_file), str(out)],
+                cwd=tmp, env=ecos_env(tmp, cli=False))
+    result = {"kind": "api", "ssp": ssp.name, "returncode": proc.returncode, "output": proc.stdout + proc.stderr,
+              "wall_s": time.perf_counter() - t0}
+    if out.is_file():
+        data = json.loads(out.read_text())
+        rows = np.array(data["rows"], dtype=float)
+        result["time"] = rows[:, 0]
+        result["data"] = {i: rows[:, k + 1] for k, i in enumerate(data["ids"])}
+        result["parameters"] = data["parameters"]
+    return result
+
+
+# -- our side -------------------------------------------------------------------------------------
+def shortened(name: str):
+    """A shipped scenario shortened to STOP_S, every step recorded."""
+    sc = load_scenario(name, [f"stop_time_s={STOP_S}"])
+    doc = dict(sc.document)
+    doc["simulation"] = {**doc.get("simulation", {}), "record_interval_s": sc.step_s}
+    return from_document(doc, sc.path, sc.overrides)
+
+
+def ecos_identifiers(sc, names: list[str]) -> dict[str, str]:
+    """Our master's recorded signal -> the Ecos variable (``instance::variable``)
+    holding it: itself, except an output with direct feedthrough, read at an input
+    it feeds unconverted (the value Ecos transferred; module doc)."""
+    system = build_system(sc)
+    ids = {}
+    for name in names:
+        unit, var = name.split(".", 1)
+        info = system.units[unit].info
+        ident = f"{unit}::{var}"
+        if var in info.outputs and info.feedthrough.get(var):
+            targets = [c for c in system.connections if (c.source_unit, c.source_var) == (unit, var)]
+            plain = [c for c in targets if (c.factor, c.offset) == (1.0, 0.0)]
+            assert plain or not targets, f"{name}: only converted connections; compare it another way"
+            if plain:
+                ident = f"{plain[0].target_unit}::{plain[0].target_var}"
+        ids[name] = ident
+    return ids
+
+
+def bound_parameters(ssp: Path) -> dict[str, tuple[str, object]]:
+    """Every parameter binding of an archive: ``instance::name`` -> (SSP type, value)."""
+    from xml.etree import ElementTree as ET
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    out = {}
+    for comp in root.iter(f"{{{SSD_NS}}}Component"):
+        for p in comp.iter(f"{{{SSV_NS}}}Parameter"):
+            typed = next(iter(p))
+            kind, text = typed.tag.rpartition("}")[2], typed.get("value")
+            value = {"Real": float, "Integer": int, "Boolean": lambda v: v in ("true", "1"), "String": str}[kind](text)
+            out[f"{comp.get('name')}::{p.get('name')}"] = (kind, value)
+    return out
+
+
+def worst(a: np.ndarray, ref: np.ndarray) -> float:
+    """``max |a - ref| / max(1, |ref|)``."""
+    return float(np.max(np.abs(a - ref) / np.maximum(1.0, np.abs(ref))))
+
+
+class Case:
+    """One closed-loop scenario: its export, our master's matching run, and the
+    Ecos runs (filled in by the ``ecos_runs`` fixture)."""
+
+    def __init__(self, name: str, tmp: Path):
+        self.name = name
+        self.scenario = shortened(name)
+        self.step = self.scenario.step_s
+        self.n = int(round((self.scenario.stop_time_s - self.scenario.start_time_s) / self.step))
+        self.ssp = export_ssp(self.scenario, tmp / f"{name}.ssp")
+        self.parameter_set = parameter_set_name(self.scenario)
+        self.reference = run(self.scenario, algorithm="jacobi", coupling="zoh", step_s=self.step, exchange="direct")
+        assert self.reference.status == "ok", self.reference.message
+        self.ids = ecos_identifiers(self.scenario, self.reference.names)
+        self.bound = bound_parameters(self.ssp)
+        self.runs: dict[str, dict] = {}
+
+
+@pytest.fixture(scope="module")
+def ecos_runs(built_fmus, ecos_cli, tmp_path_factory) -> dict[str, Case]:
+    """Every closed-loop scenario exported, run by our master, and run by Ecos
+    three ways (Python API; CLI parallel and ``--noParallel``), WORKERS Ecos
+    processes at a time."""
+    tmp = tmp_path_factory.mktemp("ecos")
+    cases = {name: Case(name, tmp) for name in CLOSED_LOOP}
+    jobs = {}
+    with concurrent.futures.ThreadPoolExecutor(WORKERS) as pool:
+        for name, c in cases.items():
+            ids = sorted(set(c.ids.values()))
+            parameters = {i: kind for i, (kind, _) in c.bound.items()}
+            jobs[(name, "api")] = pool.submit(run_api, c.ssp, c.parameter_set, c.step, c.n, ids, parameters,
+                                              tmp / name / "api")
+            for kind, parallel in (("cli", True), ("cli-noParallel", False)):
+                jobs[(name, kind)] = pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, parallel,
+                                                 tmp / name / kind)
+        for (name, kind), job in jobs.items():
+            cases[name].runs[kind] = job.result()
+    return cases
+
+
+# -- the export ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", CLOSED_LOOP)
+def test_export_is_ssp_1_0_with_one_parameter_set_name_for_the_system(built_fmus, tmp_path, name):
+    """Every binding of the export is in a ParameterSet named after the scenario,
+    and the archive validates against the normative SSP 1.0 schema (fmpy)."""
+    from xml.etree import ElementTree as ET
+    from fmpy.ssp.ssd import read_ssd  # validates against the SSP 1.0 schema
+    sc = load_scenario(name, [f"stop_time_s={STOP_S}"])
+    path = export_ssp(sc, tmp_path / f"{name}.ssp")
+    read_ssd(str(path))
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    sets = list(root.iter(f"{{{SSV_NS}}}ParameterSet"))
+    assert {s.get("name") for s in sets} == {sc.name} == {parameter_set_name(sc)}
+    assert len(sets) == len(sc.units) + len(sc.signals)  # every unit and generator has parameters
+
+
+# -- Ecos --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", CLOSED_LOOP)
+def test_ecos_python_api_runs_the_export_as_our_master_direct_exchange(ecos_runs, name):
+    """The Python API (parallel stepping) gives our master's run (jacobi, zoh,
+    direct exchange, same step) on every recorded signal; every parameter binding
+    of the archive was applied (read back after init)."""
+    c = ecos_runs[name]
+    api, ref = c.runs["api"], c.reference
+    assert "data" in api, api["output"][-3000:]
+    assert len(c.bound) > len(c.scenario.units)
+    assert api["parameters"] == {i: value for i, (_, value) in c.bound.items()}
+    assert api["time"].shape == ref.time.shape and np.max(np.abs(api["time"] - ref.time)) <= 1e-9
+    diffs = {n: worst(api["data"][c.ids[n]], ref[n]) for n in ref.names}
+    print(f"\n{name}: Ecos Python API vs master (jacobi, zoh, direct), max |d|/max(1,|ref|) "
+          f"{max(diffs.values()):.2e} over {len(diffs)} signals, {ref.time.size} samples")
+    assert max(diffs.values()) <= RTOL, {n: d for n, d in diffs.items() if d > RTOL}
+
+
+@pytest.mark.parametrize("name", CLOSED_LOOP)
+def test_ecos_cli_parallel_and_single_threaded_give_the_python_api_run(ecos_runs, name):
+    """``ecos simulate --parameterSet NAME`` with parallel stepping and with
+    ``--noParallel`` write the same CSV, and every compared signal in it is the
+    Python API's value printed with six decimals (``std::to_string``), digit for
+    digit."""
+    c = ecos_runs[name]
+    par, single, api = c.runs["cli"], c.runs["cli-noParallel"], c.runs["api"]
+    for r in (par, single):
+        assert "rows" in r, r["output"][-3000:]
+    assert par["text"] == single["text"]
+    assert "data" in api
+    assert len(par["rows"]) == c.n + 1
+    header = par["header"]
+    mismatched = {}
+    for ident in sorted(set(c.ids.values())):
+        col = header.index(f"{ident}[REAL]")
+        printed = [row[col] for row in par["rows"]]
+        expected = [f"{v:f}" for v in api["data"][ident]]
+        if printed != expected:
+            k = next(i for i, (a, b) in enumerate(zip(printed, expected)) if a != b)
+            mismatched[ident] = (k, printed[k], expected[k])
+    assert not mismatched, mismatched
+    # the CLI's values are also our master's, to its printed resolution
+    for n in c.reference.names:
+        col = header.index(f"{c.ids[n]}[REAL]")
+        values = np.array([float(row[col]) for row in par["rows"]])
+        assert np.max(np.abs(values - c.reference[n])) <= 5e-7 + RTOL * np.max(np.maximum(1, np.abs(c.reference[n])))
+
+
+def test_ecos_leaves_cleanly_under_malloc_check(ecos_runs, ecos_cli, tmp_path):
+    """Every Ecos process, CLI and Python API, exits with return code 0 under
+    ``MALLOC_CHECK_=3``: the runs of every scenario above, and as many more short
+    runs of the depth change, alternating the three ways, as make at least
+    MIN_HEAP_RUNS."""
+    runs = [(f"{name} {kind}", r) for name, c in ecos_runs.items() for kind, r in c.runs.items()]
+    extra = -(-max(0, MIN_HEAP_RUNS - len(runs)) // 3) * 3  # as many of each way
+    c = ecos_runs["depth_change"]
+    ids = sorted(set(c.ids.values()))
+    with concurrent.futures.ThreadPoolExecutor(WORKERS) as pool:
+        jobs = []
+        for k in range(extra):
+            way, where = k % 3, tmp_path / f"run{k}"
+            if way == 0:
+                jobs.append(pool.submit(run_api, c.ssp, c.parameter_set, c.step, c.n, ids, {}, where))
+            else:
+                jobs.append(pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, way == 1, where))
+        runs += [(f"depth_change {j.result()['kind']} (extra {k})", j.result()) for k, j in enumerate(jobs)]
+    failed = [(what, r["returncode"], "results written" if "data" in r or "rows" in r else "no results",
+               r["output"].strip().splitlines()[-3:]) for what, r in runs if r["returncode"] != 0]
+    by_kind = {}
+    for _, r in runs:
+        by_kind.setdefault(r["kind"], [0, 0])
+        by_kind[r["kind"]][0] += 1
+        by_kind[r["kind"]][1] += r["returncode"] != 0
+    print(f"\nEcos runs under MALLOC_CHECK_=3: {len(runs)} ({np.mean([r['wall_s'] for _, r in runs]):.1f} s each), "
+          f"not exiting 0: {len(failed)} ({', '.join(f'{k}: {bad}/{n}' for k, (n, bad) in sorted(by_kind.items()))})")
+    for what, code, written, tail in failed:
+        print(f"  {what}: return code {code}, {written}: {' | '.join(tail)}")
+    assert len(runs) >= MIN_HEAP_RUNS
+    assert not failed, f"{len(failed)} of {len(runs)} Ecos runs did not exit with 0: {failed}"
