@@ -78,12 +78,28 @@ def _import_subpilot():
     return subpilot
 
 
-def _native_builder():
-    """fmus/native/build_native.py, loaded as a module (fmus/native is no package)."""
-    spec = importlib.util.spec_from_file_location("subpilot_build_native", FMU_SOURCES / "native" / "build_native.py")
+def _load_by_path(name: str, path: Path):
+    """A build helper under fmus/ (no package there), loaded as a module."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def _native_builder():
+    """fmus/native/build_native.py."""
+    return _load_by_path("subpilot_build_native", FMU_SOURCES / "native" / "build_native.py")
+
+
+def _export_builder():
+    """fmus/export/build_export.py: the FMUs' own FMI export library (pyfmi2.c)."""
+    return _load_by_path("subpilot_build_export", FMU_SOURCES / "export" / "build_export.py")
+
+
+EXPORT_DIR = ROOT / "build" / "export"
 
 
 def build_native_fmu(name: str) -> Path:
@@ -114,6 +130,9 @@ def digest_of(name: str) -> str:
     h.update(subpilot.build_stamp().encode())
     h.update(Path(__file__).read_bytes())
     h.update(pythonfmu.__version__.encode())
+    export = _export_builder()
+    h.update(export.source_digest().encode())
+    h.update(export.python_settings().encode())
     return h.hexdigest()
 
 
@@ -181,6 +200,12 @@ def build_python_fmu(name: str) -> Path:
             canGetAndSetFMUstate=True, canSerializeFMUstate=True,
             canHandleVariableCommunicationStepSize=True,
         )
+    export = _export_builder()
+    try:
+        export.install_into(partial, name, export.build_library(EXPORT_DIR))
+    except export.ExportBuildError as exc:
+        partial.unlink(missing_ok=True)
+        raise BuildError(str(exc)) from None
     os.replace(partial, dest)  # a reader (a running sweep) never sees half an FMU
     return dest
 

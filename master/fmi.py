@@ -71,7 +71,8 @@ _LOGS: dict[bytes, list[str]] = {}
 
 def _logger(env, instance_name, status, category, message):  # C callback
     try:
-        text = message.decode("utf-8", "replace") if message else ""
+        # the message is a printf format with no arguments (FMI 2.0, 2.1.5): '%%' is '%'
+        text = message.decode("utf-8", "replace").replace("%%", "%") if message else ""
         label = STATUS_LABELS[status] if 0 <= status < len(STATUS_LABELS) else str(status)
         with _LOG_LOCK:
             _LOGS.setdefault(instance_name or b"", []).append(f"[{label}] {text}")

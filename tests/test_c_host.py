@@ -1,9 +1,13 @@
 """A host that is not Python: ``tests/c_host/fmu_host.c`` drives our FMUs through dlopen.
 
 The test compiles the host with the system compiler, runs it on the native
-``PlaneActuatorNative`` and on pythonfmu's ``PlaneActuator`` (whose embedded
-interpreter needs libpython preloaded, ``PYTHONHOME`` and ``PYTHONPATH``: see
-:func:`pythonfmu_environment`), and compares its CSV with the same run through fmpy.
+``PlaneActuatorNative`` and on the Python FMUs, and compares its CSV with the same
+run through fmpy.  The Python FMUs' export library (``fmus/export/pyfmi2.c``) finds
+the libpython that built them, so the host runs them in a clean environment (no
+``LD_PRELOAD``, ``PYTHONHOME`` or ``PYTHONPATH``); the old way, libpython preloaded
+(:func:`pythonfmu_environment`), still works.  The host returns from ``main`` as
+real hosts do, with the library loaded or after ``dlclose``: every FMU of the build,
+stepped, under ``MALLOC_CHECK_=3``, three times each way, must exit with 0.
 """
 from __future__ import annotations
 
@@ -19,6 +23,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from malloc_check import AS_A_SHELL, malloc_check_env
 from test_native_actuator import free_instance, load_build_native, native_fmu  # noqa: F401  (fixture)
 
 HOST_SOURCE = Path(__file__).resolve().parent / "c_host" / "fmu_host.c"
@@ -85,6 +90,7 @@ def host_command(host: Path, fmu: Path, workdir: Path, csv: Path, settings: list
 def run_host(host: Path, fmu: Path, workdir: Path, env: dict[str, str]) -> np.ndarray:
     csv = workdir / f"{fmu.stem}.csv"
     cmd = host_command(host, fmu, workdir, csv, SETTINGS)
+    env = malloc_check_env(env)
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 0, f"fmu_host failed ({proc.returncode}):\n{proc.stderr}"
     header = csv.read_text().splitlines()[0]
@@ -176,3 +182,58 @@ def test_a_host_without_numpy_gets_an_fmi_error_naming_the_package(fmu_host, bui
     assert proc.returncode == 3, proc.stderr  # a failed FMI call, not a crash (a signal gives < 0)
     assert "needs the Python package 'numpy'" in proc.stderr, proc.stderr
     assert "returned status" in proc.stderr
+
+
+# -- every FMU, both exits, repeated ----------------------------------------------------
+def _drive_settings(fmu: Path) -> tuple[list[str], list[int]]:
+    """The host's settings for the stepped input of tests/test_fmpy_cli.py's DRIVES."""
+    from test_fmpy_cli import DRIVES, STEP_AT_S
+    md = read_model_description(str(fmu))
+    by_name = {v.name: v.valueReference for v in md.modelVariables}
+    base, stepped, after = DRIVES[fmu.stem]
+    settings = [f"r:{by_name[n]}={v!r}" for n, v in base.items()]
+    if stepped is not None:
+        settings.append(f"r:{by_name[stepped]}={after!r}@{STEP_AT_S!r}")
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    return settings, outputs
+
+
+def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float) -> subprocess.CompletedProcess:
+    settings, outputs = _drive_settings(fmu)
+    md = read_model_description(str(fmu))
+    unzipped = Path(extract(str(fmu), unzipdir=str(workdir / fmu.stem)))
+    binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    cmd = [str(host), str(binary), md.guid, (unzipped / "resources").as_uri(), "0.0", repr(stop), "0.01",
+           str(workdir / "out.csv"), ",".join(map(str, outputs)), *settings]
+    env = dict(malloc_check_env(clean_environment()), FMU_HOST_EXIT=exit_mode)
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, **AS_A_SHELL)
+
+
+def _all_models() -> list[str]:
+    from test_fmpy_cli import DRIVES
+    return list(DRIVES)
+
+
+@pytest.mark.hosts
+@pytest.mark.parametrize("model", _all_models())
+def test_c_host_runs_every_fmu_and_exits_normally(model, fmu_host, built_fmus, tmp_path):
+    """No environment, main returns (with and without dlclose), three times each;
+    the results equal master.fmi driving the same FMU (tests/test_fmpy_cli.py)."""
+    from test_fmpy_cli import STOP_S, our_fmi_layer
+    from concurrent.futures import ThreadPoolExecutor
+
+    fmu = built_fmus / f"{model}.fmu"
+    jobs = [(mode, i) for mode in ("return", "dlclose") for i in range(3)]
+    for mode, i in jobs:
+        (tmp_path / f"{mode}{i}").mkdir()
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        procs = list(pool.map(lambda j: _host_run(fmu_host, fmu, tmp_path / f"{j[0]}{j[1]}", j[0], STOP_S), jobs))
+    codes = {f"{m}{i}": p.returncode for (m, i), p in zip(jobs, procs)}
+    assert all(c == 0 for c in codes.values()), (
+        f"fmu_host {model}: exit codes {codes} (-6 = SIGABRT): "
+        + next((p.stderr[-2000:] for p in procs if p.returncode), ""))
+    _, ours = our_fmi_layer(fmu)
+    for mode, i in jobs:
+        theirs = np.loadtxt(tmp_path / f"{mode}{i}" / "out.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert theirs.shape == ours.shape
+        assert np.all(np.abs(theirs - ours) <= 1e-9 * np.maximum(1.0, np.abs(ours))), model

@@ -122,7 +122,7 @@ def test_each_fmu_has_a_distinct_script_module(built_fmus):
         assert module not in modules
         modules.add(module)
         # nothing at the top of resources may shadow another FMU's script
-        assert top - {f"{module}.py"} <= {"subpilot", "pythonfmu", "slavemodule.txt", "subpilot_build_stamp.txt"}
+        assert top - {f"{module}.py"} <= {"subpilot", "pythonfmu", "slavemodule.txt", "subpilot_build_stamp.txt", "pyfmi2_python.txt"}
 
 
 def test_all_fmus_bundle_identical_stamped_copies_of_the_model_package(built_fmus):
@@ -222,7 +222,8 @@ def test_invalid_parameter_is_logged_and_refuses_to_step(built_fmus, capsys):
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.setReal([vars_["time_constant_s"].valueReference], [-1.0])
-    slave.exitInitializationMode()
+    with pytest.raises(FMICallException, match="error"):  # the call that finds it fails
+        slave.exitInitializationMode()
     assert math.isnan(slave.getReal([vars_["angle_deg"].valueReference])[0])
     with pytest.raises(FMICallException, match="discard"):
         slave.doStep(0.0, 0.01)
@@ -235,7 +236,8 @@ def test_non_finite_input_is_refused_and_logged(built_fmus, capsys):
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
-    slave.setReal([vars_["command_deg"].valueReference], [float("nan")])
+    with pytest.raises(FMICallException, match="error"):  # refused: the call fails
+        slave.setReal([vars_["command_deg"].valueReference], [float("nan")])
     with pytest.raises(FMICallException, match="discard"):
         slave.doStep(0.0, 0.01)
     log = capsys.readouterr().out

@@ -17,12 +17,13 @@
  *
  * The FMI functions are resolved with dlsym by their standard names (no prefix).
  * Messages of the FMU's logger go to stderr; FMU_HOST_LOGGING=1 instantiates with
- * loggingOn (needed to see a pythonfmu FMU's error messages).  Exit status: 0 on success, 1 on a
- * usage error, 2 if the binary cannot be loaded, 3 if an FMI call fails (> fmi2Warning).
+ * loggingOn (debug messages too).  Exit status: 0 on success, 1 on a usage error,
+ * 2 if the binary cannot be loaded, 3 if an FMI call fails (> fmi2Warning).
+ * FMU_HOST_EXIT=dlclose unloads the library before main returns.
  *
- * A pythonfmu FMU embeds a Python interpreter and does not link libpython: run
- * this host with LD_PRELOAD=libpython3.x.so.1.0, PYTHONHOME and PYTHONPATH set
- * (see the README); and see the end of main for why the host leaves with _exit.
+ * The project's Python FMUs embed a Python interpreter: their export library
+ * (fmus/export/pyfmi2.c) finds the libpython that built them, so this host needs
+ * no environment for them; LD_PRELOAD, PYTHONHOME and PYTHONPATH still work.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
@@ -31,7 +32,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #include "fmi2Functions.h"
 
@@ -210,11 +210,13 @@ int main(int argc, char **argv) {
     fmi.freeInstance(c);
     free(values);
     free(settings);
-    /* Leave with _exit, skipping the exit handlers and library destructors: pythonfmu
-     * 0.7.0 finalizes its interpreter in a destructor that reads a C++ static the
-     * exit handlers have already destroyed, which corrupts the heap and aborts the
-     * process once scipy is loaded ("free(): corrupted unsorted chunks").  Every FMI
-     * instance is freed and the CSV closed by now; no dlclose for the same reason. */
-    fflush(NULL);
-    _exit(ok ? 0 : 3);
+    /* Leave as real hosts do: FMU_HOST_EXIT=dlclose unloads the library first (as fmpy
+     * and libcosim do), otherwise the library stays loaded; either way main returns
+     * and the exit handlers and library destructors run. */
+    const char *mode = getenv("FMU_HOST_EXIT");
+    if (mode && strcmp(mode, "dlclose") == 0 && dlclose(lib) != 0) {
+        fprintf(stderr, "fmu_host: dlclose failed: %s\n", dlerror());
+        return 3;
+    }
+    return ok ? 0 : 3;
 }
