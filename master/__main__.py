@@ -1,13 +1,10 @@
-"""``python -m master``.  Leaves through ``os._exit`` after flushing: at normal
-interpreter exit, the static destructors of pythonfmu 0.7.0's library (run by
-the dynamic loader after Python has finalized) corrupt the heap and abort the
-process nondeterministically, turning a successful run into a crash."""
-import os
+"""``python -m master``: the command line (:mod:`master.cli`).
+
+The process exits normally: the FMUs' export library (``fmus/export/pyfmi2.c``)
+leaves nothing to tear down at exit (pythonfmu 0.7.0's own binary did, and made
+this module leave through ``os._exit``)."""
 import sys
 
 from master.cli import main
 
-code = main()
-sys.stdout.flush()
-sys.stderr.flush()
-os._exit(code)
+sys.exit(main())

@@ -264,7 +264,7 @@ def _libcosim_child(ssp: str, stop_time_s: float, step_s: float) -> None:
     except Exception as exc:  # reported, not raised: the parent prints null
         out = {"ok": False, "error": f"{type(exc).__name__}: {exc}"}
     print(json.dumps(out), flush=True)
-    os._exit(0)  # libcosim unloads FMU libraries at exit; pythonfmu ones cannot survive it
+    sys.stdout.flush()
 
 
 def fresh_process_wall_s(backend: str, stop_time_s: float | None) -> float | None:
@@ -277,7 +277,7 @@ def fresh_process_wall_s(backend: str, stop_time_s: float | None) -> float | Non
             "from master.execution import run; from master.scenario import load_scenario; "
             "sc = load_scenario(sys.argv[1], sys.argv[2:]); r = run(sc); "
             "print(json.dumps({'ok': r.status == 'ok', 'wall_s': time.perf_counter() - t0, "
-            "'backend': __import__('subpilot.compiled').compiled.backend()}), flush=True); os._exit(0)")
+            "'backend': __import__('subpilot.compiled').compiled.backend()}), flush=True)")
     args = [SCENARIO] + ([] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
     env = dict(os.environ, SUBPILOT_BACKEND=backend)
     try:

@@ -165,13 +165,9 @@ def thesis_suite(groups: Iterable[str] | None = None) -> list[RunSpec]:
 
 # -- one run, in a worker process ------------------------------------------------------------
 def _worker_init(fmu_dir: str | None = None) -> None:
-    """Point the worker at the suite's FMU snapshot (``$SUBPILOT_FMU_DIR``), and
-    leave it through ``os._exit``: pythonfmu 0.7.0's library destructors can abort
-    a process at normal interpreter exit (see ``master/__main__.py``)."""
+    """Point the worker at the suite's FMU snapshot (``$SUBPILOT_FMU_DIR``)."""
     if fmu_dir is not None:
         os.environ["SUBPILOT_FMU_DIR"] = fmu_dir
-    import atexit
-    atexit.register(os._exit, 0)
     import matplotlib
     matplotlib.use("Agg")
 

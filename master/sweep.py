@@ -296,27 +296,6 @@ def check_keys(scenario, keys: Iterable[str]) -> None:
 # -- the worker side -----------------------------------------------------------------------
 #: pythonfmu: one embedded interpreter per process, so one run at a time per process
 _RUN_LOCK = threading.Lock()
-_EXIT_HOOKED = False
-
-
-def _leave_without_finalizing() -> None:
-    """A worker process that has loaded pythonfmu FMUs leaves through ``os._exit``:
-    its library's destructors, run after the interpreter finalizes, can corrupt
-    the heap and abort the process (see master/__main__.py)."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
-
-
-def _hook_exit() -> None:
-    """In a worker process (a child: not a script's own main process, whose exit
-    code must stay its own), leave without finalizing."""
-    global _EXIT_HOOKED
-    import multiprocessing
-    if not _EXIT_HOOKED and multiprocessing.parent_process() is not None:
-        import atexit
-        atexit.register(_leave_without_finalizing)  # runs first (last registered)
-        _EXIT_HOOKED = True
 
 
 def _one_line(text: str) -> str:
@@ -340,7 +319,6 @@ def run_point(document: Mapping[str, Any], path: str | None, parameters: Mapping
     from master.scenario import from_document
     with _RUN_LOCK:
         wall0 = time.perf_counter()
-        _hook_exit()
         if shipped_fmus:
             from distributed import get_worker
             os.environ["SUBPILOT_FMU_DIR"] = get_worker().local_directory

@@ -29,19 +29,3 @@ def built_fmus(build_module) -> Path:
     """``build/fmus`` with every FMU up to date (``python build.py`` if needed)."""
     build_module.build(quiet=True)
     return build_module.OUT_DIR
-
-
-def pytest_sessionfinish(session, exitstatus):
-    """Leave through ``os._exit`` once pytest is done: at normal interpreter exit,
-    pythonfmu 0.7.0's library destructors (run after Python has finalized) can
-    corrupt the heap and abort a process whose tests all passed (see
-    master/__main__.py).  The exit status is pytest's own (5 when no test ran)."""
-    import atexit
-    import os
-
-    def _leave(status=int(exitstatus)):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
-
-    atexit.register(_leave)

@@ -896,4 +896,3 @@ if __name__ == "__main__":
             print(f"{case.id:32s} exit {results[case.id][0]}", file=sys.__stderr__)
         TABLE.write_text(write_table(results, work), encoding="utf-8")
     sys.stdout.flush()
-    os._exit(0)  # pythonfmu at interpreter exit: see master/__main__.py
