@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Package every FMU of the project into ``build/fmus/<Name>.fmu``.
 
-The pythonfmu FMUs (plant, linear plant, compensators, actuator) and the native C
-actuator ``PlaneActuatorNative`` (compiled with the system compiler, no Python at
-run time), which can replace ``PlaneActuator`` in any scenario.
+The Python FMUs (plant, linear plant, compensators, actuators, signal generator:
+pythonfmu writes them, their binary is the project's own export library,
+``fmus/export/pyfmi2.c``) and the native C actuator ``PlaneActuatorNative``
+(compiled with the system compiler, no Python at run time), which can replace
+``PlaneActuator`` in any scenario.
 
     python build.py            # build what changed
     python build.py --force    # rebuild everything
@@ -170,10 +172,12 @@ table{{border-collapse:collapse}}pre{{white-space:pre-wrap}}</style></head>
 Naval Postgraduate School, Monterey, 1976; coefficients and their status in <code>subpilot/coefficients.toml</code>
 inside this FMU's resources. Built by the subpilot project (model package {html.escape(_import_subpilot().build_stamp())}).</p>
 <h2>Running it</h2>
-<p>This is a pythonfmu FMU: the host needs a Python 3 interpreter with numpy and scipy. Inside a Python
-process (fmpy, libcosimpy) it works as is; a C host must preload libpython
-(<code>LD_PRELOAD=libpython3.x.so.1.0</code>) and set <code>PYTHONHOME</code> and <code>PYTHONPATH</code>
-(the site-packages with numpy and scipy).</p>
+<p>This FMU runs Python model code (its script and classes are pythonfmu's; its binary is the subpilot
+project's own export library, <code>pyfmi2.c</code>). Inside a Python process (fmpy, libcosimpy, ecospy) it
+uses that interpreter, which needs numpy and scipy. In any other host it loads the Python that built it,
+named in <code>resources/pyfmi2_python.txt</code> (<code>PYFMI2_LIBPYTHON</code> names another): no
+<code>LD_PRELOAD</code>, <code>PYTHONHOME</code> or <code>PYTHONPATH</code> is needed. The host may
+unload it and exit as it likes.</p>
 </body></html>
 """
 

@@ -5,8 +5,9 @@
 
 For each folder of built FMUs (e.g. ``build/fmus`` and that of an earlier commit,
 built in a ``git worktree``), every FMU runs ``--runs`` times (default 10) in each
-host, under ``MALLOC_CHECK_=3`` with glibc's debug allocator preloaded (it aborts at
-the first heap corruption it sees; ``tests/malloc_check.py``):
+host, started as a shell starts it, in the environment as it is (``--malloc-check``:
+under ``MALLOC_CHECK_=3`` with glibc's debug allocator preloaded, which aborts at the
+first heap corruption it sees; ``tests/malloc_check.py``):
 
 * ``fmpy``: ``fmpy simulate FMU --stop-time 20`` (fmpy unloads the library, then the
   process exits normally);
@@ -45,8 +46,15 @@ def compile_host(workdir: Path) -> Path:
     return exe
 
 
+CHECK = {"on": False}
+
+
+def base_env() -> dict[str, str]:
+    return malloc_check_env() if CHECK["on"] else dict(os.environ)
+
+
 def python_env() -> dict[str, str]:
-    env = malloc_check_env()
+    env = base_env()
     lib = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
     env.update(LD_PRELOAD=" ".join(p for p in (env.get("LD_PRELOAD"), str(lib)) if p), PYTHONHOME=sys.base_prefix,
                PYTHONPATH=os.pathsep.join(site.getsitepackages()))
@@ -57,7 +65,7 @@ def fmpy_run(fmu: Path, workdir: Path) -> int:
     fmpy_cmd = Path(sys.executable).with_name("fmpy")
     proc = subprocess.run([str(fmpy_cmd), "simulate", str(fmu), "--stop-time", "20",
                            "--output-file", str(workdir / "out.csv")],
-                          capture_output=True, env=malloc_check_env(), cwd=workdir, **AS_A_SHELL)
+                          capture_output=True, env=base_env(), cwd=workdir, **AS_A_SHELL)
     return proc.returncode
 
 
@@ -78,7 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("folders", nargs="+", type=Path)
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--only", help="comma-separated FMU names")
+    parser.add_argument("--malloc-check", action="store_true",
+                        help="MALLOC_CHECK_=3 with glibc's debug allocator preloaded (default: as a user runs)")
     args = parser.parse_args(argv)
+    CHECK["on"] = args.malloc_check
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         host = compile_host(tmp)

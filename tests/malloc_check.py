@@ -12,6 +12,11 @@ _CANDIDATES = ("/lib/x86_64-linux-gnu/libc_malloc_debug.so.0", "/usr/lib/x86_64-
 MALLOC_DEBUG = next((p for p in _CANDIDATES if Path(p).exists()), None)
 
 
+#: Both ways of running matter: the debug allocator lays the heap out differently,
+#: and pythonfmu 0.7.0's write into freed memory at exit aborted C hosts 7 and 10
+#: times in 10 as a user runs them, and 0 in 10 under the debug allocator
+#: (benchmarks/host_exit_counts.py).  So the exit tests alternate the two
+#: (:func:`exit_env`).
 #: how a shell starts a command (inherited descriptors and signal dispositions): the
 #: heap layout at exit depends on it, and with subprocess's defaults the corruption
 #: of pythonfmu 0.7.0's binary aborted far less often (0 in 12 against 4 in 6)
@@ -25,3 +30,9 @@ def malloc_check_env(env: dict[str, str] | None = None) -> dict[str, str]:
     if MALLOC_DEBUG:
         out["LD_PRELOAD"] = " ".join(p for p in (MALLOC_DEBUG, out.get("LD_PRELOAD", "")) if p)
     return out
+
+
+def exit_env(i: int, env: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of the ``i``-th repetition of an exit test: glibc's heap checks
+    on even ``i``, the environment as a user has it on odd ``i``."""
+    return malloc_check_env(env) if i % 2 == 0 else dict(os.environ if env is None else env)

@@ -7,7 +7,8 @@ the libpython that built them, so the host runs them in a clean environment (no
 ``LD_PRELOAD``, ``PYTHONHOME`` or ``PYTHONPATH``); the old way, libpython preloaded
 (:func:`pythonfmu_environment`), still works.  The host returns from ``main`` as
 real hosts do, with the library loaded or after ``dlclose``: every FMU of the build,
-stepped, under ``MALLOC_CHECK_=3``, three times each way, must exit with 0.
+stepped, three times each way (under ``MALLOC_CHECK_=3`` with glibc's debug allocator,
+and as a user runs it: ``tests/malloc_check.py``), must exit with 0.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from malloc_check import AS_A_SHELL, malloc_check_env
+from malloc_check import AS_A_SHELL, exit_env, malloc_check_env
 from test_native_actuator import free_instance, load_build_native, native_fmu  # noqa: F401  (fixture)
 
 HOST_SOURCE = Path(__file__).resolve().parent / "c_host" / "fmu_host.c"
@@ -198,14 +199,14 @@ def _drive_settings(fmu: Path) -> tuple[list[str], list[int]]:
     return settings, outputs
 
 
-def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float) -> subprocess.CompletedProcess:
+def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float, i: int) -> subprocess.CompletedProcess:
     settings, outputs = _drive_settings(fmu)
     md = read_model_description(str(fmu))
     unzipped = Path(extract(str(fmu), unzipdir=str(workdir / fmu.stem)))
     binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     cmd = [str(host), str(binary), md.guid, (unzipped / "resources").as_uri(), "0.0", repr(stop), "0.01",
            str(workdir / "out.csv"), ",".join(map(str, outputs)), *settings]
-    env = dict(malloc_check_env(clean_environment()), FMU_HOST_EXIT=exit_mode)
+    env = dict(exit_env(i, clean_environment()), FMU_HOST_EXIT=exit_mode)
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, **AS_A_SHELL)
 
 
@@ -227,7 +228,8 @@ def test_c_host_runs_every_fmu_and_exits_normally(model, fmu_host, built_fmus, t
     for mode, i in jobs:
         (tmp_path / f"{mode}{i}").mkdir()
     with ThreadPoolExecutor(max_workers=2) as pool:
-        procs = list(pool.map(lambda j: _host_run(fmu_host, fmu, tmp_path / f"{j[0]}{j[1]}", j[0], STOP_S), jobs))
+        procs = list(pool.map(lambda j: _host_run(fmu_host, fmu, tmp_path / f"{j[0]}{j[1]}", j[0], STOP_S, j[1]),
+                              jobs))
     codes = {f"{m}{i}": p.returncode for (m, i), p in zip(jobs, procs)}
     assert all(c == 0 for c in codes.values()), (
         f"fmu_host {model}: exit codes {codes} (-6 = SIGABRT): "

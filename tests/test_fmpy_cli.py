@@ -4,8 +4,9 @@ library (``dlclose``) before the process exits normally.
 Each FMU gets a stepped input (or, with no inputs, its parameters' defaults) and
 its outputs are compared with the same calls made through our own FMI layer
 (:mod:`master.fmi`) in this process.  The process must exit with status 0 every
-time, under ``MALLOC_CHECK_=3`` with glibc's debug allocator preloaded (it aborts at
-the first heap corruption it sees: ``tests/malloc_check.py``): with pythonfmu 0.7.0's binary, ``SubmarinePlant`` aborted at exit in 7 of 8
+time, every other run under ``MALLOC_CHECK_=3`` with glibc's debug allocator preloaded
+(it aborts at the first heap corruption it sees), the others as a user runs it
+(``tests/malloc_check.py``: the two lay the heap out differently): with pythonfmu 0.7.0's binary, ``SubmarinePlant`` aborted at exit in 7 of 8
 runs ("corrupted double-linked list"); the FMUs now carry the project's own export
 library (``fmus/export/pyfmi2.c``).  Heap corruption is intermittent, so the runs
 repeat: the plant 20 times, every other FMU 3 times.
@@ -23,7 +24,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from malloc_check import AS_A_SHELL, malloc_check_env
+from malloc_check import AS_A_SHELL, exit_env
 from master.fmi import Fmu2Slave, real_array, vr_array
 
 pytestmark = pytest.mark.hosts
@@ -73,7 +74,8 @@ def _write_input(path: Path, model: str) -> None:
         w.writerow([STOP_S, *later])
 
 
-def fmpy_cli(fmu: Path, workdir: Path, extra: list[str] = ()) -> subprocess.CompletedProcess:
+def fmpy_cli(fmu: Path, workdir: Path, extra: list[str] = (), i: int = 0) -> subprocess.CompletedProcess:
+    """``fmpy simulate`` in ``workdir``; the ``i``-th repetition's environment (:func:`exit_env`)."""
     model = fmu.stem
     out = workdir / f"{model}.out.csv"
     cmd = [*FMPY, "simulate", str(fmu), "--stop-time", repr(STOP_S),
@@ -82,7 +84,7 @@ def fmpy_cli(fmu: Path, workdir: Path, extra: list[str] = ()) -> subprocess.Comp
         inp = workdir / f"{model}.in.csv"
         _write_input(inp, model)
         cmd += ["--input-file", str(inp)]
-    env = malloc_check_env()
+    env = exit_env(i)
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, cwd=workdir, **AS_A_SHELL)
 
 
@@ -133,7 +135,7 @@ def test_fmpy_simulate_exits_cleanly_every_time_and_agrees(model, built_fmus, tm
     for d in dirs:
         d.mkdir()
     with ThreadPoolExecutor(max_workers=2) as pool:
-        procs = list(pool.map(lambda d: fmpy_cli(fmu, d), dirs))
+        procs = list(pool.map(lambda i: fmpy_cli(fmu, dirs[i], (), i), range(repeats)))
     codes = [p.returncode for p in procs]
     assert codes == [0] * repeats, (
         f"fmpy simulate {model}.fmu exit codes {codes} (134 = SIGABRT): "
