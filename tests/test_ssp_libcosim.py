@@ -56,12 +56,14 @@ import math
 import subprocess
 import sys
 import textwrap
+import tomllib
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
+from malloc_check import AS_A_SHELL, exit_env
 
 from master import cli
 from master.algorithm import Bus
@@ -80,7 +82,7 @@ NS = {"ssd": SSD_NS, "ssc": SSC_NS}
 
 #: run in a subprocess: libcosim loads the archive and records every real output
 #: of every unit at every step (pythonfmu FMUs run in that process's interpreter;
-#: it leaves through os._exit, as pythonfmu 0.7.0 can crash at normal exit)
+#: it leaves normally: its return code is part of the test)
 LIBCOSIM_RUNNER = textwrap.dedent("""
     import json, os, sys
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
@@ -111,8 +113,6 @@ LIBCOSIM_RUNNER = textwrap.dedent("""
         result["time"] = [x * 1e-9 for x in list(t0) + list(times)]
     with open(out, "w") as f:
         json.dump(result, f)
-    sys.stdout.flush(); sys.stderr.flush()
-    os._exit(0)
 """)
 
 
@@ -210,14 +210,14 @@ def depth_change_ssp(built_fmus, tmp_path_factory) -> Path:
     return out
 
 
-def run_libcosim(ssp: Path, tmp: Path) -> dict:
-    """libcosim runs an archive for STOP_S at STEP_S in a subprocess:
-    ``{"time": array, "data": {"unit.output": array}}`` at every step."""
+def run_libcosim(ssp: Path, tmp: Path, stop_s: float = STOP_S, env: dict[str, str] | None = None) -> dict:
+    """libcosim runs an archive for ``stop_s`` at STEP_S in a subprocess, which must
+    exit with 0: ``{"time": array, "data": {"unit.output": array}}`` at every step."""
     pytest.importorskip("libcosimpy")
     script, out = tmp / "run_libcosim.py", tmp / f"{ssp.stem}.json"
     script.write_text(LIBCOSIM_RUNNER)
-    proc = subprocess.run([sys.executable, str(script), str(ssp), str(STOP_S), str(STEP_S), str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, str(script), str(ssp), str(stop_s), str(STEP_S), str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300, env=env, **AS_A_SHELL)
     assert proc.returncode == 0 and out.is_file(), proc.stdout + proc.stderr
     result = json.loads(out.read_text())
     assert result["ok"], proc.stderr
@@ -584,3 +584,33 @@ def test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough(built_f
     print(f"\nforced planes, libcosim vs master (jacobi, zoh, direct): max |d| / max(1, |ref|) "
           f"{max(pointwise.values()):.2e}")
     assert max(pointwise.values()) <= 1e-9, pointwise
+
+
+CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
+                     if "compensator" in tomllib.loads(p.read_text(encoding="utf-8")).get("units", {}))
+SHORT_S = 5.0   #: each closed-loop scenario in libcosim: long enough to step every unit through the order
+
+
+@pytest.mark.hosts
+@pytest.mark.parametrize("name", CLOSED_LOOP)
+def test_libcosim_runs_every_closed_loop_export_and_exits_normally(name, built_fmus, tmp_path):
+    """Every shipped closed-loop scenario, exported and run by libcosim in a process
+    that exits normally (twice: once under glibc's heap checks, once as a user runs
+    it), equals our master's Jacobi, zero-order-hold, direct-exchange run to
+    |d| <= 1e-9 max(1, |ref|)."""
+    ssp = tmp_path / f"{name}.ssp"
+    assert cli.main(["export-ssp", name, "--set", f"stop_time_s={SHORT_S}", "--out", str(ssp)]) == 0
+    sc = load_scenario(name, [f"stop_time_s={SHORT_S}"])
+    doc = dict(sc.document)
+    doc["simulation"] = {**doc.get("simulation", {}), "record_interval_s": STEP_S}
+    ref = run(from_document(doc, sc.path, sc.overrides), algorithm="jacobi", coupling="zoh", step_s=STEP_S,
+              exchange="direct")
+    assert ref.status == "ok"
+    for i in range(2):
+        where = tmp_path / f"run{i}"
+        where.mkdir()
+        lc = run_libcosim(ssp, where, SHORT_S, exit_env(i))
+        compared = [n for n in _compared(lc) if n in ref.names]
+        assert len(compared) >= 5, compared
+        worst = max(pointwise_difference(lc["data"][n], ref[n]) for n in compared)
+        assert worst <= 1e-9, (name, worst)
