@@ -47,6 +47,8 @@ def compile_host(workdir: Path) -> Path:
 
 
 CHECK = {"on": False}
+#: read once, here: sysconfig's first read is not thread-safe
+LIBPYTHON = str(Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME"))
 
 
 def base_env() -> dict[str, str]:
@@ -55,8 +57,7 @@ def base_env() -> dict[str, str]:
 
 def python_env() -> dict[str, str]:
     env = base_env()
-    lib = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
-    env.update(LD_PRELOAD=" ".join(p for p in (env.get("LD_PRELOAD"), str(lib)) if p), PYTHONHOME=sys.base_prefix,
+    env.update(LD_PRELOAD=" ".join(p for p in (env.get("LD_PRELOAD"), LIBPYTHON) if p), PYTHONHOME=sys.base_prefix,
                PYTHONPATH=os.pathsep.join(site.getsitepackages()))
     return env
 
@@ -83,7 +84,7 @@ def c_run(host: Path, fmu: Path, workdir: Path, mode: str) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("folders", nargs="+", type=Path)
+    parser.add_argument("folders", nargs="+", type=lambda p: Path(p).resolve())
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--only", help="comma-separated FMU names")
     parser.add_argument("--malloc-check", action="store_true",
