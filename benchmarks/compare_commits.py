@@ -31,8 +31,7 @@ DEFAULT_SCENARIOS = ("depth_change", "linear_depth_change", "initial_pitch")
 #: what runs in each tree's own process: best warm wall time per scenario, JSON
 _CHILD = r"""
 import json, os, sys
-from master.execution import run
-from master.scenario import load_scenario
+from master import load_scenario, run   # the public API: the same in every commit
 repeat = int(sys.argv[1])
 out = {}
 for name in sys.argv[2:]:

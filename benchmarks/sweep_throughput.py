@@ -29,7 +29,7 @@ def sweep_rate(client, runs: int, stop_time_s: float) -> tuple[float, float]:
     """Runs per second of one sweep of ``runs`` runs on ``client``'s workers, and
     how busy the workers were: the runs' own wall times over workers x elapsed
     (1.0: no worker ever waited for the client or the scheduler)."""
-    from master.sweep import Design, run_sweep
+    from master.studies.sweep import Design, run_sweep
     gains = [round(1.0 + 0.05 * i, 2) for i in range(runs)]
     design = Design("linear_depth_change", {"stop_time_s": stop_time_s}, {"compensator.K1": gains})
     with tempfile.TemporaryDirectory(prefix="sweep_bench_") as out:
@@ -49,8 +49,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, default=3, help="rounds; the best of each worker count counts (default 3)")
     p.add_argument("--check", action="store_true", help=f"exit 1 if the ratio is below {TARGET_RATIO}")
     args = p.parse_args(argv)
-    from master.scenario import load_scenario
-    from master.sweep import _close, open_client, run_point
+    from master.scenario.loader import load_scenario
+    from master.studies.sweep import _close, open_client, run_point
     load = os.getloadavg()[0]
     print(f"load average {load:.2f} on {os.cpu_count()} cores at the start"
           + ("  (other programs are running: the figures will be lower)" if load > 0.5 else ""), flush=True)

@@ -5,17 +5,36 @@ Python API::
     from master import load_scenario, run
     sc = load_scenario("depth_change", ["speed_kn=9"])   # a shipped name or a path
     sc = sc.override(depth_change_ft=50.0)                 # scenarios are values
-    res = run(sc, algorithm="jacobi", step_s=0.02)        # master.execution.Results
+    res = run(sc, algorithm="jacobi", step_s=0.02)        # master.cosim.execution.Results
     res.time, res["plant.depth_ft"], res.status
 
-Layers: :mod:`master.fmi` (literal FMI 2.0 calls), :mod:`master.system` (units,
-connections, checks), :mod:`master.algorithm` (Jacobi, Gauss-Seidel, step
-doubling), :mod:`master.signals` (external inputs), :mod:`master.scenario` (TOML
-files, overrides), :mod:`master.recorder` (observers, files),
-:mod:`master.metrics`, :mod:`master.execution` (putting them together),
-:mod:`master.cli` (``python -m master``).
+Layers, each importing only the ones below it (``tests/test_layers.py``):
+
+* :mod:`master.errors`: exit codes and the shared errors (the bottom);
+* :mod:`master.cosim`: FMI layer, system, algorithms, generated step, signals,
+  execution and observers (no TOML, no files, no command line);
+* :mod:`master.scenario`: scenario documents, schema, expressions, SSP, loading,
+  :func:`run`;
+* :mod:`master.outputs`: run folder, result files, metrics, plots, provenance;
+* :mod:`master.studies`: sweep, report, bench, the monolithic reference;
+* :mod:`master.cli`: ``python -m master`` (the top; only ``__main__`` imports it).
 """
-from master.scenario import Scenario, ScenarioError, load_scenario
-from master.execution import Results, run
+import importlib
+
+#: the public API, imported when first used (``import master.cosim`` alone loads no
+#: scenario code: each layer imports only the ones below it)
+_API = {"Results": "master.cosim.execution", "Scenario": "master.scenario.document",
+        "ScenarioError": "master.scenario.schema", "load_scenario": "master.scenario.loader",
+        "run": "master.scenario.simulate"}
 
 __all__ = ["Scenario", "ScenarioError", "Results", "load_scenario", "run"]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(importlib.import_module(_API[name]), name)
+    raise AttributeError(f"module 'master' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_API))

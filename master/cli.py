@@ -7,20 +7,29 @@ shows it).
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import json
 import os
+import shutil
 import sys
 import traceback
+import zipfile
 from pathlib import Path
 
-EXIT_OK, EXIT_USAGE, EXIT_FAILED, EXIT_INTERRUPTED = 0, 2, 3, 130
+from master.cosim.execution import deferred_sigint
+from master.cosim.system import SystemCheckError
+from master.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError
+from master.outputs.files import OutputError, RunFolder, write_csv, write_json
+from master.outputs.metrics import metrics_document
+from master.outputs.plots import plot_results
+from master.scenario.document import build_system
+from master.scenario.loader import load_scenario
+from master.scenario.schema import ScenarioError, check_sampling, check_timing
+from master.scenario.simulate import run
+from master.scenario.ssp import export_ssp
+from master.studies import bench, report, sweep
+from master.studies.reference import compare, run_reference
+
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
-
-
-class UsageError(Exception):
-    pass
 
 
 class _Parser(argparse.ArgumentParser):
@@ -67,17 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--json", action="store_true", help="JSON output")
         q.set_defaults(handler=cmd_analysis)
     r.set_defaults(handler=cmd_run)
-    for module_name in COMMAND_MODULES:
-        if importlib.util.find_spec(module_name) is None:
-            continue  # not part of this checkout
-        module = importlib.import_module(module_name)
-        module.add_parser(sub, EPILOG)
+    # the study tools: each has ``add_parser(subparsers, epilog)``, which adds its
+    # parser with ``set_defaults(handler=...)``; a handler returns the exit code
+    report.add_parser(sub, EPILOG)
+    sweep.add_parser(sub, EPILOG)
+    add_export_ssp_parser(sub, EPILOG)
+    bench.add_parser(sub, EPILOG)
     return p
-
-
-#: further sub-commands: each module has ``add_parser(subparsers, epilog)``, which
-#: adds its parser with ``set_defaults(handler=...)``; a handler returns the exit code
-COMMAND_MODULES: tuple[str, ...] = ("master.report", "master.sweep", "master.ssp", "master.bench")
 
 
 def _progress(t, t_end):
@@ -87,11 +92,6 @@ def _progress(t, t_end):
 def cmd_run(args) -> int:
     """Validate everything, run, and write the run folder whole (or not at all):
     results.csv, metrics.json (with status and message), reference.csv, plots."""
-    from master.execution import deferred_sigint, run
-    from master.metrics import metrics_document
-    from master.recorder import RunFolder, write_csv, write_json
-    from master.scenario import build_system, load_scenario
-    from master.schema import check_sampling, check_timing
     scenario = load_scenario(args.scenario, args.overrides)
     where = str(scenario.path) if scenario.path else scenario.name
     if args.step is not None:
@@ -112,7 +112,6 @@ def cmd_run(args) -> int:
         extra: dict = {}
         if args.reference and status == "ok" and not interrupted.requested:
             try:
-                from master.reference import compare, run_reference
                 ref = run_reference(scenario, step_s=args.step)
                 write_csv(staging / "reference.csv", ref)
                 extra["reference"] = compare(res, ref)
@@ -143,16 +142,12 @@ def cmd_run(args) -> int:
         if isinstance(metrics.get(k), (int, float)):
             print(f"  {k:26s} {metrics[k]:10.3f}")
     print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
-    return {"ok": EXIT_OK, "failed": EXIT_FAILED, "interrupted": EXIT_INTERRUPTED}[status]
+    return EXIT_OF_STATUS[status]
 
 
 def _plots(res, staging: Path, debug: bool) -> None:
     """PNG plots, drawn in a sub-folder and moved up only when all are done (an
     interrupted plot leaves no half-written PNG)."""
-    try:
-        from master.plots import plot_results
-    except ImportError:
-        return
     tmp = staging / ".plots"
     try:
         tmp.mkdir()
@@ -166,8 +161,37 @@ def _plots(res, staging: Path, debug: bool) -> None:
             traceback.print_exc()
         print(f"warning: plots skipped: {type(exc).__name__}: {exc}", file=sys.stderr)
     finally:
-        import shutil
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def add_export_ssp_parser(subparsers, epilog: str) -> None:
+    """``export-ssp``: see the module doc."""
+    text = "write a scenario as an SSP 1.0 archive (libcosim and other SSP tools run it)"
+    p = subparsers.add_parser("export-ssp", help=text, epilog=epilog, description=text[0].upper() + text[1:] + ".")
+    p.add_argument("scenario", help="scenario file, or a name in scenarios/ (e.g. depth_change)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
+                   help="override a scenario parameter (speed_kn=9) or an FMU variable (compensator.K1=1.0)")
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
+    p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    p.set_defaults(handler=cmd_export_ssp)
+
+
+def cmd_export_ssp(args) -> int:
+    out = Path(args.out)
+    if out.suffix.lower() != ".ssp":
+        raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
+    if out.exists() and not args.force:
+        raise UsageError(f"--out {out}: exists (use --force to overwrite)")
+    if out.is_dir():
+        raise UsageError(f"--out {out}: is a folder")
+    scenario = load_scenario(args.scenario, args.overrides)
+    export_ssp(scenario, out)
+    with zipfile.ZipFile(out) as z:
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+    generators = len(scenario.signal_specs)
+    print(f"{out}: {len(scenario.units) + generators} components ({generators} signal generators), "
+          f"{len(scenario.connections) + generators} connections, {len(fmus)} FMUs")
+    return EXIT_OK
 
 
 def cmd_analysis(args) -> int:
@@ -226,9 +250,6 @@ def main(argv=None) -> int:
         return int(exc.code or 0)
     debug = getattr(args, "debug", False)
     try:
-        from master.recorder import OutputError
-        from master.scenario import ScenarioError
-        from master.system import SystemCheckError
         return args.handler(args)
     except (UsageError, ScenarioError, SystemCheckError, OutputError, FileNotFoundError) as exc:
         if debug:

@@ -25,7 +25,7 @@ import pytest
 from fmpy import read_model_description
 
 from malloc_check import AS_A_SHELL, exit_env
-from master.fmi import Fmu2Slave, real_array, vr_array
+from master.cosim.fmi import Fmu2Slave, real_array, vr_array
 
 pytestmark = pytest.mark.hosts
 

@@ -47,8 +47,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from master.execution import run
-from master.scenario import from_document, load_scenario
+from master.scenario.simulate import run
+from master.scenario.document import from_document
+from master.scenario.loader import load_scenario
 from test_ssp_libcosim import fixed_step_like_libcosim, relative_difference  # the libcosim scheme, the metric
 
 STOP_S = 60.0

@@ -3,7 +3,7 @@ linearisation of the non-linear model, and Tables 06-10."""
 import numpy as np
 import pytest
 
-from master.thesis_tables import TABLE_06, TABLE_07, TABLE_08, TABLE_09, TABLE_10  # the printed tables, one copy
+from master.studies.thesis_tables import TABLE_06, TABLE_07, TABLE_08, TABLE_09, TABLE_10  # the printed tables, one copy
 from subpilot.analysis import linearize, roots_table
 from subpilot.conversions import kn_to_fps
 from subpilot.linear import characteristic_roots, state_matrices, transfer_function

@@ -53,9 +53,10 @@ import pytest
 from fmpy import extract
 
 from master import cli
-from master.execution import run
-from master.scenario import build_system, from_document, load_scenario
-from master.ssp import SIGNAL_GENERATOR, scenario_from_ssp
+from master.scenario.simulate import run
+from master.scenario.document import build_system, from_document
+from master.scenario.loader import load_scenario
+from master.scenario.ssp import SIGNAL_GENERATOR, scenario_from_ssp
 from test_native_actuator import load_build_native
 
 pytestmark = pytest.mark.hosts
@@ -328,7 +329,7 @@ def test_a_unit_conversion_on_a_connection_is_applied_as_our_master_applies_it(l
     """No shipped loop converts units on a connection, so one is made: the linear
     depth change with the compensator's speed taken from the plant's knots
     (kn -> ft/s, factor 6080/3600, an ssc:LinearTransformation in the archive)."""
-    from master.ssp import export_ssp
+    from master.scenario.ssp import export_ssp
     doc = load_scenario("linear_depth_change", [f"stop_time_s={STOP_S}"]).document
     doc = {**doc, "connections": {**doc["connections"], "compensator.speed_fps": "plant.speed_kn"}}
     sc = from_document(doc, ROOT / "scenarios" / "linear_depth_change.toml")

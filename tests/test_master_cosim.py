@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master.execution import run
-from master.scenario import from_document, load_scenario
-from master.system import SystemCheckError
+from master.scenario.simulate import run
+from master.scenario.document import from_document
+from master.scenario.loader import load_scenario
+from master.cosim.system import SystemCheckError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -123,7 +124,7 @@ def test_cosimulation_converges_to_reference_as_step_shrinks(built_fmus):
     depth reached and overshoot) against the monolithic reference (same model
     code, RK4 at 0.01 s).  With the midpoint hold it is of second order and below
     0.05 ft at 0.01 s; with the zero-order hold, of first order."""
-    from master.reference import compare, run_reference
+    from master.studies.reference import compare, run_reference
     sc = load_scenario("depth_change", ["stop_time_s=200"])
     ref = run_reference(sc)
     assert ref.status == "ok", ref.message
@@ -140,7 +141,7 @@ def test_cosimulation_converges_to_reference_as_step_shrinks(built_fmus):
 
 
 def test_reference_rk4_and_adaptive_solver_agree(built_fmus):
-    from master.reference import compare, run_reference
+    from master.studies.reference import compare, run_reference
     sc = load_scenario("linear_depth_change", ["stop_time_s=20"])
     a, b = run_reference(sc), run_reference(sc, method="DOP853")
     assert a.status == b.status == "ok"
@@ -153,7 +154,7 @@ def test_midpoint_hold_stays_second_order_with_an_order_in_mid_run(built_fmus):
     averages across the jump (master.algorithm.SignalJumps) and the compensator
     takes its time-scheduled limit at the step's middle, so the pitch error
     against the reference still falls about fourfold per halving of the step."""
-    from master.reference import compare, run_reference
+    from master.studies.reference import compare, run_reference
     sc = load_scenario("total_decoupling", ["stop_time_s=60"])
     ref = run_reference(sc, step_s=0.005)
     for alg in ("jacobi", "gauss-seidel"):

@@ -5,9 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from master.metrics import closed_loop_metrics, first_crossing, open_loop_metrics
-from master.scenario import ScenarioError, evaluate, from_document, load_scenario, parse_overrides
-from master.signals import Piecewise, Pulse, SignalError, Sine, Step, make_signal
+from master.outputs.metrics import closed_loop_metrics, first_crossing, open_loop_metrics
+from master.scenario.schema import ScenarioError
+from master.scenario.expressions import evaluate, parse_overrides
+from master.scenario.document import from_document
+from master.scenario.loader import load_scenario
+from master.cosim.signals import Piecewise, Pulse, SignalError, Sine, Step, make_signal
 
 
 def test_step_takes_final_value_at_its_time():

@@ -291,8 +291,8 @@ def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, b
     tool's kind of FMU, one per surface), run by the same master: every shared
     signal is identical, bit for bit (the limited variant by setting the native
     units' limits as depth_change_limited sets the Python unit's)."""
-    from master.execution import run
-    from master.scenario import load_scenario
+    from master.scenario.simulate import run
+    from master.scenario.loader import load_scenario
     overrides = ["stop_time_s=120"]
     native_overrides = list(overrides)
     if variant:

@@ -142,9 +142,9 @@ def test_compensator_float_arithmetic_matches_numpy():
 def _run_with(monkeypatch, scenario, fast, skip, native=False, **kwargs):
     """Run with the plain loop (``fast`` False) or the generated step, Python
     (``native`` False) or compiled (master.native_step; skipped without a C compiler)."""
-    import master.algorithm as algorithm
-    from master import native_step
-    from master.execution import run
+    import master.cosim.algorithm as algorithm
+    from master.cosim import codegen as native_step
+    from master.scenario.simulate import run
     if native and native_step.compiler() is None:
         pytest.skip("no C compiler: the compiled master step is not available")
     monkeypatch.setattr(algorithm, "FAST_STEP", fast)
@@ -161,7 +161,7 @@ def _run_with(monkeypatch, scenario, fast, skip, native=False, **kwargs):
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("coupling", ["midpoint", "zoh"])
 def test_generated_step_and_skipping_give_the_plain_results(built_fmus, monkeypatch, algorithm, coupling):
-    from master.scenario import load_scenario
+    from master.scenario.loader import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=5"])
     plain = _run_with(monkeypatch, sc, False, False, algorithm=algorithm, coupling=coupling)
     for fast, skip, native in ((True, False, False), (True, True, False), (True, False, True), (True, True, True)):
@@ -174,7 +174,7 @@ def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, 
     """Rollbacks (adaptive step: every step of H is rolled back before its two
     half steps; states restored, inputs forgotten, the midpoint history saved and
     put back) with the generated step, Python or compiled, and skipping: as plain."""
-    from master.scenario import load_scenario
+    from master.scenario.loader import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=3"])
     plain = _run_with(monkeypatch, sc, False, False, adaptive=True)
     fast = _run_with(monkeypatch, sc, True, True, native, adaptive=True)
@@ -200,10 +200,10 @@ def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypat
     """A unit refusing fmi2DoStep (or giving NaN) at t = 0.5 s: the compiled step
     reports the same unit, function, time and message as the Python step and the
     plain loop, with the same rows recorded before it."""
-    import master.algorithm as algorithm_module
-    from master import native_step
-    from master.execution import run
-    from master.scenario import from_document
+    import master.cosim.algorithm as algorithm_module
+    from master.cosim import codegen as native_step
+    from master.scenario.simulate import run
+    from master.scenario.document import from_document
     if native_step.compiler() is None:
         pytest.skip("no C compiler: the compiled master step is not available")
     doc = {"parameters": {"stop_time_s": 1.0, "step_s": 0.01},
@@ -234,8 +234,8 @@ def test_unchanged_inputs_are_not_set_again_and_nothing_changes(integrator_fmu, 
     never given its input again after initialization (it never changes), the
     second (fed the first one's ramp) at every step; the results are those of
     always setting them."""
-    import master.fmi as fmi
-    from master.scenario import from_document
+    import master.cosim.fmi as fmi
+    from master.scenario.document import from_document
     doc = {"parameters": {"stop_time_s": 1.0, "step_s": 0.01},
            "units": {"a": {"fmu": str(integrator_fmu)}, "b": {"fmu": str(integrator_fmu)}},
            "connections": {"b.u": "a.x"},
@@ -267,7 +267,7 @@ def test_unchanged_inputs_are_not_set_again_and_nothing_changes(integrator_fmu, 
 
 # -- the bench ------------------------------------------------------------------------------
 def test_bench_json_has_the_issue_keys(built_fmus):
-    from master.bench import KEYS
+    from master.studies.bench import KEYS
     env = dict(os.environ)
     proc = subprocess.run([sys.executable, "-m", "master", "bench", "--json", "--quick"], cwd=ROOT,
                           capture_output=True, text=True, timeout=600, env=env)
@@ -287,9 +287,9 @@ def test_bench_json_has_the_issue_keys(built_fmus):
 def test_without_a_working_compiler_the_python_step_runs(built_fmus, monkeypatch, tmp_path):
     """No compiler on PATH and an empty cache: the run falls back to the Python
     step, with the same results, and says so in its info."""
-    from master import native_step
-    from master.execution import run
-    from master.scenario import load_scenario
+    from master.cosim import codegen as native_step
+    from master.scenario.simulate import run
+    from master.scenario.loader import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=2"])
     monkeypatch.setenv("SUBPILOT_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("CC", "no-such-compiler")
@@ -308,8 +308,8 @@ def test_signal_jumps_short_cut_answers_as_the_bisection():
     step) without bisecting; over random steps around the breakpoints, its answers
     are those of the three bisections alone."""
     import bisect
-    from master.algorithm import SignalJumps
-    from master.signals import make_signal
+    from master.cosim.algorithm import SignalJumps
+    from master.cosim.signals import make_signal
     jumps = SignalJumps([make_signal({"kind": "step", "time_s": 2.0, "initial": 0.0, "final": 1.0}),
                          make_signal({"kind": "pulse", "value": 5.0, "start_s": 3.0, "duration_s": 0.5})])
     times, tol = jumps.times, jumps.TOLERANCE_S

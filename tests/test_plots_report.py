@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from master import load_scenario, run
-from master.plots import _overview, panels, plot_overview, plot_results, title_of
+from master.outputs.plots import _overview, panels, plot_overview, plot_results, title_of
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

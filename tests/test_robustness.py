@@ -519,7 +519,7 @@ def write_table(results: dict[str, tuple[int, str]], work: Path) -> str:
         "`\"interrupted\"`).  Regenerate with `python tests/test_robustness.py`.",
         "",
         "`<case>` is the case's folder, `<fmus>` the test FMUs' (`master.testfmus`).",
-        "The operating envelope the range checks apply is documented in `master/schema.py`.",
+        "The operating envelope the range checks apply is documented in `master/scenario/schema.py`.",
         "",
         "| id | bad input | command (`python -m master run ...`) | exit | answer | checked |",
         "|---|---|---|---|---|---|",
@@ -540,8 +540,8 @@ def write_table(results: dict[str, tuple[int, str]], work: Path) -> str:
         command = " ".join(case.args).replace("{work}", "<case>")
         lines.append(f"| `{case.id}` | {_cell(case.what)} | `{_cell(command)}` | {code} | {_cell(answer)} | "
                      f"{_cell('; '.join(case.expect))}{' (sub)' if case.subprocess else ''} |")
-    from master import schema
-    lines += ["", "## The envelope the range checks apply (`master/schema.py`)", "",
+    from master.scenario import schema
+    lines += ["", "## The envelope the range checks apply (`master/scenario/schema.py`)", "",
               "Named parameters wherever they appear (`[parameters]`, `--set`, an FMU parameter of the",
               "same name):", "", "| name | allowed |", "|---|---|"]
     lines += [f"| {name} | {text} |" for name, (_, _, _, text) in schema.VARIABLE_RANGES.items()]
@@ -599,7 +599,7 @@ def test_plant_guard_reaches_the_user_as_a_failed_run(ready, tmp_path):
     assert m["status"] == "failed" and "Euler-angle singularity" in m["message"]
     times = _times(tmp_path / "out")
     assert 4.0 <= times[-1] <= 5.0      # every 0.5 s record before the singularity
-    from master.recorder import read_csv
+    from master.outputs.files import read_csv
     header, data = read_csv(tmp_path / "out" / "results.csv")
     pitch = data[:, header.index("plant.pitch_deg [deg]")]
     assert math.isfinite(pitch[-1]) and 80.0 < pitch[-1] < 85.0
@@ -644,7 +644,7 @@ def test_force_replaces_a_run_folder_whole(ready, tmp_path):
 
 
 def test_a_failed_write_leaves_the_previous_run_intact(tmp_path, monkeypatch):
-    from master import recorder
+    from master.outputs import files as recorder
     out = tmp_path / "out"
     out.mkdir()
     (out / "metrics.json").write_text('{"old": true}\n')
@@ -666,7 +666,7 @@ def test_a_failed_write_leaves_the_previous_run_intact(tmp_path, monkeypatch):
 
 
 def test_metrics_json_is_strict_json(tmp_path):
-    from master.recorder import write_json
+    from master.outputs.files import write_json
     write_json(tmp_path / "m.json", {"a": float("nan"), "b": [float("inf"), 1.0], "c": {"d": -float("inf")}})
     assert json.loads((tmp_path / "m.json").read_text(), parse_constant=lambda c: pytest.fail(c)) == \
         {"a": None, "b": [None, 1.0], "c": {"d": None}}
@@ -674,7 +674,7 @@ def test_metrics_json_is_strict_json(tmp_path):
 
 def test_string_choices_are_the_models_own():
     """The schema's allowed String values are those the model code accepts."""
-    from master.schema import STRING_CHOICES
+    from master.scenario.schema import STRING_CHOICES
     from subpilot.compensators import SteadyStateDecoupling
     from subpilot.plant import TRIM_MODES
     assert STRING_CHOICES[("SubmarinePlant", "trim_mode")] == TRIM_MODES
@@ -686,7 +686,7 @@ def test_string_choices_are_the_models_own():
 
 def test_ctrl_c_is_a_flag_in_the_main_thread_and_pressing_twice_loses_nothing():
     import threading
-    from master.execution import deferred_sigint
+    from master.cosim.execution import deferred_sigint
     before = signal.getsignal(signal.SIGINT)
     seen = []
 
@@ -765,8 +765,9 @@ def _mutate(doc, data):
 
 def _no_traceback_answer(doc, path, overrides=None):
     """Validation and the system check: a scenario or one of their errors."""
-    from master.scenario import ScenarioError, build_system, from_document
-    from master.system import SystemCheckError
+    from master.scenario.schema import ScenarioError
+    from master.scenario.document import build_system, from_document
+    from master.cosim.system import SystemCheckError
     try:
         sc = from_document(doc, path, overrides)
     except ScenarioError as exc:
@@ -808,8 +809,10 @@ _SET_TEXT = st.one_of(st.sampled_from(["nan", "-inf", "1e999", "0", "-1", "9", "
 @settings(max_examples=500, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
 @given(items=st.lists(st.tuples(_SET_KEYS, _SET_TEXT), min_size=1, max_size=3))
 def test_random_set_values_get_an_answer(ready, items):
-    from master.scenario import ScenarioError, build_system, load_scenario
-    from master.system import SystemCheckError
+    from master.scenario.schema import ScenarioError
+    from master.scenario.document import build_system
+    from master.scenario.loader import load_scenario
+    from master.cosim.system import SystemCheckError
     try:
         sc = load_scenario("depth_change", [f"{k}={v}" for k, v in items])
     except ScenarioError as exc:
@@ -841,8 +844,8 @@ def test_random_short_runs_end_with_a_status(ready, sets, algorithm, coupling):
     """The runner on random (mostly valid) short runs of test FMUs: a status, the
     rows up to the end or the failure, never an exception, never a hang."""
     import tomllib
-    from master.execution import run
-    from master.scenario import ScenarioError
+    from master.scenario.simulate import run
+    from master.scenario.schema import ScenarioError
     doc = tomllib.loads(two_units(fail=0.5).replace("{fmus}", str(ready)))
     sc = _no_traceback_answer(doc, None, {k: v for k, v in sets})
     if sc is None:

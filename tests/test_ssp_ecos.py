@@ -69,9 +69,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from master.execution import run
-from master.scenario import build_system, from_document, load_scenario
-from master.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
+from master.scenario.simulate import run
+from master.scenario.document import build_system, from_document
+from master.scenario.loader import load_scenario
+from master.scenario.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
 
 pytestmark = pytest.mark.hosts
 

@@ -66,12 +66,14 @@ import pytest
 from malloc_check import AS_A_SHELL, exit_env
 
 from master import cli
-from master.algorithm import Bus
-from master.execution import _set_parameters, run
-from master.fmi import Fmu2Slave
-from master.scenario import build_system, from_document, load_scenario
-from master.signals import make_signal
-from master.ssp import SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
+from master.cosim.algorithm import Bus
+from master.cosim.execution import _set_parameters
+from master.scenario.simulate import run
+from master.cosim.fmi import Fmu2Slave
+from master.scenario.document import build_system, from_document
+from master.scenario.loader import load_scenario
+from master.cosim.signals import make_signal
+from master.scenario.ssp import SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
 
 ROOT = Path(__file__).resolve().parents[1]
 STOP_S = 60.0            #: shortened depth change (the full run is 400 s)
@@ -355,7 +357,7 @@ def test_every_signal_kind_travels_as_a_signal_generator_and_back(built_fmus, tm
 def _full_spec(spec: dict) -> dict:
     """A signal table with every key of its kind (the defaults filled in), as the
     archive carries it."""
-    from master.signals import signal_keys
+    from master.cosim.signals import signal_keys
     defaults = {"base": 0.0, "interpolation": "hold", "phase_rad": 0.0, "offset": 0.0, "start_s": 0.0}
     return {k: spec.get(k, defaults.get(k)) for k in signal_keys(spec["kind"])[1:]}
 
@@ -396,7 +398,7 @@ def test_run_accepts_an_ssp_file_and_reproduces_the_scenario(depth_change_ssp, t
     """``python -m master run FILE.ssp``: our own export runs exactly as its TOML
     scenario, in the scenario's own algorithm (Gauss-Seidel, midpoint hold), the
     signals being sampled by the master again."""
-    from master.recorder import read_csv
+    from master.outputs.files import read_csv
     out = tmp_path / "run"
     assert cli.main(["run", str(depth_change_ssp), "--out", str(out), "--no-plots", "--quiet"]) == 0
     names, data = read_csv(out / "results.csv")

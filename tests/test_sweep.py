@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from master.sweep import Design, Distribution, SweepError, parse_random, parse_range, parse_vary, scenario_digest
+from master.studies.sweep import Design, Distribution, SweepError, parse_random, parse_range, parse_vary, scenario_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -34,8 +34,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from master import thesis_tables as thesis
-from master.report import RunSpec, run_suite, thesis_suite, total_decoupling_figures
+from master.studies import thesis_tables as thesis
+from master.studies.report import RunSpec, run_suite, thesis_suite, total_decoupling_figures
 
 COLUMNS = thesis.RUN_COLUMNS
 

@@ -75,10 +75,11 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 from xml.etree import ElementTree as ET
 
-from master.scenario import Scenario, ScenarioError, build_system, fmu_dir, from_document, \
-    load_scenario, parse_overrides
-from master.signals import signal_keys
-from master.system import ModelInfo, System, model_info, unit_conversion
+from master.cosim.signals import signal_keys
+from master.cosim.system import ModelInfo, System, model_info, unit_conversion
+from master.scenario.document import Scenario, build_system, fmu_dir, from_document
+from master.scenario.expressions import parse_overrides
+from master.scenario.schema import ScenarioError
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -681,37 +682,3 @@ def scenario_from_ssp(path: str | Path, overrides: Iterable[str] | Mapping[str, 
     path = Path(path)
     doc = read_ssd(extract_ssp(path), str(path), generators_as_signals)
     return from_document(doc, path, parse_overrides(overrides))
-
-
-# =====================================================================================
-# command line
-# =====================================================================================
-def add_parser(subparsers, epilog: str) -> None:
-    """``export-ssp``: see the module doc."""
-    text = "write a scenario as an SSP 1.0 archive (libcosim and other SSP tools run it)"
-    p = subparsers.add_parser("export-ssp", help=text, epilog=epilog, description=text[0].upper() + text[1:] + ".")
-    p.add_argument("scenario", help="scenario file, or a name in scenarios/ (e.g. depth_change)")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
-                   help="override a scenario parameter (speed_kn=9) or an FMU variable (compensator.K1=1.0)")
-    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
-    p.add_argument("--force", action="store_true", help="overwrite an existing file")
-    p.set_defaults(handler=cmd_export_ssp)
-
-
-def cmd_export_ssp(args) -> int:
-    from master.cli import EXIT_OK, UsageError
-    out = Path(args.out)
-    if out.suffix.lower() != ".ssp":
-        raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
-    if out.exists() and not args.force:
-        raise UsageError(f"--out {out}: exists (use --force to overwrite)")
-    if out.is_dir():
-        raise UsageError(f"--out {out}: is a folder")
-    scenario = load_scenario(args.scenario, args.overrides)
-    export_ssp(scenario, out)
-    with zipfile.ZipFile(out) as z:
-        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
-    generators = len(scenario.signal_specs)
-    print(f"{out}: {len(scenario.units) + generators} components ({generators} signal generators), "
-          f"{len(scenario.connections) + generators} connections, {len(fmus)} FMUs")
-    return EXIT_OK

@@ -34,7 +34,14 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from master import thesis_tables as thesis
+from master.errors import EXIT_FAILED, EXIT_OK, UsageError
+from master.outputs.metrics import PLANE_SETTLE_S, scenario_metrics
+from master.outputs.plots import plot_overview
+from master.scenario.document import fmu_dir
+from master.scenario.loader import load_scenario
+from master.scenario.simulate import run
+from master.studies import thesis_tables as thesis
+
 
 #: the communication step of ``--quick`` (the default is each scenario's, 0.01 s)
 QUICK_STEP_S = 0.05
@@ -176,8 +183,6 @@ def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None =
     """Run ``spec`` (in the calling process: call it in a worker), compute its
     metrics, draw its figure; returns metrics, kept signals and timings.  A failure
     is returned as ``status`` ``failed`` with the message, never raised."""
-    from master import load_scenario, run
-    from master.metrics import scenario_metrics
     wall0 = time.perf_counter()
     out: dict[str, Any] = {"key": spec.key, "status": "failed", "message": "", "metrics": {},
                            "signals": {}, "figure": None, "run_wall_s": 0.0, "plot_wall_s": 0.0}
@@ -190,7 +195,6 @@ def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None =
         if res.time.size:
             out["signals"] = {"time": res.time, **{n: res[n] for n in KEPT_SIGNALS if n in res}}
         if figure_dir is not None and res.time.size:
-            from master.plots import plot_overview
             t0 = time.perf_counter()
             path = plot_overview(res, Path(figure_dir) / f"{spec.key}.png")
             out["figure"] = path.name
@@ -217,7 +221,6 @@ def _snapshot_fmus(into: Path) -> str | None:
     """Copy the built FMUs once, so that every run of the suite loads one build even
     if ``build/fmus`` is rebuilt meanwhile (a worker process refuses a second build
     of ``subpilot``).  None if there is nothing to copy."""
-    from master.scenario import fmu_dir
     src = fmu_dir()
     files = sorted(src.glob("*.fmu")) if src.is_dir() else []
     if not files:
@@ -262,7 +265,6 @@ def spec_check(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
     change, pitch within 2 deg, planes within the speed schedule at the measured
     speed from 5 s after the order on (the thesis's plane metric), and, shown
     apart, the whole run against the 35 deg mechanical limit."""
-    from master.metrics import PLANE_SETTLE_S
     from subpilot.conversions import kn_to_fps
     m, sig, par = result["metrics"], result["signals"], result.get("parameters", {})
     change = float(par.get("depth_change_ft", 0.0) or 0.0)
@@ -784,7 +786,6 @@ def add_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_report(args) -> int:
-    from master.cli import EXIT_FAILED, EXIT_OK, UsageError
     groups = [g.strip() for item in args.only for g in item.split(",") if g.strip()] or list(GROUPS)
     try:
         specs = thesis_suite(groups)

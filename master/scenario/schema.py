@@ -53,20 +53,15 @@ String a string, one of :data:`STRING_CHOICES` where the model's values are know
 from __future__ import annotations
 
 import datetime
-import difflib
 import math
 import zipfile
 from typing import Any, Iterable, Mapping, Sequence
 
+from master.errors import nearest
+
 
 class ScenarioError(ValueError):
     """A scenario file or an override is invalid (exit code 2)."""
-
-
-def nearest(name: str, candidates: Iterable[str]) -> str:
-    """`` (did you mean 'x'?)`` for the closest candidate, or ``""``."""
-    m = difflib.get_close_matches(str(name), [str(c) for c in candidates], n=1, cutoff=0.5)
-    return f" (did you mean {m[0]!r}?)" if m else ""
 
 
 # -- the tables and their keys ------------------------------------------------------------

@@ -66,6 +66,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+from master.cosim.system import SystemCheckError, model_info
+from master.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, UsageError, nearest
+from master.outputs.files import atomic_write, write_csv, write_json
+from master.outputs.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS, metrics_document
+from master.scenario.document import fmu_dir, from_document
+from master.scenario.expressions import parse_overrides, parse_value
+from master.scenario.loader import find_scenario, load_scenario
+from master.scenario.schema import ScenarioError
+from master.scenario.simulate import run
+
 #: the row columns after the design keys and the metrics
 TAIL_COLUMNS = ("status", "message", "wall_time_s")
 #: keys of metrics.json that are not metrics (the tail columns, and tables)
@@ -85,8 +95,6 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
     """Run ``scenario`` and measure it: ``(results, metrics)``, where ``metrics`` is
     the dictionary of ``metrics.json`` (every metric, ``status``, ``message``,
     ``wall_time_s``, ``run``, ``provenance``)."""
-    from master.execution import run
-    from master.metrics import metrics_document
     res = run(scenario, algorithm=algorithm, step_s=step_s, adaptive=adaptive, coupling=coupling,
               progress=progress, system=system)
     metrics = metrics_document(res, scenario)
@@ -126,7 +134,6 @@ def parse_range(text: str, where: str = "range") -> list[int | float]:
 
 def parse_vary(text: str) -> tuple[str, list[Any]]:
     """``KEY=V1,V2,...`` or ``KEY=start:stop:step`` -> (key, values)."""
-    from master.scenario import parse_value
     key, sep, spec = text.partition("=")
     key, where = key.strip(), f"--vary {text}"
     if not sep or not key or not spec.strip():
@@ -274,23 +281,21 @@ def check_keys(scenario, keys: Iterable[str]) -> None:
     """Each key names a parameter of the scenario or a unit instance's variable; FMU
     variables are checked against the model description when the FMU is at hand
     (else the runs report it)."""
-    from master.scenario import _hint
     for key in keys:
         if "." not in key:
             if key not in scenario.parameters:
-                raise SweepError(f"{key}: no such parameter of {scenario.name}" + _hint(key, scenario.parameters)
+                raise SweepError(f"{key}: no such parameter of {scenario.name}" + nearest(key, scenario.parameters)
                                  + f"; parameters: {', '.join(scenario.parameters)}")
             continue
         unit, _, var = key.partition(".")
         if unit not in scenario.units:
-            raise SweepError(f"{key}: unknown unit instance {unit!r}" + _hint(unit, scenario.units)
+            raise SweepError(f"{key}: unknown unit instance {unit!r}" + nearest(unit, scenario.units)
                              + f"; units: {', '.join(scenario.units)}")
         fmu = scenario.units[unit].fmu
         if fmu.is_file():
-            from master.system import model_info
             variables = model_info(fmu).variables
             if var not in variables:
-                raise SweepError(f"{key}: {fmu.stem} has no variable {var!r}" + _hint(var, variables))
+                raise SweepError(f"{key}: {fmu.stem} has no variable {var!r}" + nearest(var, variables))
 
 
 # -- the worker side -----------------------------------------------------------------------
@@ -315,8 +320,6 @@ def run_point(document: Mapping[str, Any], path: str | None, parameters: Mapping
     run's parameters.  Never raises for a bad point or a failed run: returns
     ``{"metrics": {...}, "files": {name: text}}``, with status and message in the
     metrics (those of ``metrics.json``)."""
-    from master.recorder import write_csv, write_json
-    from master.scenario import from_document
     with _RUN_LOCK:
         wall0 = time.perf_counter()
         if shipped_fmus:
@@ -327,8 +330,6 @@ def run_point(document: Mapping[str, Any], path: str | None, parameters: Mapping
             scenario = from_document(document, Path(path) if path else None, dict(parameters))
             res, metrics = run_and_measure(scenario, **options)
         except Exception as exc:  # a rejected point (ScenarioError, SystemCheckError ...) or a bug: one row
-            from master.scenario import ScenarioError
-            from master.system import SystemCheckError
             user = isinstance(exc, (ScenarioError, SystemCheckError, FileNotFoundError))
             metrics = {"status": "failed", "message": str(exc) if user else f"{type(exc).__name__}: {exc}",
                        "wall_time_s": time.perf_counter() - wall0}
@@ -378,7 +379,6 @@ class SweepTable:
         self._fh = None
 
     def _columns_for(self, rows: Iterable[Mapping[str, Any]]) -> list[str]:
-        from master.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS
         cols = list(self.leading)
         for r in rows:
             for k in r:
@@ -400,7 +400,6 @@ class SweepTable:
         return buf.getvalue()
 
     def rewrite(self, rows: Sequence[Mapping[str, Any]]) -> None:
-        from master.recorder import atomic_write
         self.close()
         self.rows = list(rows)
         self.columns = self._columns_for(self.rows)
@@ -525,7 +524,6 @@ def snapshot_fmus() -> Path | None:
     half-written FMU."""
     import shutil
     import tempfile
-    from master.scenario import fmu_dir
     fmus = sorted(fmu_dir().glob("*.fmu"))
     if not fmus:
         return None
@@ -582,7 +580,6 @@ def ship_fmus(client, directory: Path | None = None) -> list[str]:
     FMU under a fixed name, so a second sweep replaces the files rather than
     piling up copies on the cluster."""
     from distributed.diagnostics.plugin import UploadFile
-    from master.scenario import fmu_dir
     directory = Path(directory or fmu_dir())
     fmus = sorted(directory.glob("*.fmu"))
     if not fmus:
@@ -642,8 +639,6 @@ def run_sweep(design: Design, out: str | os.PathLike, *, workers: int | None = N
     """Run (or resume) a sweep into ``out``; returns when every run is done or on
     Ctrl-C (``interrupted``), with ``sweep.csv`` written in design order either way.
     ``client``: an existing Dask client (then ``workers``/``scheduler`` are unused)."""
-    from master.recorder import write_json
-    from master.scenario import find_scenario, load_scenario
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
     base = load_scenario(design.scenario, design.fixed)  # the scenario and --set must be valid
     check_keys(base, design.keys)
@@ -738,7 +733,6 @@ def _execute(client, todo: Sequence[Point], document, path: Path, design: Design
     """Submit every run, record each as it finishes; True if interrupted (Ctrl-C)."""
     import uuid
     from dask.distributed import as_completed
-    from master.recorder import atomic_write
     tag = uuid.uuid4().hex[:8]
     futures = {}
     whole = _WholeRows()
@@ -870,19 +864,17 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Seque
 
 
 def metric_names() -> tuple[str, ...]:
-    from master.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS
     return CLOSED_LOOP_KEYS + OPEN_LOOP_KEYS + ("wall_time_s",)
 
 
 def parse_plot(text: str | None) -> list[str]:
-    from master.scenario import _hint
     if not text:
         return []
     names = [m.strip() for m in text.split(",") if m.strip()]
     known = metric_names()
     for m in names:
         if m not in known:
-            raise SweepError(f"--plot {m}: not a metric" + _hint(m, known) + f"; metrics: {', '.join(known)}")
+            raise SweepError(f"--plot {m}: not a metric" + nearest(m, known) + f"; metrics: {', '.join(known)}")
     return names
 
 
@@ -937,7 +929,6 @@ def add_parser(subparsers, epilog: str) -> None:
 
 
 def design_from_args(args) -> Design:
-    from master.scenario import parse_overrides
     grid: dict[str, list[Any]] = {}
     for text in args.vary:
         key, values = parse_vary(text)
@@ -962,7 +953,6 @@ def design_from_args(args) -> Design:
 
 def cmd_sweep(args) -> int:
     import signal
-    from master.cli import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, UsageError
     try:
         design = design_from_args(args)
         plot = parse_plot(args.plot)

@@ -29,6 +29,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from master.outputs.provenance import provenance
+
 CLOSED_LOOP_KEYS = ("depth_reached_s", "overshoot_ft", "max_pitch_deg", "max_bow_plane_deg",
                     "max_stern_plane_deg", "peak_bow_plane_deg", "peak_stern_plane_deg",
                     "max_speed_loss_kn", "max_depth_deviation_ft", "final_yaw_deg",
@@ -166,7 +168,6 @@ def metrics_document(res, scenario, *, status: str | None = None, message: str |
     comparison with the reference), ``status`` and ``message`` (the run's unless
     given), ``wall_time_s``, ``run`` and ``provenance``.  ``python -m master run``
     and every row of a sweep go through here."""
-    from master.provenance import provenance
     try:
         metrics = dict(scenario_metrics(res))
     except Exception as exc:

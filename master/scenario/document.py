@@ -50,155 +50,27 @@ and, in :func:`build_system`, against each FMU's model description.
 """
 from __future__ import annotations
 
-import ast
 import copy
-import math
-import operator
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from master.schema import (  # noqa: F401  (the schema's names, kept importable from here)
-    ALGORITHMS, COUPLINGS, MAX_EXPRESSION_LENGTH, METRIC_KEYS, PARAMETER_CHOICES, PARAMETER_RANGES,
-    SIMULATION_KEYS, TOP_KEYS, UNIT_KEYS, ScenarioError, check_envelope, check_metrics, check_name,
-    check_number, check_parameter, check_plain, check_recording, check_sampling, check_timing,
-    check_variable_value, nearest, unknown_keys)
-from master.signals import Signal, SignalError, make_signal
+from master.cosim.signals import Signal, SignalError, make_signal
+from master.cosim.system import System, SystemCheckError, model_info
+from master.errors import nearest
+from master.scenario.expressions import parse_overrides, resolve
+from master.scenario.schema import (
+    ALGORITHMS, COUPLINGS, METRIC_KEYS, SIMULATION_KEYS, TOP_KEYS, UNIT_KEYS, ScenarioError, binary_problems,
+    check_envelope, check_metrics, check_name, check_number, check_parameter, check_recording, check_sampling,
+    check_timing, check_variable_value, fmu_value_problems, unknown_keys)
 
-ROOT = Path(__file__).resolve().parent.parent
-SCENARIO_DIR = ROOT / "scenarios"
+ROOT = Path(__file__).resolve().parent.parent.parent  #: the checkout (scenarios/, build/fmus/)
 
 
 def fmu_dir() -> Path:
     """Where model names are looked up: ``$SUBPILOT_FMU_DIR`` or ``build/fmus``."""
     return Path(os.environ.get("SUBPILOT_FMU_DIR", ROOT / "build" / "fmus"))
-
-
-# -- expressions ---------------------------------------------------------------------
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-           ast.Div: operator.truediv, ast.Pow: math.pow, ast.Mod: operator.mod}
-_CMPOPS = {ast.Eq: operator.eq, ast.NotEq: operator.ne, ast.Lt: operator.lt, ast.LtE: operator.le,
-           ast.Gt: operator.gt, ast.GtE: operator.ge}
-_FUNCS = {"abs": abs, "min": min, "max": max, "sqrt": math.sqrt, "sin": math.sin, "cos": math.cos,
-          "radians": math.radians, "degrees": math.degrees}
-
-
-def evaluate(expr: str, names: Mapping[str, Any], where: str = "expression") -> Any:
-    """Evaluate a scenario expression (no attribute access, no imports).  Arithmetic
-    is on numbers only (``**`` in floating point), so no expression can build a huge
-    value or run for long."""
-    if len(expr) > MAX_EXPRESSION_LENGTH:
-        raise ScenarioError(f"{where}: expression of {len(expr)} characters; allowed: at most "
-                            f"{MAX_EXPRESSION_LENGTH}")
-    try:
-        tree = ast.parse(expr.strip(), mode="eval")
-    except SyntaxError as exc:
-        raise ScenarioError(f"{where}: cannot parse expression {expr!r}: {exc.msg}") from None
-    except (RecursionError, MemoryError, ValueError):
-        raise ScenarioError(f"{where}: cannot parse expression {expr!r}: nested too deeply") from None
-
-    def number(v):
-        if not isinstance(v, (int, float)):
-            raise TypeError(f"arithmetic needs numbers, got {v!r}")
-        return v
-
-    def ev(node):
-        if isinstance(node, ast.Expression):
-            return ev(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float, str, bool)):
-            return node.value
-        if isinstance(node, ast.Name):
-            if node.id in names:
-                return names[node.id]
-            if node.id in ("true", "True"):
-                return True
-            if node.id in ("false", "False"):
-                return False
-            raise ScenarioError(f"{where}: unknown name {node.id!r} in {expr!r}" + _hint(node.id, names))
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-            return _BINOPS[type(node.op)](number(ev(node.left)), number(ev(node.right)))
-        if isinstance(node, ast.UnaryOp):
-            v = ev(node.operand)
-            if isinstance(node.op, ast.USub):
-                return -number(v)
-            if isinstance(node.op, ast.UAdd):
-                return +number(v)
-            if isinstance(node.op, ast.Not):
-                return not v
-        if isinstance(node, ast.BoolOp):
-            vals = [ev(v) for v in node.values]
-            return all(vals) if isinstance(node.op, ast.And) else any(vals)
-        if isinstance(node, ast.Compare):
-            left = ev(node.left)
-            for op, comp in zip(node.ops, node.comparators):
-                right = ev(comp)
-                if type(op) not in _CMPOPS or not _CMPOPS[type(op)](left, right):
-                    return False
-                left = right
-            return True
-        if isinstance(node, ast.IfExp):
-            return ev(node.body) if ev(node.test) else ev(node.orelse)
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in _FUNCS \
-                and not node.keywords:
-            return _FUNCS[node.func.id](*[ev(a) for a in node.args])
-        raise ScenarioError(f"{where}: {type(node).__name__} is not allowed in expression {expr!r}")
-
-    try:
-        return ev(tree)
-    except ScenarioError:
-        raise
-    except (TypeError, ValueError, ZeroDivisionError, OverflowError) as exc:
-        raise ScenarioError(f"{where}: cannot evaluate {expr!r}: {exc}") from None
-    except RecursionError:
-        raise ScenarioError(f"{where}: cannot evaluate {expr!r}: nested too deeply") from None
-
-
-def resolve(value: Any, names: Mapping[str, Any], where: str) -> Any:
-    """Resolve ``"= expr"`` strings, recursively in lists and tables."""
-    if isinstance(value, str) and value.startswith("="):
-        return evaluate(value[1:], names, where)
-    if isinstance(value, list):
-        return [resolve(v, names, f"{where}[{i}]") for i, v in enumerate(value)]
-    if isinstance(value, dict):
-        return {k: resolve(v, names, f"{where}.{k}") for k, v in value.items()}
-    return value
-
-
-# -- validation: the schema is master.schema; these names are kept for callers ------------
-_hint = nearest
-_unknown_keys = unknown_keys
-_check_number = check_number
-
-
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: a TOML value (1.5, true, "x", [1, 2]) or a bare word."""
-    text = text.strip()
-    low = text.lower()
-    if low in ("nan", "+nan", "-nan", "inf", "+inf", "-inf"):
-        return float(low)
-    try:
-        doc = tomllib.loads(f"v = {text}")
-    except (tomllib.TOMLDecodeError, RecursionError, MemoryError):
-        return text
-    return doc["v"] if list(doc) == ["v"] else text  # "1\nx = 2" is not one value
-
-
-def parse_overrides(items: Iterable[str] | Mapping[str, Any] | None) -> dict[str, Any]:
-    """``["K=V", ...]`` (or a mapping) -> {K: value}."""
-    if items is None:
-        return {}
-    if isinstance(items, Mapping):
-        return dict(items)
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ScenarioError(f"--set {item!r}: expected NAME=VALUE or instance.variable=VALUE")
-        out[key] = parse_value(text)
-    return out
 
 
 # -- the resolved scenario ----------------------------------------------------------------
@@ -257,46 +129,6 @@ class Scenario:
         }
 
 
-def find_scenario(name: str | os.PathLike) -> Path:
-    """A path, or a scenario name looked up in ``scenarios/``."""
-    try:
-        p = Path(name)
-        if p.is_file():
-            return p
-        is_dir = p.is_dir()
-        if not is_dir:
-            for cand in (SCENARIO_DIR / p, SCENARIO_DIR / f"{p}.toml"):
-                if cand.is_file():
-                    return cand
-    except (ValueError, OSError) as exc:  # an embedded NUL, a name too long ...
-        raise ScenarioError(f"scenario {str(name)!r}: not a usable path ({exc})") from None
-    if is_dir:
-        raise ScenarioError(f"scenario {str(name)!r} is a folder, not a scenario file (.toml)")
-    known = sorted(x.stem for x in SCENARIO_DIR.glob("*.toml"))
-    raise ScenarioError(f"scenario {str(name)!r} not found" + _hint(p.stem, known)
-                        + (f"; shipped scenarios: {', '.join(known)}" if known else ""))
-
-
-def load_scenario(path: str | os.PathLike, overrides: Iterable[str] | Mapping[str, Any] | None = None
-                  ) -> Scenario:
-    """Read, validate and resolve a scenario file (a path or a shipped name such as
-    ``"depth_change"``), with ``overrides`` (``["speed_kn=9", "compensator.K1=1"]``
-    or a mapping).  Raises :class:`ScenarioError` with the file and key."""
-    if str(path).lower().endswith(".ssp"):  # an SSP archive (master.ssp)
-        from master.ssp import scenario_from_ssp
-        return scenario_from_ssp(path, overrides)
-    p = find_scenario(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: malformed TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: cannot read: {exc}") from None
-    except (RecursionError, MemoryError):
-        raise ScenarioError(f"{p}: malformed TOML: nested too deeply") from None
-    return from_document(doc, p, parse_overrides(overrides))
-
-
 def _fmu_path(fmu: Any, path: Path | None, where: str) -> Path:
     if not isinstance(fmu, str) or not fmu.strip() or "\0" in fmu:
         raise ScenarioError(f"{where}: fmu = {fmu!r}; allowed: a model name in {fmu_dir()} "
@@ -326,7 +158,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     overrides = dict(overrides or {})
     if not isinstance(doc, Mapping):
         raise ScenarioError(f"{where}: a scenario is a TOML table")
-    _unknown_keys(doc, TOP_KEYS, where)
+    unknown_keys(doc, TOP_KEYS, where)
     for key in ("parameters", "simulation", "units", "connections", "signals", "metrics"):
         if key in doc and not isinstance(doc[key], Mapping):
             raise ScenarioError(f"{where}: [{key}] must be a table, got {doc[key]!r}")
@@ -346,7 +178,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     var_over = {k: v for k, v in overrides.items() if "." in k}
     for k, v in param_over.items():
         if k not in raw_params:
-            raise ScenarioError(f"{where}: --set {k}: no such parameter" + _hint(k, raw_params)
+            raise ScenarioError(f"{where}: --set {k}: no such parameter" + nearest(k, raw_params)
                                 + f"; parameters: {', '.join(raw_params)}")
         default = raw_params[k]
         if isinstance(default, str) and default.startswith("="):
@@ -370,7 +202,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
 
     # simulation
     sim = _table(doc, "simulation", f"{where}: [simulation]")
-    _unknown_keys(sim, SIMULATION_KEYS, f"{where}: [simulation]")
+    unknown_keys(sim, SIMULATION_KEYS, f"{where}: [simulation]")
     sim = resolve(sim, params, f"{where}: [simulation]")
     stop = params["stop_time_s"]
     step = params["step_s"]
@@ -379,11 +211,11 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     algorithm = sim.get("algorithm", "gauss-seidel")
     if algorithm not in ALGORITHMS:
         raise ScenarioError(f"{where}: [simulation] algorithm = {algorithm!r}; allowed: {', '.join(ALGORITHMS)}"
-                            + _hint(str(algorithm), ALGORITHMS))
+                            + nearest(str(algorithm), ALGORITHMS))
     coupling = sim.get("coupling", "midpoint")
     if coupling not in COUPLINGS:
         raise ScenarioError(f"{where}: [simulation] coupling = {coupling!r}; allowed: {', '.join(COUPLINGS)}"
-                            + _hint(str(coupling), COUPLINGS))
+                            + nearest(str(coupling), COUPLINGS))
     rec = sim.get("record_interval_s", max(step, 0.1))
     check_recording(rec, step, n_steps, where)
     order = sim.get("order")
@@ -401,7 +233,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
             raise ScenarioError(f"{uw} must be a table, got {udoc!r}")
         if not uname.isidentifier():
             raise ScenarioError(f"{uw}: instance name must be an identifier (letters, digits, _)")
-        _unknown_keys(udoc, UNIT_KEYS, uw)
+        unknown_keys(udoc, UNIT_KEYS, uw)
         fp = _fmu_path(udoc.get("fmu"), path, uw)
         uparams = resolve(_table(udoc, "parameters", f"{uw} parameters"), params, f"{uw} parameters")
         ustart = resolve(_table(udoc, "start", f"{uw} start"), params, f"{uw} start")
@@ -414,7 +246,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     for k, v in var_over.items():
         uname, _, var = k.partition(".")
         if uname not in units:
-            raise ScenarioError(f"{where}: --set {k}: unknown unit instance {uname!r}" + _hint(uname, units)
+            raise ScenarioError(f"{where}: --set {k}: unknown unit instance {uname!r}" + nearest(uname, units)
                                 + f"; units: {', '.join(units)}")
         if not var:
             raise ScenarioError(f"--set {k}: expected instance.variable=VALUE")
@@ -450,7 +282,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     check_sampling(signals, step, where)
 
     metrics = _table(doc, "metrics", f"{where}: [metrics]")
-    _unknown_keys(metrics, METRIC_KEYS, f"{where}: [metrics]")
+    unknown_keys(metrics, METRIC_KEYS, f"{where}: [metrics]")
     metrics = resolve(metrics, params, f"{where}: [metrics]")
     check_metrics(metrics, units, where)
 
@@ -461,15 +293,13 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
                     order=order, metrics=metrics, document=copy.deepcopy(dict(doc)), overrides=overrides)
 
 
-def build_system(scenario: Scenario):
+def build_system(scenario: Scenario) -> System:
     """The :class:`master.system.System` a scenario describes, checked before
     anything runs: every unit's parameter and start values against its model
     description (:func:`master.schema.fmu_value_problems`), that it has a binary for
     this platform, then the connection graph (:meth:`master.system.System.check`).
     Raises :class:`master.system.SystemCheckError` naming the scenario file and
     every problem."""
-    from master.schema import binary_problems, fmu_value_problems
-    from master.system import System, SystemCheckError, model_info
     where = str(scenario.path) if scenario.path else "scenario"
 
     def fail(problems):
@@ -493,7 +323,7 @@ def build_system(scenario: Scenario):
             hint = ""
             if isinstance(exc, FileNotFoundError) and Path(u.fmu).parent == fmu_dir():
                 models = sorted(f.stem for f in fmu_dir().glob("*.fmu"))
-                hint = _hint(Path(u.fmu).stem, models) + (f"; models in {fmu_dir()}: {', '.join(models)}"
+                hint = nearest(Path(u.fmu).stem, models) + (f"; models in {fmu_dir()}: {', '.join(models)}"
                                                           if models else f"; build them: python build.py")
             problems.append(f"unit '{u.name}': {exc}{hint}")
             continue

@@ -19,7 +19,7 @@ In one process and one run, on this machine:
   ``libcosim_note`` says why) where libcosimpy or the export is missing or the
   run fails;
 * ``master_overhead_us_per_fmu_step``: the whole cost per FMU and communication
-  step (exchange, fmi2DoStep, recording: :func:`master.execution.run` as a user
+  step (exchange, fmi2DoStep, recording: :func:`master.scenario.simulate.run` as a user
   calls it) with a chain of native C pass-through FMUs whose own work is
   negligible (:mod:`master.testfmus`), from the difference of two run lengths so
   that set-up cancels; ``master_overhead_pythonfmu_us_per_fmu_step`` the same
@@ -54,6 +54,14 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from master.cosim import codegen as native_step
+from master.cosim.fmi import extracted_dir
+from master.scenario.document import ROOT, from_document
+from master.scenario.loader import load_scenario
+from master.scenario.simulate import run
+from master.scenario.ssp import export_ssp
+from master.studies.reference import run_reference
+
 #: the keys ``--json`` always has (more may follow)
 KEYS = ("cosim_wall_s", "reference_wall_s", "reference_best_wall_s", "libcosim_wall_s",
         "master_overhead_us_per_fmu_step", "fmpy_loop_us_per_fmu_step",
@@ -78,7 +86,6 @@ BEST_RTOL, BEST_ATOL = 1e-6, 1e-8
 
 def test_fmu_dir() -> Path:
     """Where the bench keeps its pass-through FMUs (built once)."""
-    from master.scenario import ROOT
     return ROOT / "build" / "testfmus"
 
 
@@ -100,7 +107,6 @@ def passthrough_fmus() -> dict[str, Path]:
 def passthrough_scenario(fmu: Path, stop_time_s: float, n: int = N_PASSTHROUGH, step_s: float = 0.01):
     """A chain of ``n`` pass-throughs, the first driven by a sine, recorded every
     0.1 s as the depth change is."""
-    from master.scenario import from_document
     doc = {
         "name": "bench_passthrough",
         "parameters": {"stop_time_s": float(stop_time_s), "step_s": float(step_s)},
@@ -119,8 +125,6 @@ def _best(times: list[float]) -> float:
 
 def measure_cosim(repeat: int, stop_time_s: float | None) -> tuple[float, float, int, Any]:
     """(cold wall s, best warm wall s, steps, last results) of the depth change."""
-    from master.execution import run
-    from master.scenario import load_scenario
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
     runs = []
     res = None
@@ -133,8 +137,6 @@ def measure_cosim(repeat: int, stop_time_s: float | None) -> tuple[float, float,
 
 
 def measure_reference(repeat: int, stop_time_s: float | None, method: str = "rk4") -> float:
-    from master.reference import run_reference
-    from master.scenario import load_scenario
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
     kwargs = {} if method == "rk4" else {"method": method, "rtol": BEST_RTOL, "atol": BEST_ATOL}
     times = []
@@ -147,7 +149,7 @@ def measure_reference(repeat: int, stop_time_s: float | None, method: str = "rk4
 
 
 def master_overhead_us(fmu: Path, short_s: float, long_s: float, repeat: int) -> float:
-    """Microseconds per FMU and step of :func:`master.execution.run` on a chain of
+    """Microseconds per FMU and step of :func:`master.scenario.simulate.run` on a chain of
     pass-throughs: (wall(long) - wall(short)) / (extra steps x units), each wall
     the best of ``repeat`` runs."""
     return overhead_from(*master_walls(fmu, short_s, long_s, repeat))
@@ -155,7 +157,6 @@ def master_overhead_us(fmu: Path, short_s: float, long_s: float, repeat: int) ->
 
 def master_walls(fmu: Path, short_s: float, long_s: float, repeat: int) -> tuple[float, float, int]:
     """(best wall of the short run, best wall of the long run, extra steps)."""
-    from master.execution import run
     short, long_ = passthrough_scenario(fmu, short_s), passthrough_scenario(fmu, long_s)
     best_a = best_b = math.inf
     extra = 0
@@ -177,7 +178,6 @@ def fmpy_loop_us(fmu: Path, stop_time_s: float, repeat: int, step_s: float = 0.0
     methods (``setReal``, ``doStep``, ``getReal``) on the same chain."""
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
-    from master.fmi import extracted_dir
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     u_vr, y_vr = [vr["u"]], [vr["y"]]
@@ -219,8 +219,6 @@ def libcosim_wall_s(stop_time_s: float | None, step_s: float) -> tuple[float | N
         return None, "libcosimpy is not installed"
     if importlib.util.find_spec("master.ssp") is None:
         return None, "master.ssp (export-ssp) is not in this checkout"
-    from master.scenario import load_scenario
-    from master.ssp import export_ssp
     with tempfile.TemporaryDirectory(prefix="bench_ssp_") as tmp:
         ssp = Path(tmp) / f"{SCENARIO}.ssp"
         try:
@@ -274,7 +272,7 @@ def fresh_process_wall_s(backend: str, stop_time_s: float | None) -> float | Non
     ``python -m master run`` costs, and whether the compiled path pays for
     itself in a single run."""
     code = ("import json, os, sys, time; t0 = time.perf_counter(); "
-            "from master.execution import run; from master.scenario import load_scenario; "
+            "from master import load_scenario, run; "
             "sc = load_scenario(sys.argv[1], sys.argv[2:]); r = run(sc); "
             "print(json.dumps({'ok': r.status == 'ok', 'wall_s': time.perf_counter() - t0, "
             "'backend': __import__('subpilot.compiled').compiled.backend()}), flush=True)")
@@ -303,7 +301,6 @@ def fast_path() -> str:
 def python_master_step():
     """Within: runs use the master's generated step in Python, not compiled
     (:mod:`master.native_step`), the baseline of the compiled step's figures."""
-    from master import native_step
     before = os.environ.get(native_step.ENV)
     os.environ[native_step.ENV] = "python"
     try:

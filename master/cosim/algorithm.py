@@ -45,14 +45,14 @@ import math
 import re
 import warnings
 from ctypes import c_double, c_size_t, c_uint, c_void_p
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
-from master import native_step
-from master.fmi import FMI2_WARNING, FmiError, Fmu2Slave
-from master.signals import Signal
-from master.system import System
+from master.cosim import codegen as native_step
+from master.cosim.fmi import FMI2_WARNING, FmiError, Fmu2Slave
+from master.cosim.signals import Signal
+from master.cosim.system import System
 
 
 #: the generated step (:meth:`Bus.make_step`) rather than the per-unit loop of

@@ -19,7 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
-from master.metrics import CLOSED_LOOP_DEFAULTS
+from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S
+
 
 #: dots per inch of the PNGs (small files, quick to write, readable on screen)
 DPI = 90
@@ -162,7 +163,6 @@ def _planes_panel(results, series: list[Series]) -> Panel:
     hundreds of degrees for about a second; the thesis's figures show the plateau
     that follows, so the axis is scaled to the angles from
     :data:`master.metrics.PLANE_SETTLE_S` after the order on, and the peak is noted."""
-    from master.metrics import PLANE_SETTLE_S
     panel = Panel("planes", "PLANE DEFLECTIONS (DEG)", series)
     if not series:
         return panel

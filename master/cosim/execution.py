@@ -1,12 +1,7 @@
 """An *execution*: the slaves of a checked system, an algorithm, observers and
-manipulators (the external signals), after libcosim's separation.
-
-:func:`run_scenario` is the one entry point of the Python API::
-
-    from master import load_scenario, run
-    sc = load_scenario("depth_change", ["speed_kn=9"])
-    res = run(sc)                         # Results
-    res["plant.depth_ft"], res.time       # numpy arrays
+manipulators (the external signals), after libcosim's separation.  It knows no
+scenario file: :func:`master.scenario.run` builds the system and calls
+:func:`simulate`.
 
 A failure of a unit (an FMI error, a non-finite output, an FMU whose binary will
 not load) or Ctrl-C ends the run early; the results up to that point are kept
@@ -28,20 +23,16 @@ import signal
 import threading
 import time as _time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
-from master.algorithm import ALGORITHMS, Bus, StepDoubling
-from master.recorder import Recorder
-from master.fmi import FmiError, Fmu2Slave
-from master.scenario import Scenario, ScenarioError, build_system
-from master.schema import COUPLINGS, check_sampling, check_timing
-from master.system import System
-
-
-class SimulationError(RuntimeError):
-    """A run failed (exit code 3)."""
+from master.cosim.algorithm import ALGORITHMS, Bus, StepDoubling
+from master.cosim.fmi import FmiError, Fmu2Slave, real_array, vr_array
+from master.cosim.observers import Recorder
+from master.cosim.signals import Signal
+from master.cosim.system import System
+from master.errors import SimulationError, nearest
 
 
 @dataclass
@@ -55,7 +46,7 @@ class Results:
     status: str = "ok"
     message: str = ""
     wall_time_s: float = 0.0
-    scenario: Scenario | None = None
+    scenario: Any = None  #: the scenario that ran (master.scenario.Scenario), if any
     info: dict[str, Any] = field(default_factory=dict)
     #: the exception that ended a failed run (its traceback for ``--debug``)
     error: BaseException | None = field(default=None, repr=False)
@@ -67,9 +58,7 @@ class Results:
         try:
             return self.data[:, self._index[name]]
         except KeyError:
-            import difflib
-            m = difflib.get_close_matches(name, self.names, n=1)
-            raise KeyError(f"no recorded signal {name!r}" + (f" (did you mean {m[0]!r}?)" if m else "")) from None
+            raise KeyError(f"no recorded signal {name!r}" + nearest(name, self.names)) from None
 
     def __contains__(self, name: str) -> bool:
         return name in self._index
@@ -82,12 +71,10 @@ class Results:
         return float(np.interp(t, self.time, self[name]))
 
 
-def signal_units(scenario: Scenario, system: System) -> dict[str, str | None]:
-    out = {}
-    for target in scenario.signals:
-        u, _, v = target.partition(".")
-        out[target] = system.units[u].info.variables[v].unit
-    return out
+def _unit_of(system: System, name: str) -> str | None:
+    """The unit of ``'unit.variable'`` in its model description."""
+    u, _, v = name.partition(".")
+    return system.units[u].info.variables[v].unit
 
 
 def _set_parameters(slave: Fmu2Slave, system: System, name: str) -> None:
@@ -100,23 +87,13 @@ def _set_parameters(slave: Fmu2Slave, system: System, name: str) -> None:
         vals.append(value)
     for typ, (vrs, vals) in by_type.items():
         if typ == "Real":
-            slave.set_real((ctypes_uint(vrs)), len(vrs), ctypes_real(vals))
+            slave.set_real(vr_array(vrs), len(vrs), real_array(len(vals), [float(x) for x in vals]))
         elif typ in ("Integer", "Enumeration"):
             slave.set_integer(vrs, vals)
         elif typ == "Boolean":
             slave.set_boolean(vrs, vals)
         elif typ == "String":
             slave.set_string(vrs, vals)
-
-
-def ctypes_uint(v):
-    from master.fmi import vr_array
-    return vr_array(v)
-
-
-def ctypes_real(v):
-    from master.fmi import real_array
-    return real_array(len(v), [float(x) for x in v])
 
 
 # -- Ctrl-C ------------------------------------------------------------------------------
@@ -180,35 +157,12 @@ class _Interrupted(Exception):
     """The SIGINT flag was seen between two steps."""
 
 
-def run(scenario: Scenario, algorithm: str | None = None, step_s: float | None = None,
-        adaptive: bool = False, progress: Callable[[float, float], None] | None = None,
-        system: System | None = None, coupling: str | None = None,
-        exchange: str = "propagated") -> Results:
-    """Run a scenario by co-simulation; returns :class:`Results` (never raises
-    for a unit failure or Ctrl-C: see ``status``).  Raises
-    :class:`master.scenario.ScenarioError` / :class:`master.system.SystemCheckError`
-    before anything runs if the scenario or the options are inconsistent."""
-    algorithm = algorithm or scenario.algorithm
-    coupling = coupling or scenario.coupling
-    if exchange not in Bus.EXCHANGES or (exchange == "direct" and (coupling != "zoh" or algorithm == "gauss-seidel")):
-        raise ScenarioError(f"exchange {exchange!r}: allowed 'propagated', or 'direct' with "
-                            f"algorithm 'jacobi' and coupling 'zoh' (libcosim's fixed-step algorithm)")
-    if algorithm not in ALGORITHMS:
-        raise ScenarioError(f"algorithm = {algorithm!r}; allowed: {', '.join(ALGORITHMS)}")
-    if coupling not in COUPLINGS:
-        raise ScenarioError(f"coupling = {coupling!r}; allowed: {', '.join(COUPLINGS)}")
-    h = step_s if step_s is not None else scenario.step_s
-    t0, t_end = scenario.start_time_s, scenario.stop_time_s
-    n_steps = check_timing(t0, t_end, h, "run", "step" if step_s is not None else "step_s")
-    h = float(h)
-    check_sampling(scenario.signals, h, "run")
-    system = system or build_system(scenario)
-    if adaptive:
-        missing = [n for n, u in system.units.items() if not u.info.can_get_and_set_state]
-        if missing:
-            raise ScenarioError(f"--adaptive needs fmi2GetFMUstate/fmi2SetFMUstate; units {missing} do not "
-                                "declare canGetAndSetFMUstate")
-    every = max(1, int(round(scenario.record_interval_s / h)))
+def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float, h: float, n_steps: int,
+             every: int, algorithm: str, coupling: str, exchange: str = "propagated", adaptive: bool = False,
+             progress: Callable[[float, float], None] | None = None) -> Results:
+    """Run a checked system by co-simulation from ``t0`` to ``t_end`` in ``n_steps``
+    steps of ``h``, recording every ``every`` steps; returns :class:`Results` (never
+    raises for a unit failure or Ctrl-C: see ``status``)."""
     wall0 = _time.perf_counter()
     slaves: dict[str, Fmu2Slave] = {}
     status, message, error = "ok", "", None
@@ -233,7 +187,7 @@ def run(scenario: Scenario, algorithm: str | None = None, step_s: float | None =
                     slave.setup_experiment(t0, t_end)
                     _set_parameters(slave, system, name)
                     slave.enter_initialization_mode()
-                bus = Bus(system, slaves, scenario.signals, coupling=coupling, exchange=exchange)
+                bus = Bus(system, slaves, signals, coupling=coupling, exchange=exchange)
                 # leave initialization in the order of the connections (the
                 # Gauss-Seidel order), each unit seeing the initial outputs of the
                 # units before it; the exchange then makes all of t0 consistent
@@ -324,13 +278,12 @@ def run(scenario: Scenario, algorithm: str | None = None, step_s: float | None =
     if recorder is None:
         # failed while loading, instantiating or initializing: no rows
         names: list[str] = []
-        return Results(np.zeros(0), names, [], np.zeros((0, 0)), status, message, wall, scenario, info, error)
+        return Results(np.zeros(0), names, [], np.zeros((0, 0)), status, message, wall, None, info, error)
     tt, data = recorder.results()
-    sig_units = signal_units(scenario, system)
-    units = recorder.units[:recorder.n_y] + [sig_units[n] for n in recorder.bus.signal_names]
+    units = recorder.units[:recorder.n_y] + [_unit_of(system, n) for n in recorder.bus.signal_names]
     if adapt is not None:
         info.update(accepted_steps=adapt.accepted, rejected_steps=adapt.rejected)
-    return Results(tt, recorder.names, units, data, status, message, wall, scenario, info, error)
+    return Results(tt, recorder.names, units, data, status, message, wall, None, info, error)
 
 
 def _non_finite(bus: Bus, t: float, exclude: str | None = None) -> tuple[str, dict[str, Any]] | None:

@@ -17,7 +17,7 @@ def _version(dist: str) -> str | None:
 
 def coefficients_hash() -> str | None:
     """SHA-256 of subpilot/coefficients.toml (the sources the FMUs are built from)."""
-    path = Path(__file__).resolve().parent.parent / "fmus" / "subpilot" / "coefficients.toml"
+    path = Path(__file__).resolve().parent.parent.parent / "fmus" / "subpilot" / "coefficients.toml"
     try:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:

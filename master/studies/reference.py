@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from master.execution import Results
-from master.scenario import Scenario, build_system
-from master.signals import breakpoints
+from master.cosim.execution import Results
+from master.scenario.document import Scenario, build_system
+from master.cosim.signals import breakpoints
 
 
 class MonolithicSystem:

@@ -27,7 +27,7 @@ from typing import Any, Iterable, Mapping
 
 from fmpy import read_model_description
 
-from master.schema import nearest
+from master.errors import nearest
 
 
 class SystemCheckError(ValueError):
