@@ -11,15 +11,19 @@ pythonfmu writes them, their binary is the project's own export library,
     python build.py --force    # rebuild everything
     python build.py --list     # show the FMUs and whether they are up to date
 
-Each pythonfmu FMU bundles its script (a distinct module name per FMU: pythonfmu
-runs all FMUs of a process in one interpreter and imports scripts by name), an
+The Python FMUs are the rows of :data:`subpilot.registry.FMUS`.  Each one's
+pythonfmu script is written here, at build time, from one template
+(:data:`SCRIPT_TEMPLATE`: the import of the model code, the fallback of a host
+without numpy or scipy, the namespace work-around) under a distinct module name
+per FMU (``<snake_case name>_fmu``: pythonfmu runs all FMUs of a process in one
+interpreter and imports scripts by name).  Each FMU bundles that script, an
 identical copy of the model package ``subpilot`` stamped with this build's
 version (``resources/subpilot_build_stamp.txt``), and ``documentation/index.html``.
 The model description is completed by :meth:`subpilot.fmi_adapter.UnitSlave.to_xml`
 (units, types, output dependencies, initial unknowns, default experiment).
 
-An FMU is rebuilt when its script, the ``subpilot`` sources, this file or the
-pythonfmu version change (a digest per FMU in ``build/fmus/digests.json``).
+An FMU is rebuilt when its generated script, the ``subpilot`` sources, this file,
+the export library or the pythonfmu version change (a digest per FMU in ``build/fmus/digests.json``).
 """
 from __future__ import annotations
 
@@ -30,6 +34,7 @@ import importlib
 import importlib.util
 import json
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -39,24 +44,40 @@ FMU_SOURCES = ROOT / "fmus"
 OUT_DIR = ROOT / "build" / "fmus"
 DIGESTS = OUT_DIR / "digests.json"
 
-#: model name -> FMU script (module names are distinct by construction)
-PYTHON_FMUS = {
-    "SubmarinePlant": "submarine_plant_fmu.py",
-    "LinearPlant": "linear_plant_fmu.py",
-    "SteadyStateDecoupling": "steady_state_decoupling_fmu.py",
-    "TotalDecoupling": "total_decoupling_fmu.py",
-    "PlaneActuator": "plane_actuator_fmu.py",
-    "PlaneActuators": "plane_actuators_fmu.py",
-    "SignalGenerator": "signal_generator_fmu.py",
-}
-
-
 #: native (C) FMUs: model name -> their sources under fmus/native
 NATIVE_FMUS = {"PlaneActuatorNative": ("plane_actuator_native.c", "PlaneActuatorNative.xml", "build_native.py")}
 
 
 class BuildError(RuntimeError):
     pass
+
+
+#: the pythonfmu script of every Python FMU; ``{name}``: its model name
+SCRIPT_TEMPLATE = '''"""pythonfmu script of the {name} FMU, written by build.py: the model is the unit
+class of its row in subpilot.registry (do not edit; it is not in the source tree)."""
+try:
+    from subpilot.fmi_adapter import hold_namespace
+    from subpilot.registry import fmu_class  # the loader takes the Fmi2Slave subclass this module defines
+except ImportError as exc:  # a host without numpy/scipy: a clear FMI error naming the package, not a crash
+    from subpilot.missing import hold_namespace, missing_package_slave
+
+    hold_namespace(globals())
+    {name} = missing_package_slave("{name}", exc)
+else:
+    hold_namespace(globals())  # see subpilot.fmi_adapter.hold_namespace
+    {name} = fmu_class("{name}", __name__)
+'''
+
+
+def script_module(name: str) -> str:
+    """The module name of model ``name``'s script (``PlaneActuators`` ->
+    ``plane_actuators_fmu``): distinct for distinct model names."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower() + "_fmu"
+
+
+def script_source(name: str) -> str:
+    """The pythonfmu script of model ``name``."""
+    return SCRIPT_TEMPLATE.format(name=name)
 
 
 def _require_pythonfmu():
@@ -78,6 +99,16 @@ def _import_subpilot():
     if src != (FMU_SOURCES / "subpilot").resolve():
         raise BuildError(f"subpilot imported from {src}, expected the sources in {FMU_SOURCES / 'subpilot'}")
     return subpilot
+
+
+def _python_fmus() -> tuple[str, ...]:
+    _import_subpilot()
+    from subpilot.registry import FMUS
+    return tuple(FMUS)
+
+
+#: the Python FMUs' model names: the rows of subpilot.registry.FMUS
+PYTHON_FMUS: tuple[str, ...] = _python_fmus()
 
 
 def _load_by_path(name: str, path: Path):
@@ -128,7 +159,7 @@ def digest_of(name: str) -> str:
     pythonfmu, _ = _require_pythonfmu()
     subpilot = _import_subpilot()
     h = hashlib.sha256()
-    h.update((FMU_SOURCES / PYTHON_FMUS[name]).read_bytes())
+    h.update(script_source(name).encode())
     h.update(subpilot.build_stamp().encode())
     h.update(Path(__file__).read_bytes())
     h.update(pythonfmu.__version__.encode())
@@ -141,14 +172,14 @@ def digest_of(name: str) -> str:
 def documentation_html(name: str, slave_cls) -> str:
     """``documentation/index.html``: what the unit is, its variables, the source."""
     unit_cls = slave_cls.UNIT
-    from subpilot.fmi_adapter import unit_of
+    from subpilot.fmi_adapter import declared_unit
 
     rows = []
     for var in unit_cls.INPUTS:
-        rows.append(("input", var, unit_of(var) or "1", "0", slave_cls.VARIABLE_DOCS[var]))
+        rows.append(("input", var, declared_unit(unit_cls, var) or "1", "0", slave_cls.VARIABLE_DOCS[var]))
     for var in unit_cls.OUTPUTS:
         deps = ", ".join(unit_cls.FEEDTHROUGH.get(var, ())) or "none"
-        rows.append(("output", var, unit_of(var) or "1", "",
+        rows.append(("output", var, declared_unit(unit_cls, var) or "1", "",
                      f"{slave_cls.VARIABLE_DOCS[var]} (direct feedthrough from: {deps})"))
     for p in slave_cls.PARAMETERS:
         rows.append(("parameter", p.name, p.real_unit if p.kind == "Real" else p.kind, repr(p.start), p.description))
@@ -185,14 +216,16 @@ unload it and exit as it likes.</p>
 def build_python_fmu(name: str) -> Path:
     _, FmuBuilder = _require_pythonfmu()
     subpilot = _import_subpilot()
-    script = FMU_SOURCES / PYTHON_FMUS[name]
-    module = importlib.import_module(script.stem)
-    slave_cls = getattr(module, name)
+    from subpilot.registry import fmu_class
+    slave_cls = fmu_class(name)
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     dest = OUT_DIR / f"{name}.fmu"
     partial = OUT_DIR / f".{name}.partial.fmu"  # pythonfmu takes a name ending in .fmu for a file
     with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
         tmp = Path(tmp)
+        script = tmp / "script" / f"{script_module(name)}.py"   # alone in its folder: pythonfmu imports it from there
+        script.parent.mkdir()
+        script.write_text(script_source(name))
         stamp = tmp / "subpilot_build_stamp.txt"
         stamp.write_text(subpilot.build_stamp() + "\n")
         docs = tmp / "documentation"

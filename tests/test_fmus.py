@@ -370,13 +370,9 @@ def test_a_state_the_unit_cannot_take_is_refused_not_raised():
     """fmi2SetFMUstate with a state the unit refuses (here: an actuator state
     that is not finite): logged as an error, outputs NaN, the next step discarded."""
     from pythonfmu.enums import Fmi2Status
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("plane_actuator_fmu_state_test",
-                                                  Path(__file__).resolve().parents[1] / "fmus" / "plane_actuator_fmu.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    from subpilot.registry import fmu_class
     logged = []
-    slave = module.PlaneActuator(instance_name="state", resources=None)
+    slave = fmu_class("PlaneActuator")(instance_name="state", resources=None)
     slave.log = lambda msg, status=Fmi2Status.ok, *a, **k: logged.append((status, msg))
     slave.setup_experiment(0.0)
     slave.enter_initialization_mode()
@@ -388,3 +384,37 @@ def test_a_state_the_unit_cannot_take_is_refused_not_raised():
     assert logged and logged[-1][0] == Fmi2Status.error and "cannot restore the FMU state" in logged[-1][1]
     assert math.isnan(slave.get_real([2])[0])
     assert slave.do_step(0.01, 0.01) is False
+
+
+@pytest.mark.parametrize("name", PYTHON_FMUS)
+def test_every_unit_variable_and_parameter_is_described_and_every_real_has_a_unit(name):
+    """Each unit class declares its variables and constructor parameters next to it:
+    exactly its inputs and outputs in VARIABLES, exactly its constructor keywords in
+    PARAMETERS, each with a description, and each real one with a unit (its name's
+    suffix or UNITS_OF): nothing falls back on an undeclared "1"."""
+    import inspect
+    from subpilot.fmi_adapter import UNITS as UNIT_DEFINITIONS, declared_unit, parameters_of
+    cls = UNITS[name]
+    assert set(cls.VARIABLES) == set(cls.INPUTS + cls.OUTPUTS)
+    keywords = [k for k in inspect.signature(cls.__init__).parameters if k != "self"]
+    assert set(cls.PARAMETERS) == set(keywords)
+    assert set(cls.UNITS_OF) <= set(cls.VARIABLES) | set(cls.PARAMETERS)
+    for var in cls.INPUTS + cls.OUTPUTS:
+        assert cls.VARIABLES[var].strip(), f"{name}.{var} has no description"
+        assert declared_unit(cls, var) in UNIT_DEFINITIONS, f"{name}.{var}: no unit"
+    for p in parameters_of(cls):
+        assert p.description.strip(), f"{name}.{p.name} has no description"
+        if p.kind == "Real":
+            assert declared_unit(cls, p.name) in UNIT_DEFINITIONS, f"{name}.{p.name}: no unit"
+
+
+def test_each_fmu_bundles_the_script_build_py_writes_from_its_one_template(build_module, built_fmus):
+    """No FMU script in the source tree: build.py writes each from one template into
+    the FMU, under the FMU's own module name."""
+    root = Path(__file__).resolve().parents[1]
+    assert not list((root / "fmus").glob("*_fmu.py"))
+    for name in PYTHON_FMUS:
+        module = build_module.script_module(name)
+        with zipfile.ZipFile(built_fmus / f"{name}.fmu") as z:
+            assert z.read("resources/slavemodule.txt").decode().strip() == module
+            assert z.read(f"resources/{module}.py").decode() == build_module.script_source(name)

@@ -1,7 +1,7 @@
 """Signs that hold: the plants' documented sign conventions against the model code.
 
 The convention (the descriptions of the plants' inputs and outputs,
-``subpilot.fmu_docs``, shared by the SubmarinePlant and LinearPlant FMUs):
+``subpilot.plant``, shared by the SubmarinePlant and LinearPlant FMUs):
 
 * stern plane delta_s, + deg = dive: trailing edge down, an upward force at the stern
   (Z'ds < 0) and a bow-down moment (M'ds < 0), so the boat pitches bow down and goes
@@ -19,17 +19,14 @@ from the texts and checked against ``coefficients.toml``.
 """
 from __future__ import annotations
 
-import importlib.util
 import re
-from pathlib import Path
 
 import pytest
 
 from subpilot.coefficients import load_coefficients
-from subpilot.fmu_docs import PLANE_INPUT_DOCS, PLANT_OUTPUT_DOCS
-from subpilot.plant import LinearPlant, SixDofPlant
+from subpilot.plant import PLANE_INPUT_DOCS, PLANT_OUTPUT_DOCS, LinearPlant, SixDofPlant
+from subpilot.registry import fmu_class
 
-FMU_SCRIPTS = Path(__file__).resolve().parents[1] / "fmus"
 SPEED_KN = 11.0
 HOLD_S = 60.0
 STERN, BOW, RUDDER = 0, 1, 2
@@ -162,22 +159,13 @@ def test_quoted_coefficient_signs_are_those_of_the_coefficients():
         assert (value < 0.0) if op == "<" else (value > 0.0), f"{name} = {value}, the text says {op} 0"
 
 
-def _fmu_class(script: str, name: str):
-    """The FMU class of ``fmus/<script>.py`` (imported under a private name, not put
-    into ``sys.modules``, so that no FMU loaded later sees it)."""
-    spec = importlib.util.spec_from_file_location(f"_test_signs_{script}", FMU_SCRIPTS / f"{script}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return getattr(module, name)
-
-
-@pytest.mark.parametrize("script,name,unit,inputs", [
-    ("submarine_plant_fmu", "SubmarinePlant", SixDofPlant, ("stern_plane_deg", "bow_plane_deg", "rudder_deg")),
-    ("linear_plant_fmu", "LinearPlant", LinearPlant, ("stern_plane_deg", "bow_plane_deg")),
+@pytest.mark.parametrize("name,unit,inputs", [
+    ("SubmarinePlant", SixDofPlant, ("stern_plane_deg", "bow_plane_deg", "rudder_deg")),
+    ("LinearPlant", LinearPlant, ("stern_plane_deg", "bow_plane_deg")),
 ])
-def test_plant_fmus_describe_their_inputs_with_these_texts(script, name, unit, inputs):
+def test_plant_fmus_describe_their_inputs_with_these_texts(name, unit, inputs):
     """The FMUs whose units are simulated above carry exactly the texts checked above."""
-    cls = _fmu_class(script, name)
+    cls = fmu_class(name)
     assert cls.UNIT is unit
     for variable in inputs:
         assert cls.VARIABLE_DOCS[variable] == PLANE_INPUT_DOCS[variable], variable

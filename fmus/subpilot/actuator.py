@@ -23,9 +23,21 @@ from typing import Sequence
 
 import numpy as np
 
-from .compensators import check_bool, check_number, positive_error_limit_ft
+from .checks import check_bool, check_number
+from .compensators import positive_error_limit_ft
 from .conversions import DEG_PER_RAD
 from .unit import ModelError, Unit
+
+
+#: the parameters of every actuator (one surface, or the three in one unit)
+_COMMON_PARAMETERS = {
+    "time_constant_s": "Time constant of the first-order actuator lag, s (DSL REALPL(0.667))",
+    "limiter_on": "Apply the position (and rate) limits; off reproduces the thesis's unclamped runs",
+    "max_angle_deg": "Mechanical position limit, deg",
+    "speed_schedule_on": "Use the speed-dependent limit min(max_angle, gain * LIM(U)) on the measured speed",
+    "schedule_gain_rad_per_ft": "Design gain of the speed-dependent plane limit, rad/ft (0.015)",
+    "rate_limit_deg_s": "Rate limit, deg/s (0: none)",
+}
 
 
 class PlaneActuator(Unit):
@@ -60,6 +72,12 @@ class PlaneActuator(Unit):
     INPUTS = ("command_deg", "speed_fps")
     OUTPUTS = ("angle_deg",)
     FEEDTHROUGH: dict[str, tuple[str, ...]] = {}
+    VARIABLES = {
+        "command_deg": "Commanded plane or rudder angle, deg",
+        "speed_fps": "Measured forward speed, ft/s, for the speed-dependent limit schedule",
+        "angle_deg": "Actual plane or rudder angle, deg (lagged, limited)",
+    }
+    PARAMETERS = {**_COMMON_PARAMETERS, "initial_angle_deg": "Initial angle, deg"}
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
                  max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
@@ -201,6 +219,24 @@ class PlaneActuators(Unit):
     INPUTS = ("stern_plane_command_deg", "bow_plane_command_deg", "rudder_command_deg", "speed_fps")
     OUTPUTS = ("stern_plane_deg", "bow_plane_deg", "rudder_deg")
     FEEDTHROUGH: dict[str, tuple[str, ...]] = {}
+    VARIABLES = {
+        "stern_plane_command_deg": "Commanded stern plane angle, deg",
+        "bow_plane_command_deg": "Commanded bow plane angle, deg",
+        "rudder_command_deg": "Commanded rudder angle, deg",
+        "speed_fps": "Measured forward speed, ft/s, for the speed-dependent limit schedule of the planes",
+        "stern_plane_deg": "Actual stern plane angle delta_s, deg (lagged, limited)",
+        "bow_plane_deg": "Actual bow plane angle delta_b, deg (lagged, limited)",
+        "rudder_deg": "Actual rudder angle delta_r, deg (lagged, limited)",
+    }
+    PARAMETERS = {
+        **_COMMON_PARAMETERS,
+        # the schedule applies to the planes, not the rudder
+        "speed_schedule_on": "Stern and bow planes: use the speed-dependent limit min(max_angle, gain * LIM(U)) "
+                             "on the measured speed (the rudder keeps max_angle_deg)",
+        "initial_stern_plane_deg": "Initial stern plane angle, deg",
+        "initial_bow_plane_deg": "Initial bow plane angle, deg",
+        "initial_rudder_deg": "Initial rudder angle, deg",
+    }
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
                  max_angle_deg: float = 35.0, speed_schedule_on: bool = False,

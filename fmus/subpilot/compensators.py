@@ -29,6 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .checks import all_finite, check_bool, check_number
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
 from .lti import StateSpace, ZohStepper, affine_function, block_diagonal, from_transfer_matrix, gain, rows, \
     series, transfer_function
@@ -72,33 +73,6 @@ def positive_error_limit_ft(speed_fps: float, t: float, who: str) -> float:
     return lim
 
 
-# -- parameter checks (shared with the actuator) ------------------------------------
-def check_number(name: str, value, *, minimum: float | None = None,
-                 maximum: float | None = None, exclusive_minimum: bool = False) -> float:
-    """``value`` as a float, or :class:`ValueError` naming the parameter, the value and
-    the allowed range."""
-    low = "" if minimum is None else (f"> {minimum:g}" if exclusive_minimum else f">= {minimum:g}")
-    high = "" if maximum is None else f"<= {maximum:g}"
-    allowed = " and ".join(p for p in (low, high) if p) or "any"
-    allowed = f"a finite number {allowed}" if allowed != "any" else "a finite number"
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r}: must be {allowed}") from None
-    if isinstance(value, bool) or not math.isfinite(number) \
-            or (minimum is not None and (number <= minimum if exclusive_minimum else number < minimum)) \
-            or (maximum is not None and number > maximum):
-        raise ValueError(f"{name} = {value!r}: must be {allowed}")
-    return number
-
-
-def check_bool(name: str, value) -> bool:
-    """``value`` if it is a bool, else :class:`ValueError`."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} = {value!r}: must be True or False")
-    return bool(value)
-
-
 # -- transfer functions -----------------------------------------------------------
 def depth_compensator(K1: float = 1.5, zero_rad_s: float = 0.4, pole_rad_s: float = 4.0) -> StateSpace:
     """gc11 = K1 (s + z1)^2 / (s + p1)^2, rad of bow plane per ft of depth error
@@ -136,6 +110,11 @@ def total_decoupling_elements() -> dict[str, StateSpace]:
 
 
 # -- the units ----------------------------------------------------------------------
+#: the error limiter's switch, a parameter of either compensator
+_ERROR_LIMIT_ON_DOC = ("Limit the depth error (LIM(U) for steady-state decoupling; the time schedule for total "
+                       "decoupling)")
+
+
 class _LinearCompensator(Unit):
     """A linear filter ``errors -> plane commands`` (deg) stepped with exact ZOH.
 
@@ -145,6 +124,15 @@ class _LinearCompensator(Unit):
 
     INPUTS = ("ordered_depth_ft", "ordered_pitch_deg", "depth_ft", "pitch_deg", "speed_fps")
     OUTPUTS = ("stern_plane_command_deg", "bow_plane_command_deg")
+    VARIABLES = {
+        "ordered_depth_ft": "Ordered depth, ft, positive down",
+        "ordered_pitch_deg": "Ordered pitch angle, deg, positive bow up",
+        "depth_ft": "Measured depth, ft",
+        "pitch_deg": "Measured pitch angle, deg",
+        "speed_fps": "Speed used by the error limiter LIM(U), ft/s: the measured forward speed u (non-linear runs)",
+        "stern_plane_command_deg": "Stern plane command to the stern-plane actuator, deg",
+        "bow_plane_command_deg": "Bow plane command to the bow-plane actuator, deg",
+    }
 
     def _setup(self, system: StateSpace) -> None:
         self._system = system
@@ -168,7 +156,7 @@ class _LinearCompensator(Unit):
         """(depth error ft, pitch error rad), ordered minus measured, unlimited."""
         e_z = inputs[0] - inputs[2]
         e_th = (inputs[1] - inputs[3]) * RAD_PER_DEG
-        if e_z - e_z != 0.0 or e_th - e_th != 0.0:   # inf - inf and nan are nan: not finite
+        if not (math.isfinite(e_z) and math.isfinite(e_th)):
             raise ModelError(f"{type(self).__name__}: non-finite input at t = {t:g} s: "
                              f"{dict(zip(self.INPUTS, inputs))}")
         return e_z, e_th
@@ -191,8 +179,7 @@ class _LinearCompensator(Unit):
         if dt != self._step_dt:   # the stepper's map for dt, kept for the next steps of the same size
             self._step_map, self._step_dt = self._stepper.step_function(dt), dt
         x = self._step_map(self._x, self._errors(t + 0.5 * dt, inputs))
-        total = sum(x)   # finite only if every state is
-        if total - total != 0.0 and not all(map(math.isfinite, x)):
+        if not all_finite(x):
             raise ModelError(f"{type(self).__name__}: non-finite state at t = {t + dt:g} s")
         self._x = x
 
@@ -256,6 +243,20 @@ class SteadyStateDecoupling(_LinearCompensator):
         "stern_plane_command_deg": ("ordered_pitch_deg", "pitch_deg"),
         "bow_plane_command_deg": ("ordered_depth_ft", "depth_ft", "speed_fps"),
     }
+    PARAMETERS = {
+        "K1": "Gain of gc11 = K1 (s+z1)^2/(s+p1)^2 on the limited depth error, rad/ft (text form; 1.5 = DSL 0.015)",
+        "K2": "Gain of gc22 = K2 (s+z2)/(s+p2) on the pitch error, rad/rad (text form; 60 = DSL 3)",
+        "depth_zero_rad_s": "Double zero z1 of gc11, rad/s",
+        "depth_pole_rad_s": "Double pole p1 of gc11, rad/s",
+        "pitch_zero_rad_s": "Zero z2 of gc22, rad/s",
+        "pitch_pole_rad_s": "Pole p2 of gc22, rad/s",
+        "error_limit_on": _ERROR_LIMIT_ON_DOC,
+        "limit_speed_source": "Speed U of the error limiter: 'measured' (input speed_fps) or 'command' "
+                              "(command_speed_kn)",
+        "command_speed_kn": "Command speed u_c, kn: the plants start at u = u_c, w = 0 (the linear model's "
+                            "constant speed); the error limiter uses it when limit_speed_source = 'command'",
+    }
+    UNITS_OF = {"K1": "rad/ft", "K2": "1"}
 
     def __init__(self, *, K1: float = 1.5, K2: float = 60.0,
                  depth_zero_rad_s: float = 0.4, depth_pole_rad_s: float = 4.0,
@@ -349,6 +350,16 @@ class TotalDecoupling(_LinearCompensator):
     FEEDTHROUGH = {
         "stern_plane_command_deg": ("ordered_depth_ft", "ordered_pitch_deg", "depth_ft", "pitch_deg"),
         "bow_plane_command_deg": ("ordered_depth_ft", "ordered_pitch_deg", "depth_ft", "pitch_deg"),
+    }
+    VARIABLES = {**_LinearCompensator.VARIABLES,
+                 "speed_fps": "Measured forward speed, ft/s: accepted so that this unit can replace "
+                              "SteadyStateDecoupling; the time-scheduled limit does not use it"}
+    PARAMETERS = {
+        "error_limit_on": _ERROR_LIMIT_ON_DOC,
+        "limit_initial_ft": "Depth-error limit before the ramp, ft",
+        "limit_ramp_start_s": "Absolute time at which the depth-error limit starts to rise, s",
+        "limit_rate_ft_s": "Rise rate of the depth-error limit, ft/s",
+        "limit_final_ft": "Final depth-error limit, ft",
     }
 
     def __init__(self, *, error_limit_on: bool = True, limit_initial_ft: float = 2.5,

@@ -1,13 +1,16 @@
 """The one adapter between a :class:`subpilot.unit.Unit` and pythonfmu.
 
-An FMU script of this project is a few lines: it names the unit class, documents
-its variables and parameters, and subclasses :class:`UnitSlave`.  Everything FMI
-lives here, once (the lesson of the FMI Reference FMUs: the model never sees the
-boilerplate, the boilerplate never knows the model):
+The FMU script of a model (written by ``build.py`` from :mod:`subpilot.registry`)
+is a subclass of :class:`UnitSlave` that names the unit class; the unit class
+declares its variables and parameters (``VARIABLES``, ``PARAMETERS``, ``UNITS_OF``,
+constructor defaults).  Everything FMI lives here, once (the lesson of the FMI
+Reference FMUs: the model never sees the boilerplate, the boilerplate never knows
+the model):
 
-* variables are registered from the unit's ``INPUTS``/``OUTPUTS`` and the script's
-  parameter list, with units (from the name suffix: ``_ft`` is ft, ``_deg_s`` is
-  deg/s ...) and descriptions;
+* variables are registered from the unit's ``INPUTS``/``OUTPUTS`` and its
+  constructor's keywords (:func:`parameters_of`), with units (from the name
+  suffix: ``_ft`` is ft, ``_deg_s`` is deg/s ...; else the unit's ``UNITS_OF``) and
+  descriptions;
 * ``to_xml`` completes pythonfmu's model description: ``UnitDefinitions``,
   ``TypeDefinitions``, ``unit``/``declaredType`` on every real, output
   dependencies (the unit's ``FEEDTHROUGH``) and ``InitialUnknowns``;
@@ -31,6 +34,7 @@ source), so scripts import this class *as* ``Fmi2Slave``:
 """
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 from dataclasses import dataclass
@@ -42,6 +46,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave as _PythonFmuSlave, Fmi2
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 import subpilot
+from subpilot.checks import all_finite
 from subpilot.unit import ModelError, Unit
 
 #: file, inside an FMU's resources folder, holding the stamp of its subpilot copy
@@ -91,6 +96,33 @@ def unit_of(name: str) -> str | None:
     return None
 
 
+def declared_unit(unit_cls: type[Unit], name: str) -> str | None:
+    """The unit of a unit class's variable or parameter ``name``: the one its
+    ``UNITS_OF`` declares, else the one its suffix says (None: neither)."""
+    return unit_cls.UNITS_OF.get(name) or unit_of(name)
+
+
+def parameters_of(unit_cls: type[Unit]) -> tuple[Parameter, ...]:
+    """The FMU parameters of a unit class: its constructor's keywords, with their
+    defaults (the one place they are defined), the descriptions of its
+    ``PARAMETERS`` and the units of :func:`declared_unit`."""
+    params = []
+    for name, p in inspect.signature(unit_cls.__init__).parameters.items():
+        if name == "self" or p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL):
+            continue
+        if p.default is inspect.Parameter.empty:
+            raise TypeError(f"{unit_cls.__name__}.{name} has no default")
+        default = p.default
+        if isinstance(default, int) and not isinstance(default, bool):
+            default = float(default)
+        if default is None:
+            raise TypeError(f"{unit_cls.__name__}.{name}: default None cannot be an FMU parameter")
+        if not unit_cls.PARAMETERS.get(name):
+            raise TypeError(f"{unit_cls.__name__}.{name}: no description in {unit_cls.__name__}.PARAMETERS")
+        params.append(Parameter(name, default, unit_cls.PARAMETERS[name], unit_cls.UNITS_OF.get(name)))
+    return tuple(params)
+
+
 def declared_type(unit: str) -> str:
     """Name of the TypeDefinitions entry for a unit (``ft/s`` -> ``Velocity_ft_per_s``)."""
     quantity = UNITS[unit][0]
@@ -132,10 +164,10 @@ class Parameter:
 class UnitSlave(_PythonFmuSlave):
     """Base of every pythonfmu FMU class of this project.
 
-    A subclass sets ``UNIT`` (the :class:`Unit` class), ``PARAMETERS`` (a tuple
-    of :class:`Parameter`), ``VARIABLE_DOCS`` (input/output name -> description),
-    and the FMU metadata (``description``; ``DOCUMENTATION`` is HTML put in the
-    FMU's ``documentation/index.html`` by the build).
+    A subclass sets ``UNIT`` (the :class:`Unit` class) and the FMU metadata
+    (``description``); ``VARIABLE_DOCS`` (input/output name -> description) and
+    ``PARAMETERS`` (a tuple of :class:`Parameter`) default to the unit class's
+    declarations (its ``VARIABLES``; :func:`parameters_of`).
     """
 
     UNIT: ClassVar[type[Unit]]
@@ -147,6 +179,15 @@ class UnitSlave(_PythonFmuSlave):
 
     author = "subpilot developers"
     license = "MIT"
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        unit_cls = cls.__dict__.get("UNIT")
+        if unit_cls is not None:
+            if "VARIABLE_DOCS" not in cls.__dict__:
+                cls.VARIABLE_DOCS = dict(unit_cls.VARIABLES)
+            if "PARAMETERS" not in cls.__dict__:
+                cls.PARAMETERS = parameters_of(unit_cls)
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -264,8 +305,7 @@ class UnitSlave(_PythonFmuSlave):
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
         if vrs == self._input_vrs:
-            total = sum(values)   # finite only if every value is (a finite overflow takes the long way)
-            if total - total == 0.0:  # every input, finite: the hot path
+            if all_finite(values):  # every input, finite: the hot path
                 self._values[self._input_slice] = values
                 self._dirty = True
                 return
@@ -321,8 +361,7 @@ class UnitSlave(_PythonFmuSlave):
             return
         self._values[self._output_slice] = outs
         self._dirty = False
-        total = sum(outs)
-        if total - total == 0.0 or all(map(math.isfinite, outs)):   # the sum is finite only if all are
+        if all_finite(outs):
             return
         for v, name in zip(outs, type(self).UNIT.OUTPUTS):
             if not math.isfinite(v):
@@ -414,7 +453,7 @@ class UnitSlave(_PythonFmuSlave):
         cls = type(self)
         real_units: dict[str, str] = {}
         for name in cls.UNIT.INPUTS + cls.UNIT.OUTPUTS:
-            real_units[name] = unit_of(name) or "1"
+            real_units[name] = declared_unit(cls.UNIT, name) or "1"
         for p in cls.PARAMETERS:
             if p.kind == "Real":
                 real_units[p.name] = p.real_unit

@@ -17,6 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .checks import all_finite, check_finite, check_positive
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
 from .integrate import rk4_advance, substeps
 from .linear import state_matrices
@@ -29,22 +30,48 @@ MAX_PITCH_DEG = 85.0
 TRIM_MODES = ("neutral", "explicit")
 
 
-def _check_finite(name: str, value: float) -> float:
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name}={value!r}; allowed: a finite number")
-    return value
+# -- what the plants expose (their FMUs' descriptions) --------------------------------
+#: the plane and rudder inputs, with their sign conventions (tests/test_signs.py)
+PLANE_INPUT_DOCS = {
+    "stern_plane_deg": "Stern plane angle delta_s, deg; positive dives the boat: trailing edge down, an upward "
+                       "normal force at the stern (Z'ds < 0) and a bow-down pitching moment (M'ds < 0), so the "
+                       "boat pitches bow down and goes deeper; negative rises it",
+    "bow_plane_deg": "Bow (fairwater) plane angle delta_b, deg; positive rises the boat: an upward force and a "
+                     "bow-up pitching moment (Z'db < 0, M'db > 0); negative dives it",
+    "rudder_deg": "Rudder angle delta_r, deg; positive turns the boat to port (yaw decreasing; Y'dr > 0, "
+                  "N'dr < 0); negative to starboard",
+}
 
+#: the outputs of either plant (the linear plant has some of them)
+PLANT_OUTPUT_DOCS = {
+    "depth_ft": "Depth z_0 of the centre of gravity, ft, positive down",
+    "pitch_deg": "Pitch angle theta, deg, positive bow up",
+    "roll_deg": "Roll angle phi, deg, positive starboard down",
+    "yaw_deg": "Heading psi, deg (unwrapped), positive to starboard",
+    "speed_kn": "Forward speed u, kn (6080 ft nautical mile)",
+    "u_fps": "Forward speed u (body x), ft/s",
+    "v_fps": "Sway speed v (body y, starboard), ft/s",
+    "w_fps": "Heave speed w (body z, down), ft/s",
+    "p_deg_s": "Roll rate p, deg/s",
+    "q_deg_s": "Pitch rate q, deg/s",
+    "r_deg_s": "Yaw rate r, deg/s",
+    "z_dot_fps": "Rate of change of depth dz_0/dt, ft/s, positive sinking",
+    "x_ft": "Earth-fixed x position (north, initial heading 0), ft",
+    "y_ft": "Earth-fixed y position (east), ft",
+}
 
-def _check_positive(name: str, value: float, why: str = "") -> float:
-    value = _check_finite(name, value)
-    if value <= 0.0:
-        raise ValueError(f"{name}={value!r}; allowed: > 0{why}")
-    return value
+#: the parameters both plants have
+_COMMON_PARAMETERS = {
+    "command_speed_kn": "Command speed u_c, kn: the plants start at u = u_c, w = 0 (the linear model's "
+                        "constant speed); the error limiter uses it when limit_speed_source = 'command'",
+    "initial_depth_ft": "Initial depth, ft",
+    "initial_pitch_deg": "Initial pitch angle theta_0, deg (z_dot(0) = -u_c sin theta_0)",
+    "max_substep_s": "Largest internal RK4 sub-step, s; each communication step is split into equal sub-steps",
+}
 
 
 def _check_pitch(initial_pitch_deg: float) -> float:
-    pitch = _check_finite("initial_pitch_deg", initial_pitch_deg)
+    pitch = check_finite("initial_pitch_deg", initial_pitch_deg)
     if abs(pitch) >= MAX_PITCH_DEG:
         raise ValueError(f"initial_pitch_deg={pitch!r}; allowed: |pitch| < {MAX_PITCH_DEG}")
     return pitch
@@ -70,8 +97,7 @@ class _PlantUnit(Unit):
 
     def _check(self, t: float, x: Sequence[float]) -> None:
         """Raise :class:`ModelError` if ``x`` (at time ``t``) cannot go on."""
-        total = sum(x)
-        if total - total == 0.0 or all(map(math.isfinite, x)):   # the sum is finite only if all are
+        if all_finite(x):
             return
         for name, value in zip(self.STATE_NAMES, x):
             if not math.isfinite(value):
@@ -130,6 +156,21 @@ class SixDofPlant(_PlantUnit):
     OUTPUTS = ("depth_ft", "pitch_deg", "roll_deg", "yaw_deg", "speed_kn", "u_fps", "v_fps",
                "w_fps", "p_deg_s", "q_deg_s", "r_deg_s", "z_dot_fps", "x_ft", "y_ft")
     FEEDTHROUGH = {}
+    VARIABLES = {**PLANE_INPUT_DOCS, **PLANT_OUTPUT_DOCS}
+    PARAMETERS = {
+        "command_speed_kn": _COMMON_PARAMETERS["command_speed_kn"],
+        "initial_depth_ft": _COMMON_PARAMETERS["initial_depth_ft"],
+        "initial_pitch_deg": _COMMON_PARAMETERS["initial_pitch_deg"],
+        "initial_yaw_deg": "Initial heading, deg",
+        "trim_mode": "'neutral': tanks in neutral trim for the command speed; 'explicit': aux/forward/aft tank lb "
+                     "given",
+        "aux_tank_lb": "Auxiliary (depth-control) tank content, lb, at the centre of gravity (explicit trim)",
+        "forward_tank_lb": "Forward trim tank content, lb, at x = +175.5 ft (explicit trim)",
+        "aft_tank_lb": "Aft trim tank content, lb, at x = -219.5 ft (explicit trim)",
+        "weight_error_lb": "Overall weight error, lb, added to the auxiliary tank (+ heavy)",
+        "forward_trim_lb": "Forward-trim error, lb moved from the aft to the forward tank (+ bow heavy)",
+        "max_substep_s": _COMMON_PARAMETERS["max_substep_s"],
+    }
     STATE_NAMES = STATE_NAMES
 
     def __init__(self, *, command_speed_kn: float = 11.0, initial_depth_ft: float = 0.0,
@@ -138,11 +179,11 @@ class SixDofPlant(_PlantUnit):
                  forward_tank_lb: float = 0.0, aft_tank_lb: float = 0.0,
                  weight_error_lb: float = 0.0, forward_trim_lb: float = 0.0,
                  max_substep_s: float = 0.01):
-        self.command_speed_kn = _check_positive("command_speed_kn", command_speed_kn, " (ahead motion)")
-        self.initial_depth_ft = _check_finite("initial_depth_ft", initial_depth_ft)
+        self.command_speed_kn = check_positive("command_speed_kn", command_speed_kn, " (ahead motion)")
+        self.initial_depth_ft = check_finite("initial_depth_ft", initial_depth_ft)
         self.initial_pitch_deg = _check_pitch(initial_pitch_deg)
-        self.initial_yaw_deg = _check_finite("initial_yaw_deg", initial_yaw_deg)
-        self.max_substep_s = _check_positive("max_substep_s", max_substep_s)
+        self.initial_yaw_deg = check_finite("initial_yaw_deg", initial_yaw_deg)
+        self.max_substep_s = check_positive("max_substep_s", max_substep_s)
         if trim_mode not in TRIM_MODES:
             raise ValueError(f"trim_mode={trim_mode!r}; allowed: {TRIM_MODES}")
         self.u_c = kn_to_fps(self.command_speed_kn)
@@ -156,11 +197,11 @@ class SixDofPlant(_PlantUnit):
             base = neutral_trim(self.u_c)
         else:
             for name, value in tanks.items():
-                _check_finite(name, value)
+                check_finite(name, value)
             base = TankLoad(float(aux_tank_lb), float(forward_tank_lb), float(aft_tank_lb))
         self.trim_mode = trim_mode
-        self.tanks = base.out_of_trim(_check_finite("weight_error_lb", weight_error_lb),
-                                      _check_finite("forward_trim_lb", forward_trim_lb))
+        self.tanks = base.out_of_trim(check_finite("weight_error_lb", weight_error_lb),
+                                      check_finite("forward_trim_lb", forward_trim_lb))
         self.model = SixDofModel(self.u_c, self.tanks)
         self._x = self._initial_state()
 
@@ -173,8 +214,7 @@ class SixDofPlant(_PlantUnit):
         return x
 
     def _check(self, t: float, x: Sequence[float]) -> None:
-        total = sum(x)   # finite only if every state is (a finite overflow takes the long way)
-        if x[U] > 0.0 and abs(x[THETA] * DEG_PER_RAD) < MAX_PITCH_DEG and total - total == 0.0:
+        if x[U] > 0.0 and abs(x[THETA] * DEG_PER_RAD) < MAX_PITCH_DEG and all_finite(x):
             return  # the usual case, in one test
         super()._check(t, x)
         pitch_deg = x[THETA] * DEG_PER_RAD
@@ -232,14 +272,18 @@ class LinearPlant(_PlantUnit):
     INPUTS = ("stern_plane_deg", "bow_plane_deg", "rudder_deg")
     OUTPUTS = ("depth_ft", "pitch_deg", "speed_kn", "u_fps", "w_fps", "q_deg_s", "z_dot_fps")
     FEEDTHROUGH = {}
+    VARIABLES = {**{name: PLANT_OUTPUT_DOCS.get(name) or PLANE_INPUT_DOCS[name] for name in INPUTS + OUTPUTS},
+                 "rudder_deg": "Rudder angle, deg: accepted so that this unit can replace SubmarinePlant; "
+                               "the vertical-plane model does not use it"}
+    PARAMETERS = _COMMON_PARAMETERS
     STATE_NAMES = ("z_dot_fps", "q_rad_s", "pitch_rad", "depth_ft")
 
     def __init__(self, *, command_speed_kn: float = 11.0, initial_depth_ft: float = 0.0,
                  initial_pitch_deg: float = 0.0, max_substep_s: float = 0.01):
-        self.command_speed_kn = _check_positive("command_speed_kn", command_speed_kn, " (ahead motion)")
-        self.initial_depth_ft = _check_finite("initial_depth_ft", initial_depth_ft)
+        self.command_speed_kn = check_positive("command_speed_kn", command_speed_kn, " (ahead motion)")
+        self.initial_depth_ft = check_finite("initial_depth_ft", initial_depth_ft)
         self.initial_pitch_deg = _check_pitch(initial_pitch_deg)
-        self.max_substep_s = _check_positive("max_substep_s", max_substep_s)
+        self.max_substep_s = check_positive("max_substep_s", max_substep_s)
         self.u_c = kn_to_fps(self.command_speed_kn)
         A, B = state_matrices(self.u_c)
         self._a = tuple(tuple(float(a) for a in row) for row in A[:2])

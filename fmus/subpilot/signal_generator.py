@@ -43,6 +43,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .checks import check_number
 from .unit import ModelError, Unit
 
 #: communication points are k*h; a jump at T is taken at the point within this of T
@@ -87,18 +88,6 @@ def format_numbers(values: Sequence[float]) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-def _finite(name: str, value) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} = {value!r}: must be a finite number")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} = {value!r}: must be a finite number") from None
-    if not math.isfinite(x):
-        raise ValueError(f"{name} = {value!r}: must be a finite number")
-    return x
-
-
 class SignalGenerator(Unit):
     """A function of time given by its parameters (see the module doc for the kinds).
 
@@ -124,6 +113,31 @@ class SignalGenerator(Unit):
     INPUTS: tuple[str, ...] = ()
     OUTPUTS = tuple(OUTPUT_UNITS)
     FEEDTHROUGH: dict[str, tuple[str, ...]] = {}
+    VARIABLES = {name: (f"The signal in {unit}" if unit != "1" else
+                        "The signal, dimensionless (or of an undeclared unit)")
+                 + "; every output has the same value, each declares another unit (connect the one of the input)"
+                 for name, unit in OUTPUT_UNITS.items()}
+    PARAMETERS = {
+        "kind": "constant, step, pulse, piecewise or sine (each reads only its own parameters)",
+        "value": "constant: the value; pulse: the value on [start_s, start_s + duration_s)",
+        "time_s": "step: the time from which the signal is final, s",
+        "initial": "step: the value before time_s",
+        "final": "step: the value from time_s on",
+        "start_s": "pulse: start of the pulse, s; sine: start of the sine (offset before), s",
+        "duration_s": "pulse: length of the pulse, s (>= 0)",
+        "base": "pulse: the value outside the pulse",
+        "times_s": "piecewise: breakpoint times, s, non-decreasing, as numbers separated by spaces or commas",
+        "values": "piecewise: the values at times_s, as many, separated by spaces or commas",
+        "interpolation": "piecewise: 'hold' (last breakpoint's value) or 'linear'; before the first time the first "
+                         "value",
+        "amplitude": "sine: amplitude A of offset + A sin(omega (t - start_s) + phase)",
+        "omega_rad_s": "sine: angular frequency omega, rad/s",
+        "phase_rad": "sine: phase, rad",
+        "offset": "sine: offset (also the value before start_s)",
+    }
+    #: the signal's values carry the unit of the output read; rad counts as dimensionless
+    UNITS_OF = {"y": "1", "value": "1", "initial": "1", "final": "1", "base": "1", "amplitude": "1",
+                "offset": "1", "phase_rad": "1"}
 
     def __init__(self, *, kind: str = "constant", value: float = 0.0, time_s: float = 0.0,
                  initial: float = 0.0, final: float = 0.0, start_s: float = 0.0, duration_s: float = 0.0,
@@ -133,17 +147,17 @@ class SignalGenerator(Unit):
         if kind not in KINDS:
             raise ValueError(f"kind = {kind!r}: must be one of {', '.join(KINDS)}")
         self.kind = kind
-        self.value = _finite("value", value)
-        self.time_s = _finite("time_s", time_s)
-        self.initial = _finite("initial", initial)
-        self.final = _finite("final", final)
-        self.start_s = _finite("start_s", start_s)
-        self.duration_s = _finite("duration_s", duration_s)
-        self.base = _finite("base", base)
-        self.amplitude = _finite("amplitude", amplitude)
-        self.omega_rad_s = _finite("omega_rad_s", omega_rad_s)
-        self.phase_rad = _finite("phase_rad", phase_rad)
-        self.offset = _finite("offset", offset)
+        self.value = check_number("value", value)
+        self.time_s = check_number("time_s", time_s)
+        self.initial = check_number("initial", initial)
+        self.final = check_number("final", final)
+        self.start_s = check_number("start_s", start_s)
+        self.duration_s = check_number("duration_s", duration_s)
+        self.base = check_number("base", base)
+        self.amplitude = check_number("amplitude", amplitude)
+        self.omega_rad_s = check_number("omega_rad_s", omega_rad_s)
+        self.phase_rad = check_number("phase_rad", phase_rad)
+        self.offset = check_number("offset", offset)
         if interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation = {interpolation!r}: must be one of {', '.join(INTERPOLATIONS)}")
         self.interpolation = interpolation

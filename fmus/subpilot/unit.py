@@ -11,9 +11,15 @@ Conventions
 * Inputs and outputs are plain sequences of floats, in the order of the class
   attributes ``INPUTS`` and ``OUTPUTS`` (names carry their unit: ``depth_ft``,
   ``pitch_deg``).  Sequences rather than dicts keep the FMU hot path cheap.
-* Parameters are keyword arguments of the constructor, validated there; an invalid
-  value raises :class:`ValueError` naming the parameter, the value and what is
-  allowed.
+* Parameters are keyword arguments of the constructor (with their defaults, the
+  one place those are defined), validated there; an invalid value raises
+  :class:`ValueError` naming the parameter, the value and what is allowed.
+* Each class documents what it exposes next to it: ``VARIABLES`` (every input and
+  output -> its description) and ``PARAMETERS`` (every constructor keyword -> its
+  description).  The unit of a name is the one its suffix says (``_ft``, ``_deg_s``,
+  ... :func:`subpilot.fmi_adapter.unit_of`); ``UNITS_OF`` declares the unit of a
+  real name that has no such suffix (``"1"`` for dimensionless).  The FMU of a unit
+  (:mod:`subpilot.registry`) takes its variables, descriptions and units from here.
 * ``FEEDTHROUGH`` maps each output name to the input names it depends on
   *directly* (at the same instant); the master uses it to order Gauss-Seidel
   stepping and to find algebraic loops, and the build writes it into the
@@ -43,6 +49,12 @@ class Unit(abc.ABC):
     OUTPUTS: ClassVar[tuple[str, ...]] = ()
     #: output name -> names of the inputs it depends on directly
     FEEDTHROUGH: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    #: input or output name -> description (with the sign convention where one applies)
+    VARIABLES: ClassVar[Mapping[str, str]] = {}
+    #: constructor keyword -> description
+    PARAMETERS: ClassVar[Mapping[str, str]] = {}
+    #: name -> unit, for the real variables and parameters whose name has no unit suffix
+    UNITS_OF: ClassVar[Mapping[str, str]] = {}
 
     # -- co-simulation form ---------------------------------------------------
     @abc.abstractmethod
