@@ -64,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress")
     r.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                   help="show tracebacks (also: python -m master --debug run ...)")
+                   help="show tracebacks and write the generated step (step.py, step.c) into the run folder "
+                        "(also: python -m master --debug run ...)")
     for name, text in (("linearize", "linearize the non-linear plant about its neutral trim; print A, B as JSON"),
                        ("roots", "print the linear model's roots, zeros and gains (Tables 06-10)")):
         q = sub.add_parser(name, help=text, epilog=EPILOG, description=text)
@@ -129,6 +130,9 @@ def cmd_run(args) -> int:
         interrupted.escalate = False  # the results are written whatever the user presses now
         write_csv(staging / "results.csv", res)
         write_json(staging / "metrics.json", metrics)
+        if args.debug:  # the generated step, as it ran
+            for name, text in res.sources.items():
+                (staging / name).write_text(text, encoding="utf-8")
         if not args.no_plots and res.time.size and not interrupted.requested:
             interrupted.escalate = True
             _plots(res, staging, args.debug)

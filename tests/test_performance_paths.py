@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from subpilot import compiled, sixdof
+from subpilot import compiled, sixdof, sixdof_compiled
 from subpilot.integrate import rk4_advance
 from subpilot.lti import ZohStepper, affine, affine_function, rows
 from subpilot.plant import SixDofPlant
@@ -59,38 +59,38 @@ def numba_functions():
     ok, why = compiled._numba_usable()
     if not ok:
         pytest.skip(why)
-    return sixdof._compiled()
+    return sixdof_compiled.compiled()
 
 
 def test_compiled_rhs_agrees_with_python_rhs(numba_functions):
     model = SixDofPlant(command_speed_kn=11.0, weight_error_lb=1000.0).model
-    c_rec = sixdof._coefficient_record(model.c)
+    c_rec = sixdof_compiled.coefficient_record(model.coef)
     s_rec = compiled.record(model.ship.as_dict())
     for x in _states(50):
         planes = (5.0 * RAD, -3.0 * RAD, 10.0 * RAD)
-        plain = sixdof.derivatives(model.c, model.ship, x, *planes)
+        plain = sixdof.derivatives(model.coef, model.ship, x, *planes)
         fast = numba_functions["derivatives_records"](c_rec, s_rec, tuple(x), *planes)
         assert _relative(fast, plain) <= 1e-9
 
 
 def test_compiled_rk4_agrees_with_python_rk4(numba_functions):
     model = SixDofPlant(command_speed_kn=9.0).model
-    c_rec = sixdof._coefficient_record(model.c)
+    c_rec = sixdof_compiled.coefficient_record(model.coef)
     s_rec = compiled.record(model.ship.as_dict())
     for x in _states(10, seed=7):
-        plain = sixdof.advance(model.c, model.ship, x, 10, 0.01, 0.1, -0.05, 0.2)
+        plain = sixdof_compiled.advance(model.coef, model.ship, x, 10, 0.01, 0.1, -0.05, 0.2)
         fast = numba_functions["advance_records"](c_rec, s_rec, tuple(x), 10, 0.01, 0.1, -0.05, 0.2)
         assert _relative(fast, plain) <= 1e-9
 
 
 def test_plant_float_rk4_is_the_generic_rk4():
-    """The plant's RK4 on floats (sixdof.advance) against integrate.rk4_advance,
+    """The plant's RK4 on floats (sixdof_compiled.advance) against integrate.rk4_advance,
     the numpy RK4 the linear plant uses, on the plant's own right-hand side."""
     plant = SixDofPlant(command_speed_kn=11.0)
     inputs = [4.0, -2.0, 15.0]
     for x in _states(5, seed=8):
         generic = rk4_advance(plant.derivatives, 0.0, np.array(x), 0.1, inputs, plant.max_substep_s)
-        plain = sixdof.advance(plant.model.c, plant.model.ship, x, 10, 0.01,
+        plain = sixdof_compiled.advance(plant.model.coef, plant.model.ship, x, 10, 0.01,
                                *(v * RAD for v in inputs))
         assert _relative(plain, generic) <= 1e-12
 
@@ -139,48 +139,53 @@ def test_compensator_float_arithmetic_matches_numpy():
 
 
 # -- the master's step ---------------------------------------------------------------------
-def _run_with(monkeypatch, scenario, fast, skip, native=False, **kwargs):
-    """Run with the plain loop (``fast`` False) or the generated step, Python
-    (``native`` False) or compiled (master.native_step; skipped without a C compiler)."""
-    import master.cosim.algorithm as algorithm
-    from master.cosim import codegen as native_step
+def _run_with(step, scenario, **kwargs):
+    """Run with the plain loop over the step plan, or the plan rendered as a
+    generated step, Python or compiled (skipped without a C compiler)."""
+    from master.cosim import codegen
     from master.scenario.simulate import run
-    if native and native_step.compiler() is None:
+    if step == "native" and codegen.compiler() is None:
         pytest.skip("no C compiler: the compiled master step is not available")
-    monkeypatch.setattr(algorithm, "FAST_STEP", fast)
-    monkeypatch.setattr(algorithm, "SKIP_UNCHANGED_INPUTS", skip)
-    monkeypatch.setenv(native_step.ENV, "native" if native else "python")
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)   # a fallback to Python would fail the test
-        res = run(scenario, **kwargs)
+        res = run(scenario, step=step, **kwargs)
     assert res.status == "ok", res.message
-    assert res.info.get("master_step") == ("native" if native and fast else "python")
+    assert res.info.get("master_step") == step
     return res
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("coupling", ["midpoint", "zoh"])
-def test_generated_step_and_skipping_give_the_plain_results(built_fmus, monkeypatch, algorithm, coupling):
+def test_generated_steps_give_the_plain_results(built_fmus, algorithm, coupling):
     from master.scenario.loader import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=5"])
-    plain = _run_with(monkeypatch, sc, False, False, algorithm=algorithm, coupling=coupling)
-    for fast, skip, native in ((True, False, False), (True, True, False), (True, False, True), (True, True, True)):
-        res = _run_with(monkeypatch, sc, fast, skip, native, algorithm=algorithm, coupling=coupling)
-        assert np.array_equal(res.data, plain.data, equal_nan=True), (fast, skip, native)
+    plain = _run_with("plain", sc, algorithm=algorithm, coupling=coupling)
+    for step in ("python", "native"):
+        res = _run_with(step, sc, algorithm=algorithm, coupling=coupling)
+        assert np.array_equal(res.data, plain.data, equal_nan=True), step
 
 
 @pytest.mark.parametrize("native", [False, True])
-def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, monkeypatch, native):
+def test_generated_step_under_step_doubling_gives_the_plain_results(built_fmus, native):
     """Rollbacks (adaptive step: every step of H is rolled back before its two
     half steps; states restored, inputs forgotten, the midpoint history saved and
     put back) with the generated step, Python or compiled, and skipping: as plain."""
     from master.scenario.loader import load_scenario
     sc = load_scenario("depth_change", ["stop_time_s=3"])
-    plain = _run_with(monkeypatch, sc, False, False, adaptive=True)
-    fast = _run_with(monkeypatch, sc, True, True, native, adaptive=True)
+    plain = _run_with("plain", sc, adaptive=True)
+    fast = _run_with("native" if native else "python", sc, adaptive=True)
     assert np.array_equal(fast.data, plain.data, equal_nan=True)
     assert fast.info["accepted_steps"] == plain.info["accepted_steps"]
     assert fast.info["rejected_steps"] == plain.info["rejected_steps"]
+
+
+def test_generated_sources_are_in_linecache_and_in_the_results(built_fmus):
+    import linecache
+    from master.scenario.loader import load_scenario
+    res = _run_with("python", load_scenario("depth_change", ["stop_time_s=1"]))
+    assert res.sources["step.py"].startswith("def step(t, h):")
+    names = [n for n in linecache.cache if n.startswith("<generated ") and n.endswith("gauss-seidel step>")]
+    assert names and "def step(t, h):" in "".join(linecache.getlines(names[-1]))
 
 
 @pytest.fixture(scope="module")
@@ -200,7 +205,6 @@ def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypat
     """A unit refusing fmi2DoStep (or giving NaN) at t = 0.5 s: the compiled step
     reports the same unit, function, time and message as the Python step and the
     plain loop, with the same rows recorded before it."""
-    import master.cosim.algorithm as algorithm_module
     from master.cosim import codegen as native_step
     from master.scenario.simulate import run
     from master.scenario.document import from_document
@@ -216,10 +220,8 @@ def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypat
            "signals": {"a.u": {"kind": "sine", "amplitude": 1.0, "omega_rad_s": 2.0}}}
     sc = from_document(doc)
     results = {}
-    for label, fast, native in (("plain", False, "python"), ("python", True, "python"), ("native", True, "native")):
-        monkeypatch.setattr(algorithm_module, "FAST_STEP", fast)
-        monkeypatch.setenv(native_step.ENV, native)
-        res = run(sc)
+    for label in ("plain", "python", "native"):
+        res = run(sc, step=label)
         assert res.status == "failed" and "unit 'bad'" in res.message, (label, res.message)
         results[label] = res
     assert results["native"].info["master_step"] == "native"
@@ -230,10 +232,10 @@ def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypat
 
 
 def test_unchanged_inputs_are_not_set_again_and_nothing_changes(integrator_fmu, monkeypatch):
-    """Two integrators, the first driven by a constant: with skipping, the first is
-    never given its input again after initialization (it never changes), the
-    second (fed the first one's ramp) at every step; the results are those of
-    always setting them."""
+    """Two integrators, the first driven by a constant: the generated step never
+    gives the first its input again after initialization (it never changes), the
+    second (fed the first one's ramp) at every step; the results are those of the
+    plain loop, which sets every input at every step."""
     import master.cosim.fmi as fmi
     from master.scenario.document import from_document
     doc = {"parameters": {"stop_time_s": 1.0, "step_s": 0.01},
@@ -256,13 +258,11 @@ def test_unchanged_inputs_are_not_set_again_and_nothing_changes(integrator_fmu, 
         return call
 
     monkeypatch.setattr(fmi, "raw_function", counting)
-    always = _run_with(monkeypatch, sc, True, False, algorithm="gauss-seidel", coupling="zoh")
-    n_always = calls["fmi2SetReal"]
+    always = _run_with("plain", sc, algorithm="gauss-seidel", coupling="zoh")   # sets every input every step
     calls["fmi2SetReal"] = 0
-    skipped = _run_with(monkeypatch, sc, True, True, algorithm="gauss-seidel", coupling="zoh")
+    skipped = _run_with("python", sc, algorithm="gauss-seidel", coupling="zoh")
     assert np.array_equal(always.data, skipped.data)
-    assert n_always == 2 * 100          # two units, 100 steps
-    assert calls["fmi2SetReal"] == 100
+    assert calls["fmi2SetReal"] == 100  # only b, at each of the 100 steps (a's input never changes)
 
 
 # -- the bench ------------------------------------------------------------------------------
@@ -299,7 +299,7 @@ def test_without_a_working_compiler_the_python_step_runs(built_fmus, monkeypatch
     fallback = run(sc)
     assert fallback.status == "ok" and fallback.info["master_step"] == "python"
     monkeypatch.undo()
-    reference = _run_with(monkeypatch, sc, True, True, native=False)
+    reference = _run_with("python", sc)
     assert np.array_equal(fallback.data, reference.data, equal_nan=True)
 
 

@@ -66,7 +66,8 @@ import pytest
 from malloc_check import AS_A_SHELL, exit_env
 
 from master import cli
-from master.cosim.algorithm import Bus
+from master.cosim.algorithm import Bus, run_plan
+from master.cosim.plan import exchange_plan
 from master.cosim.execution import _set_parameters
 from master.scenario.simulate import run
 from master.cosim.fmi import Fmu2Slave
@@ -157,6 +158,7 @@ def fixed_step_like_libcosim(scenario, step_s: float, n_steps: int, init: str = 
         slave.enter_initialization_mode()
         slaves[name] = slave
     bus = Bus(system, slaves, scenario.signals, coupling="zoh")
+    at_point = exchange_plan("zoh", "propagated", bus.propagation, bus.repull)
     ports = list(bus.ports.values())
     # pull() reads the outputs buffer Y: setting every unit before any get is
     # libcosim's "transfer after the round, set before the next call"
@@ -180,7 +182,7 @@ def fixed_step_like_libcosim(scenario, step_s: float, n_steps: int, init: str = 
             bus.set_inputs(p, t0)
             p.slave.exit_initialization_mode()
             bus.get_outputs(p, t0)
-        bus.exchange(t0)
+        run_plan(bus, at_point, t0, 0.0)   # the exchange at t0
     rows = [bus.y.copy()]
     for k in range(n_steps):
         t = t0 + k * step_s
@@ -194,7 +196,7 @@ def fixed_step_like_libcosim(scenario, step_s: float, n_steps: int, init: str = 
         else:
             for p in bus.propagation:
                 assert p.do_step(p.component, t, step_s, 1) == 0
-            bus.exchange(t + step_s)
+            run_plan(bus, at_point, t + step_s, 0.0)   # the exchange at t + h
         rows.append(bus.y.copy())
     for slave in slaves.values():
         slave.terminate()

@@ -50,18 +50,19 @@ from typing import Callable
 import numpy as np
 
 from master.cosim import codegen as native_step
+from master.cosim.codegen import register_source
 from master.cosim.fmi import FMI2_WARNING, FmiError, Fmu2Slave
+from master.cosim.plan import Do, Get, Set, StepPlan, exchange_plan, step_plan
 from master.cosim.signals import Signal
 from master.cosim.system import System
 
 
-#: the generated step (:meth:`Bus.make_step`) rather than the per-unit loop of
-#: :meth:`Jacobi.step_plain` / :meth:`GaussSeidel.step_plain` (the same FMI calls
-#: with the same values, in the same order)
-FAST_STEP = True
-#: skip fmi2SetReal for a unit whose inputs are, bit for bit, those it was last
-#: given (see :meth:`Bus.make_step`)
-SKIP_UNCHANGED_INPUTS = True
+#: how a step runs: the plain loop over the plan's ops (:func:`run_plan`), the
+#: plan rendered as one Python function, or rendered as C and compiled
+#: (:mod:`master.cosim.codegen`); the same FMI calls with the same values
+STEPS = ("plain", "python", "native")
+#: the op kinds as the generators name them
+_KIND = {Set: "set", Do: "do", Get: "get"}
 
 
 #: memmove called with ready-made arguments (see master.fmi.raw_function)
@@ -110,31 +111,20 @@ class UnitPort:
 class Bus:
     """Buffers of a run and the generated pull functions."""
 
-    COUPLINGS = ("midpoint", "zoh")
-    #: how the Jacobi exchange at t + h is made: "propagated" (outputs with direct
-    #: feedthrough recomputed from the inputs of t + h, in propagation order) or
-    #: "direct" (every output read straight after fmi2DoStep, then every input set:
-    #: libcosim's fixed-step algorithm, one step of delay through feedthrough)
-    EXCHANGES = ("propagated", "direct")
-
     def __init__(self, system: System, slaves: dict[str, Fmu2Slave], signals: dict[str, Signal],
-                 coupling: str = "midpoint", fast: bool | None = None, skip_unchanged: bool | None = None,
-                 exchange: str = "propagated", native: bool | None = None):
-        if coupling not in self.COUPLINGS:
-            raise ValueError(f"coupling must be one of {self.COUPLINGS}, got {coupling!r}")
+                 coupling: str = "midpoint", exchange: str = "propagated", step: str = "python"):
+        # the options are checked once, in master.scenario.schema
         self.coupling = coupling
-        if exchange not in self.EXCHANGES:
-            raise ValueError(f"exchange must be one of {self.EXCHANGES}, got {exchange!r}")
-        if exchange == "direct" and coupling != "zoh":
-            raise ValueError("exchange 'direct' (libcosim's fixed-step algorithm) goes with coupling 'zoh'")
+        #: how the Jacobi exchange at t + h is made: "propagated" (outputs with direct
+        #: feedthrough recomputed from the inputs of t + h, in propagation order) or
+        #: "direct" (every output read straight after fmi2DoStep, then every input set:
+        #: libcosim's fixed-step algorithm, one step of delay through feedthrough)
         self.exchange_mode = exchange
-        self.fast = FAST_STEP if fast is None else bool(fast)
-        self.skip_unchanged = SKIP_UNCHANGED_INPUTS if skip_unchanged is None else bool(skip_unchanged)
-        #: the generated step compiled (master.native_step): None follows
-        #: $SUBPILOT_MASTER_STEP (default: when a C compiler works), False never,
-        #: True always (warn and fall back to Python if it cannot be compiled)
-        self.native = native
-        self.step_backend = "python"
+        #: one of STEPS; "native" falls back to "python" (with a warning) when the C
+        #: step cannot be compiled
+        self.step_mode = step
+        #: which step ran: "plain", "python" or "native"
+        self.step_backend = step
         self._fed = {c.target: c for c in system.connections}
         self.system = system
         self.signal_names = list(signals)
@@ -265,32 +255,32 @@ class Bus:
         lines = [f"    U[{dst}] = {expr}" for dst, expr in self._pull_lines(p, fed, hold, position)]
         src = "def pull():\n" + ("\n".join(lines) if lines else "    pass") + "\n"
         ns = self._namespace()
-        exec(compile(src, f"<pull {p.name}>", "exec"), ns)
+        exec(compile(src, register_source(f"pull {p.name}", src), "exec"), ns)
         return ns["pull"]
 
     # -- the generated step -------------------------------------------------------------
-    def make_step(self, order: str) -> Callable[[float, float], None]:
-        """One communication step of the Jacobi (``order="jacobi"``) or
-        Gauss-Seidel order as one generated function: the FMI calls of
-        :meth:`Jacobi.step_plain` / :meth:`GaussSeidel.step_plain` in the same
-        order with the same values, written out unit by unit with the inputs'
-        pulls inlined, through the raw entry points
-        (:func:`master.fmi.raw_function`) with arguments made once.  No
+    def make_step(self, plan: StepPlan) -> Callable[[float, float], None]:
+        """A step plan rendered as one generated function: the FMI calls of
+        :func:`run_plan` in the same order with the same values, written out
+        unit by unit with the inputs' pulls inlined, through the raw entry points
+        (:func:`master.cosim.fmi.raw_function`) with arguments made once.  No
         allocation, no attribute lookup, no per-unit loop.
 
-        With ``skip_unchanged``, a unit's fmi2SetReal is left out when every one
-        of its inputs equals, bit for bit (signed zeros told apart, NaN never
-        equal), the value it was last given: the FMU holds those values already,
-        so the call would change nothing.  ``U`` records what each unit was last
-        given; :meth:`forget_inputs` (after a rollback) makes the next calls
+        A unit's fmi2SetReal is left out when every one of its inputs equals, bit
+        for bit (signed zeros told apart, NaN never equal), the value it was last
+        given: the FMU holds those values already, so the call would change
+        nothing.  ``U`` records what each unit was last given;
+        :meth:`forget_inputs` (after a rollback) makes the next calls
         unconditional.
 
-        The FMI calls and the holds' arithmetic are compiled to C when a
-        compiler works (:mod:`master.native_step`; ``step_backend`` says which
-        ran), bit for bit the same.
+        With ``step_mode == "native"`` the FMI calls and the holds' arithmetic are
+        rendered as C and compiled (:mod:`master.cosim.codegen`; ``step_backend``
+        says which ran), bit for bit the same.  The sources are registered with
+        :mod:`linecache` and kept as ``step.source`` / ``step.c_source``.
         """
-        midpoint = self.coupling == "midpoint"
-        zoh = not midpoint
+        midpoint = plan.midpoint
+        order = plan.order
+        skip_unchanged = True
         ns = self._namespace()
         ns.update(T=self.T, H=self.H, copysign=math.copysign, fail=self.fail, HIST=self._history, JUMPS=self.jumps,
                   MOVE=_RAW_MEMMOVE, NB=c_size_t(self._y_bytes))
@@ -347,48 +337,11 @@ class Bus:
                 sample("S_mid", "tm")
                 sample("S", "th")
             else:
-                sample("S", "t" if order == "gauss-seidel" else "th")
+                sample("S", plan.signals_at)
 
         # the FMI calls of the step, in order: ("set", port, hold, late), ("do",
         # port), ("get", port, late); late: at t + h (else at t), for the error
-        ops: list[tuple] = []
-
-        def set_inputs(p: UnitPort, hold: str | None, late: bool) -> None:
-            if p.n_in:
-                ops.append(("set", p, hold, late))
-
-        def get_outputs(p: UnitPort, late: bool) -> None:
-            if p.n_out:
-                ops.append(("get", p, late))
-
-        if order == "jacobi":
-            for p in self.propagation:
-                if midpoint:
-                    set_inputs(p, "jacobi", False)
-                ops.append(("do", p))
-            # the exchange at t + h (Bus.exchange)
-            if self.exchange_mode == "direct":
-                for p in self.propagation:
-                    get_outputs(p, True)
-                for p in self.propagation:
-                    set_inputs(p, None, True)
-            else:
-                for p in self.propagation:
-                    if zoh or p.feedthrough:
-                        set_inputs(p, None, True)
-                    get_outputs(p, True)
-                for p in self.repull:
-                    if zoh or p.feedthrough:
-                        set_inputs(p, None, True)
-        elif order == "gauss-seidel":
-            for p in self.gauss_seidel:
-                set_inputs(p, "gauss-seidel" if midpoint else None, False)
-                ops.append(("do", p))
-                if midpoint and p.feedthrough:
-                    set_inputs(p, None, True)
-                get_outputs(p, True)
-        else:
-            raise ValueError(f"order must be 'jacobi' or 'gauss-seidel', got {order!r}")
+        ops = [(_KIND[type(op)],) + tuple(op) for op in plan.ops]
 
         def pulls(p: UnitPort, hold: str | None) -> list[tuple[int, str]]:
             # C[0] and W[0] are read once a step, into cx and wx (the prelude)
@@ -401,12 +354,12 @@ class Bus:
 
         self.step_backend = "python"
         c_step = None
-        if self.native is not False and native_step.choice() != "python":
+        if self.step_mode == "native":
             c = native_step.CStep(midpoint)
             for op in ops:
                 k = index[op[1].name]
                 if op[0] == "set":
-                    c.set_inputs(k, pulls(op[1], op[2]), self.skip_unchanged, op[3])
+                    c.set_inputs(k, pulls(op[1], op[2]), skip_unchanged, op[3])
                 elif op[0] == "do":
                     c.do_step(k)
                 else:
@@ -414,9 +367,8 @@ class Bus:
             try:
                 c_step = native_step.compile_step(c.source())
             except RuntimeError as exc:
-                if native_step.choice() == "native" or self.native:
-                    warnings.warn(f"the compiled master step is not available ({exc}); "
-                                  f"using the Python step", RuntimeWarning)
+                warnings.warn(f"the compiled master step is not available ({exc}); "
+                              "using the Python step", RuntimeWarning)
         if c_step is not None:
             self.step_backend = "native"
             table = (native_step.Port * len(self.ports))()
@@ -453,7 +405,7 @@ class Bus:
                 k = index[p.name]
                 if op[0] == "set":
                     time = "th" if op[3] else "t"
-                    if self.skip_unchanged:
+                    if skip_unchanged:
                         L.append("    changed = False")
                         for dst, expr in pulls(p, op[2]):
                             L.append(f"    v = {expr}")
@@ -485,7 +437,7 @@ class Bus:
                    + "".join(f"    {line}\n" for line in src.splitlines())
                    + "    return step\n")
         scope: dict = {}
-        exec(compile(factory, f"<{order} step>", "exec"), scope)
+        exec(compile(factory, register_source(f"{order} step", factory), "exec"), scope)
         step = scope["make"](**{n: ns[n] for n in names})
         step.source = src
         step.c_source = c.source() if c_step is not None else None
@@ -565,97 +517,71 @@ class Bus:
             if s > FMI2_WARNING:
                 self.fail(p, "fmi2GetReal", s, t, p.out_vr, p.n_out)
 
-    def exchange(self, t: float) -> None:
-        """Make every output and input consistent at communication point ``t``
-        (with the midpoint hold, only the units with direct feedthrough get their
-        inputs set: the others get the hold before they step)."""
-        self.sample_signals(t)
-        if self.exchange_mode == "direct":
-            for p in self.propagation:
-                self.get_outputs(p, t)
-            for p in self.propagation:
-                self.set_inputs(p, t)
-            return
-        all_inputs = self.coupling == "zoh"
-        for p in self.propagation:
-            if all_inputs or p.feedthrough:
-                self.set_inputs(p, t)
-            self.get_outputs(p, t)
-        for p in self.repull:
-            if all_inputs or p.feedthrough:
-                self.set_inputs(p, t)
-
     def first_non_finite(self) -> str | None:
         """Name of the first non-finite output, or None."""
         bad = np.flatnonzero(~np.isfinite(self.y))
         return self.output_names[bad[0]] if bad.size else None
 
 
-class Algorithm:
-    """Fixed-step algorithm interface: ``initialize(t0)``, ``step(t, h)``.
+#: the pull each hold of a Set op uses (UnitPort attributes)
+_PULLS = {None: "pull", "jacobi": "hold_jacobi", "gauss-seidel": "hold_gauss_seidel"}
 
-    ``step`` is the bus's generated step (:meth:`Bus.make_step`) when
-    ``bus.fast``, else :meth:`step_plain`, the same calls written as a loop
-    over the units (the reference the fast path is tested against)."""
+
+def run_plan(bus: Bus, plan: StepPlan, t: float, h: float) -> None:
+    """The plain loop: one step of ``plan`` from ``t``, op by op (the reference
+    the generated steps are tested against)."""
+    th = t + h
+    if plan.midpoint:
+        bus.begin_midpoint_step(t, h)
+    bus.sample_signals(th if plan.signals_at == "th" else t)
+    for op in plan.ops:
+        p = op.port
+        kind = type(op)
+        if kind is Set:
+            bus.set_hold(p, getattr(p, _PULLS[op.hold]), th if op.late else t)
+        elif kind is Do:
+            s = p.do_step(p.component, t, h, 1)
+            if s > FMI2_WARNING:
+                bus.fail(p, "fmi2DoStep", s, t)
+        else:
+            bus.get_outputs(p, th if op.late else t)
+
+
+class Algorithm:
+    """Fixed-step algorithm: ``initialize(t0)`` (the exchange at t0), then
+    ``step(t, h)``.  Its :class:`~master.cosim.plan.StepPlan` is the order of one
+    step; ``step`` is that plan interpreted (``bus.step_mode == "plain"``) or
+    rendered (:meth:`Bus.make_step`)."""
 
     name = ""
 
     def __init__(self, bus: Bus):
         self.bus = bus
-        if bus.fast:
-            self.step = bus.make_step(self.name)
+        self.plan = step_plan(self.name, bus.coupling, bus.exchange_mode, bus.propagation, bus.repull,
+                              bus.gauss_seidel)
+        self.exchange = exchange_plan(bus.coupling, bus.exchange_mode, bus.propagation, bus.repull)
+        if bus.step_mode == "plain":
+            plan = self.plan
+            self.step = lambda t, h: run_plan(bus, plan, t, h)
+            self.sources: dict[str, str] = {}
         else:
-            self.step = self.step_plain
+            self.step = bus.make_step(self.plan)
+            self.sources = {"step.py": self.step.source}
+            if self.step.c_source:
+                self.sources["step.c"] = self.step.c_source
 
     def initialize(self, t0: float) -> None:
-        self.bus.exchange(t0)
-
-    def step_plain(self, t: float, h: float) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+        run_plan(self.bus, self.exchange, t0, 0.0)
 
 
 class Jacobi(Algorithm):
+    """Every unit steps from t with the inputs of t; then the exchange at t + h."""
     name = "jacobi"
-
-    def step_plain(self, t: float, h: float) -> None:
-        bus = self.bus
-        midpoint = bus.coupling == "midpoint"
-        if midpoint:
-            bus.begin_midpoint_step(t, h)
-        for p in bus.propagation:
-            if midpoint:
-                bus.set_hold(p, p.hold_jacobi, t)
-            s = p.do_step(p.component, t, h, 1)
-            if s > FMI2_WARNING:
-                bus.fail(p, "fmi2DoStep", s, t)
-        bus.exchange(t + h)
 
 
 class GaussSeidel(Algorithm):
+    """Units step one after another; each sees the t + h outputs of those before it."""
     name = "gauss-seidel"
-
-    def step_plain(self, t: float, h: float) -> None:
-        bus = self.bus
-        midpoint = bus.coupling == "midpoint"
-        if midpoint:
-            bus.begin_midpoint_step(t, h)
-            bus.sample_signals(t + h)      # for the feedthrough units' point inputs
-        else:
-            bus.sample_signals(t)
-        for p in bus.gauss_seidel:
-            if midpoint:
-                bus.set_hold(p, p.hold_gauss_seidel, t)
-            else:
-                bus.set_hold(p, p.pull, t)
-            s = p.do_step(p.component, t, h, 1)
-            if s > FMI2_WARNING:
-                bus.fail(p, "fmi2DoStep", s, t)
-            if midpoint and p.feedthrough:
-                bus.set_hold(p, p.pull, t + h)   # outputs at t + h from inputs at t + h
-            if p.n_out:
-                s = p.get_real(p.component, p.out_vr, p.n_out, p.out_buf)
-                if s > FMI2_WARNING:
-                    bus.fail(p, "fmi2GetReal", s, t + h, p.out_vr, p.n_out)
 
 
 ALGORITHMS: dict[str, type[Algorithm]] = {"jacobi": Jacobi, "gauss-seidel": GaussSeidel}
@@ -679,10 +605,6 @@ class StepDoubling:
         self.h = h_min
         self.rejected = 0
         self.accepted = 0
-        missing = [n for n, p in self.bus.ports.items() if not p.slave.can_get_and_set_state]
-        if missing:
-            raise ValueError(f"--adaptive needs fmi2GetFMUstate/fmi2SetFMUstate; units {missing} "
-                             "do not declare canGetAndSetFMUstate")
         self._states = {n: None for n in self.bus.ports}
         bus = self.bus
         self._buffers = (bus.Y, bus.U, bus.S, bus.S_mid, bus.Y0, bus.Ym, bus.C, bus.W)

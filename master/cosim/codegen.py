@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
+import linecache
 import os
 import shutil
 import subprocess
@@ -36,9 +38,10 @@ from ctypes import c_size_t, c_void_p
 from pathlib import Path
 
 #: ``SUBPILOT_MASTER_STEP``: ``auto`` (compiled when a C compiler works), ``native``
-#: (compiled, warn and fall back if it cannot be), ``python`` (never compiled)
+#: (compiled, warn and fall back if it cannot be), ``python`` (never compiled), ``plain``
+#: (the plain loop); the default of ``run(..., step=...)``
 ENV = "SUBPILOT_MASTER_STEP"
-CHOICES = ("auto", "native", "python")
+CHOICES = ("auto", "native", "python", "plain")
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
 
 #: the C prototype: one table of ports and one context (the buffers, the step's
@@ -108,12 +111,28 @@ class Port(ctypes.Structure):
                 ("ovr", c_void_p), ("nout", c_size_t), ("obuf", c_void_p)]
 
 
-def choice() -> str:
+def default_step() -> str:
+    """The step ``run`` uses unless told: ``$SUBPILOT_MASTER_STEP`` (``auto``,
+    ``native``, ``python`` or ``plain``); ``auto`` is ``native`` when a C compiler
+    is found, else ``python``."""
     value = os.environ.get(ENV, "auto").strip().lower() or "auto"
     if value not in CHOICES:
         warnings.warn(f"{ENV}={value!r} is not one of {CHOICES}; using 'auto'", RuntimeWarning)
-        return "auto"
+        value = "auto"
+    if value == "auto":
+        return "native" if compiler() is not None else "python"
     return value
+
+
+_SOURCES = itertools.count(1)
+
+
+def register_source(name: str, source: str) -> str:
+    """A file name for generated Python ``source``, registered with
+    :mod:`linecache` so that tracebacks show its lines; pass it to ``compile``."""
+    filename = f"<generated {next(_SOURCES)}: {name}>"
+    linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
+    return filename
 
 
 def cache_dir() -> Path:

@@ -50,6 +50,8 @@ class Results:
     info: dict[str, Any] = field(default_factory=dict)
     #: the exception that ended a failed run (its traceback for ``--debug``)
     error: BaseException | None = field(default=None, repr=False)
+    #: the generated step's sources ({"step.py": ..., "step.c": ...}; ``--debug`` writes them)
+    sources: dict[str, str] = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
         self._index = {n: i for i, n in enumerate(self.names)}
@@ -159,7 +161,7 @@ class _Interrupted(Exception):
 
 def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float, h: float, n_steps: int,
              every: int, algorithm: str, coupling: str, exchange: str = "propagated", adaptive: bool = False,
-             progress: Callable[[float, float], None] | None = None) -> Results:
+             progress: Callable[[float, float], None] | None = None, step: str = "python") -> Results:
     """Run a checked system by co-simulation from ``t0`` to ``t_end`` in ``n_steps``
     steps of ``h``, recording every ``every`` steps; returns :class:`Results` (never
     raises for a unit failure or Ctrl-C: see ``status``)."""
@@ -171,6 +173,7 @@ def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float
     bus = None
     t = t0
     adapt = None
+    alg = None
     with deferred_sigint() as interrupted:
         try:
             try:
@@ -187,7 +190,7 @@ def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float
                     slave.setup_experiment(t0, t_end)
                     _set_parameters(slave, system, name)
                     slave.enter_initialization_mode()
-                bus = Bus(system, slaves, signals, coupling=coupling, exchange=exchange)
+                bus = Bus(system, slaves, signals, coupling=coupling, exchange=exchange, step=step)
                 # leave initialization in the order of the connections (the
                 # Gauss-Seidel order), each unit seeing the initial outputs of the
                 # units before it; the exchange then makes all of t0 consistent
@@ -283,7 +286,8 @@ def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float
     units = recorder.units[:recorder.n_y] + [_unit_of(system, n) for n in recorder.bus.signal_names]
     if adapt is not None:
         info.update(accepted_steps=adapt.accepted, rejected_steps=adapt.rejected)
-    return Results(tt, recorder.names, units, data, status, message, wall, None, info, error)
+    return Results(tt, recorder.names, units, data, status, message, wall, None, info, error,
+                   alg.sources if alg is not None else {})
 
 
 def _non_finite(bus: Bus, t: float, exclude: str | None = None) -> tuple[str, dict[str, Any]] | None:

@@ -62,7 +62,7 @@ from master.errors import nearest
 from master.scenario.expressions import parse_overrides, resolve
 from master.scenario.schema import (
     ALGORITHMS, COUPLINGS, METRIC_KEYS, SIMULATION_KEYS, TOP_KEYS, UNIT_KEYS, ScenarioError, binary_problems,
-    check_envelope, check_metrics, check_name, check_number, check_parameter, check_recording, check_sampling,
+    check_choice, check_envelope, check_metrics, check_name, check_number, check_parameter, check_recording, check_sampling,
     check_timing, check_variable_value, fmu_value_problems, unknown_keys)
 
 ROOT = Path(__file__).resolve().parent.parent.parent  #: the checkout (scenarios/, build/fmus/)
@@ -208,14 +208,8 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     step = params["step_s"]
     start_t = sim.get("start_time_s", 0.0)
     n_steps = check_timing(start_t, stop, step, where)
-    algorithm = sim.get("algorithm", "gauss-seidel")
-    if algorithm not in ALGORITHMS:
-        raise ScenarioError(f"{where}: [simulation] algorithm = {algorithm!r}; allowed: {', '.join(ALGORITHMS)}"
-                            + nearest(str(algorithm), ALGORITHMS))
-    coupling = sim.get("coupling", "midpoint")
-    if coupling not in COUPLINGS:
-        raise ScenarioError(f"{where}: [simulation] coupling = {coupling!r}; allowed: {', '.join(COUPLINGS)}"
-                            + nearest(str(coupling), COUPLINGS))
+    algorithm = check_choice("algorithm", sim.get("algorithm", "gauss-seidel"), ALGORITHMS, f"{where}: [simulation] ")
+    coupling = check_choice("coupling", sim.get("coupling", "midpoint"), COUPLINGS, f"{where}: [simulation] ")
     rec = sim.get("record_interval_s", max(step, 0.1))
     check_recording(rec, step, n_steps, where)
     order = sim.get("order")

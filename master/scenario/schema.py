@@ -73,7 +73,9 @@ METRIC_SIGNAL_KEYS = ("depth", "ordered_depth", "pitch", "ordered_pitch", "bow_p
 METRIC_KEYS = ("kind",) + METRIC_SIGNAL_KEYS + ("command_speed_kn", "order_time_s", "plants", "x", "y")
 METRIC_KINDS = ("closed_loop", "open_loop")
 ALGORITHMS = ("jacobi", "gauss-seidel")
-COUPLINGS = ("midpoint", "zoh")  #: how inputs are held over a step (master.algorithm)
+COUPLINGS = ("midpoint", "zoh")  #: how inputs are held over a step (master.cosim.algorithm)
+EXCHANGES = ("propagated", "direct")  #: how the Jacobi exchange is made (master.cosim.plan)
+STEPS = ("plain", "python", "native")  #: how a step runs (master.cosim.algorithm.STEPS)
 
 # -- the envelope -------------------------------------------------------------------------
 #: name -> (low, high, inclusive-low, text); checked wherever the parameter appears
@@ -208,6 +210,31 @@ def unknown_keys(table: Mapping[str, Any], allowed: Sequence[str], where: str) -
 
 
 # -- the run -----------------------------------------------------------------------------
+def check_choice(name: str, value: Any, allowed: Sequence[str], where: str) -> str:
+    if value not in allowed:
+        raise ScenarioError(f"{where}{name} = {value!r}; allowed: {', '.join(allowed)}" + nearest(str(value), allowed))
+    return value
+
+
+def check_options(algorithm: Any, coupling: Any, exchange: Any, step: Any, where: str = "") -> None:
+    """The run's options, checked once, here: algorithm, coupling, exchange (direct
+    only with Jacobi and zoh: libcosim's fixed-step algorithm) and step."""
+    if exchange not in EXCHANGES or (exchange == "direct" and (coupling != "zoh" or algorithm == "gauss-seidel")):
+        raise ScenarioError(f"exchange {exchange!r}: allowed 'propagated', or 'direct' with "
+                            f"algorithm 'jacobi' and coupling 'zoh' (libcosim's fixed-step algorithm)")
+    check_choice("algorithm", algorithm, ALGORITHMS, where)
+    check_choice("coupling", coupling, COUPLINGS, where)
+    check_choice("step", step, STEPS, where)
+
+
+def check_adaptive(units: Mapping[str, Any]) -> None:
+    """The adaptive step rolls units back: every unit must declare canGetAndSetFMUstate."""
+    missing = [n for n, u in units.items() if not u.info.can_get_and_set_state]
+    if missing:
+        raise ScenarioError(f"--adaptive needs fmi2GetFMUstate/fmi2SetFMUstate; units {missing} do not "
+                            "declare canGetAndSetFMUstate")
+
+
 def check_timing(start_s: Any, stop_s: Any, step_s: Any, where: str, step_name: str = "step_s") -> int:
     """Start, stop and communication step of a run; returns the number of steps."""
     check_number("start_time_s", start_s, where, (-1.0e6, 1.0e6, True, "within +-1e6 s"))
