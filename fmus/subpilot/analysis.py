@@ -30,7 +30,7 @@ def linearize(speed_kn: float, relative_step: float = 1e-6) -> dict:
     trim_state = [0.0] * 12
     trim_state[U] = u_c
     rows = (W, Q, THETA)
-    scales = (u_c, u_c / model.c.L, 1.0)   # typical w, q, theta magnitudes
+    scales = (u_c, u_c / model.coef.L, 1.0)   # typical w, q, theta magnitudes
 
     def f(state_delta, planes):
         x = list(trim_state)

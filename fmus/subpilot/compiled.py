@@ -2,10 +2,10 @@
 
 Nothing here is a second copy of an equation.  :func:`compile_functions` takes
 functions of a module of this package (the 6-DOF right-hand side of
-:mod:`subpilot.sixdof`, for one) and compiles *those same code objects* with
+:mod:`subpilot.sixdof` and :mod:`subpilot.sixdof_compiled`, for one) and compiles *those same code objects* with
 numba, in nopython mode, each calling the compiled versions of the others; the
 plain functions stay what the pure-Python path runs.  Both read their
-constants through attribute access (``c.Xvr``): the pure path from ordinary
+constants through attribute access (``coef.Xvr``): the pure path from ordinary
 Python objects, the compiled path from numpy records with the same field names
 (:func:`record`), so one source serves both.
 

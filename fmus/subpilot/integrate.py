@@ -6,8 +6,8 @@ step [t, t + dt] is split into ``ceil(dt / max_step)`` equal sub-steps, so any
 communication step the master chooses is integrated to the same accuracy and the
 result depends only on (state, inputs, t, dt): deterministic.
 
-The 6-DOF plant runs this RK4 as :func:`subpilot.sixdof.advance` (on floats, next
-to its right-hand side, so that numba can compile the two together);
+The 6-DOF plant runs this RK4 as :func:`subpilot.sixdof_compiled.advance` (on floats,
+so that numba can compile it together with the right-hand side);
 tests/test_performance_paths.py holds the two to each other.
 """
 from __future__ import annotations

@@ -6,9 +6,9 @@ vertical-plane model of section II.B (:mod:`subpilot.linear`) as the DSL does, w
 the printed constants A11...B22.  Inputs are plane and rudder angles in degrees;
 both integrate with classical RK4 in equal sub-steps: the linear plant with
 the closed form of RK4 on a linear system (:meth:`LinearPlant.rk4_map`), the 6-DOF plant with
-:func:`subpilot.sixdof.advance`, the same arithmetic on floats beside its
-right-hand side, so that the compiled path (:mod:`subpilot.compiled`) compiles
-both together.  The state is a sequence of floats.
+:func:`subpilot.sixdof_compiled.advance`, the same arithmetic on floats, which the
+compiled path (:mod:`subpilot.compiled`) compiles together with the right-hand
+side.  The state is a sequence of floats.
 """
 from __future__ import annotations
 
