@@ -102,7 +102,7 @@ def test_text_form_equals_dsl_form():
 
 
 def test_unclamped_bow_plane_peaks_about_twelve_times_its_plateau():
-    # READING-NOTES 3: gc11 then the actuator lag, a step order: ~12x at 0.2 s,
+    # coefficients.md, section 6: gc11 then the actuator lag, a step order: ~12x at 0.2 s,
     # ~-0.3x near 1.4 s (continuous form)
     chain = series(depth_compensator(), first_order_lag(0.667))
     t = np.linspace(0.0, 10.0, 20001)

@@ -6,8 +6,8 @@ s, gives a time constant of 2/3 s: the DSL's ``REALPL(0., .667, ...)`` after eac
 compensator.  The position limit is the mechanical 35 deg, or, for the bow and
 stern planes, the speed-dependent limit that section IV.B.c draws "according to
 diagram" (the figure is lost): ``0.015 rad/ft * LIM(U)``
-(:func:`subpilot.compensators.error_limit_ft`), capped at 35 deg (READING-NOTES,
-section 3: 34.4 deg at 7 kn, 29.6 at 9, 24.7 at 11, 19.9 at 13, 15.0 at 15 kn).
+(:func:`subpilot.compensators.error_limit_ft`), capped at 35 deg (coefficients.md, section 6:
+34.4 deg at 7 kn, 29.6 at 9, 24.7 at 11, 19.9 at 13, 15.0 at 15 kn).
 
 There is no wind-up: the angle itself is held at the limit, so it leaves the limit
 as soon as the command comes back inside.  Over a communication step the command

@@ -5,7 +5,7 @@ The data file is the single copy of every number of the plant: the non-dimension
 Appendix D, the mass and inertia, the propulsion law, the hydrostatic BZB', the
 tank positions and DSL tank contents, and the linear constants A11...B22 of
 section II.B.  Each entry records its source and how sure the reading is
-(READING-NOTES section 1); :func:`entries` exposes that record, and
+(coefficients.md, sections 1-3); :func:`entries` exposes that record, and
 :func:`load_coefficients` the values as attributes named like the thesis
 (X'_vr -> ``Xvr``, Y'_v|v| -> ``Yvav``, Z'_* -> ``Zstar``, m' -> ``m``, I'_y -> ``Iy``).
 """

@@ -1,4 +1,4 @@
-"""Linear vertical-plane model of section II.B (READING-NOTES section 2).
+"""Linear vertical-plane model of section II.B (coefficients.md, section 4).
 
 State (z_dot, q, theta) plus depth = integral of z_dot, command speed UC (ft/s),
 planes (ds, db) in rad, equation (7) of the thesis:

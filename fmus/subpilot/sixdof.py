@@ -2,7 +2,7 @@
 
 The "Standard Equations of Motion" of Gertler & Hagen (1967) as Nitsche & Luessow
 print them in Appendix A, sections A (axial force) to G (auxiliary equations), with
-the corrections of READING-NOTES section 1:
+the corrections of coefficients.md, sections 1-3:
 
 * body axes at the centre of gravity (x_G = y_G = z_G = 0), x forward, y starboard,
   z down; pitch positive bow up; earth axes x, y horizontal, z = depth (down);

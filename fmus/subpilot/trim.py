@@ -1,4 +1,4 @@
-"""Neutral trim and out-of-trim tank loads (section V; READING-NOTES section 4).
+"""Neutral trim and out-of-trim tank loads (section V; coefficients.md, section 5).
 
 "In trim" at command speed u_c (zero planes, level, constant depth) means the three
 tanks cancel the residual force and moment Z'* and M'* of the hull:
