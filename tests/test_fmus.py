@@ -418,3 +418,44 @@ def test_each_fmu_bundles_the_script_build_py_writes_from_its_one_template(build
         with zipfile.ZipFile(built_fmus / f"{name}.fmu") as z:
             assert z.read("resources/slavemodule.txt").decode().strip() == module
             assert z.read(f"resources/{module}.py").decode() == build_module.script_source(name)
+
+
+# -- declared ranges ------------------------------------------------------------------
+def _ranged_units():
+    from subpilot.registry import UNITS
+    return [(model, cls, name, allowed) for model, cls in UNITS.items()
+            for name, allowed in getattr(cls, "RANGES", {}).items()]
+
+
+@pytest.mark.parametrize("model,cls,name,allowed", _ranged_units(),
+                         ids=[f"{m}.{n}" for m, _, n, _ in _ranged_units()])
+def test_declared_ranges_are_what_the_unit_refuses(model, cls, name, allowed):
+    """Each entry of a unit's RANGES is the constructor's own check: just outside a
+    bound is refused, the bound itself accepted unless the minimum is exclusive."""
+    if allowed.minimum is not None:
+        below = allowed.minimum - max(1e-3, abs(allowed.minimum) * 1e-3)
+        with pytest.raises(ValueError, match=name):
+            cls(**{name: below})
+        if allowed.exclusive_minimum:
+            with pytest.raises(ValueError, match=name):
+                cls(**{name: allowed.minimum})
+        else:
+            cls(**{name: allowed.minimum})
+    if allowed.maximum is not None:
+        with pytest.raises(ValueError, match=name):
+            cls(**{name: allowed.maximum + max(1e-3, abs(allowed.maximum) * 1e-3)})
+
+
+@pytest.mark.parametrize("model", ["SteadyStateDecoupling", "TotalDecoupling", "PlaneActuators", "SubmarinePlant"])
+def test_model_description_declares_the_ranges(model, built_fmus):
+    """An FMU's model description carries its unit's RANGES as min/max, so a host
+    (our master's --set among them) can refuse a value before anything runs."""
+    from subpilot.registry import UNITS
+    md = read_model_description(str(built_fmus / f"{model}.fmu"))
+    by_name = {v.name: v for v in md.modelVariables}
+    ranges = UNITS[model].RANGES
+    assert ranges
+    for name, allowed in ranges.items():
+        v = by_name[name]
+        assert (float(v.min) if v.min is not None else None) == allowed.minimum, name
+        assert (float(v.max) if v.max is not None else None) == allowed.maximum, name

@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .checks import check_bool, check_number
+from .checks import Range, check_bool, check_number, check_range
 from .compensators import positive_error_limit_ft
 from .conversions import DEG_PER_RAD
 from .unit import ModelError, Unit
@@ -38,6 +38,11 @@ _COMMON_PARAMETERS = {
     "schedule_gain_rad_per_ft": "Design gain of the speed-dependent plane limit, rad/ft (0.015)",
     "rate_limit_deg_s": "Rate limit, deg/s (0: none)",
 }
+#: the values those real parameters may take (declared as min/max in the FMUs)
+ACTUATOR_RANGES = {"time_constant_s": Range(0.0, exclusive_minimum=True),
+                   "max_angle_deg": Range(0.0, exclusive_minimum=True),
+                   "schedule_gain_rad_per_ft": Range(0.0, exclusive_minimum=True),
+                   "rate_limit_deg_s": Range(0.0)}
 
 
 class PlaneActuator(Unit):
@@ -78,20 +83,20 @@ class PlaneActuator(Unit):
         "angle_deg": "Actual plane or rudder angle, deg (lagged, limited)",
     }
     PARAMETERS = {**_COMMON_PARAMETERS, "initial_angle_deg": "Initial angle, deg"}
+    RANGES = ACTUATOR_RANGES
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
                  max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
                  schedule_gain_rad_per_ft: float = 0.015, rate_limit_deg_s: float = 0.0,
                  initial_angle_deg: float = 0.0) -> None:
-        self.time_constant_s = check_number("time_constant_s", time_constant_s,
-                                            minimum=0.0, exclusive_minimum=True)
+        r = ACTUATOR_RANGES
+        self.time_constant_s = check_range("time_constant_s", time_constant_s, r["time_constant_s"])
         self.limiter_on = check_bool("limiter_on", limiter_on)
-        self.max_angle_deg = check_number("max_angle_deg", max_angle_deg,
-                                          minimum=0.0, exclusive_minimum=True)
+        self.max_angle_deg = check_range("max_angle_deg", max_angle_deg, r["max_angle_deg"])
         self.speed_schedule_on = check_bool("speed_schedule_on", speed_schedule_on)
-        self.schedule_gain_rad_per_ft = check_number(
-            "schedule_gain_rad_per_ft", schedule_gain_rad_per_ft, minimum=0.0, exclusive_minimum=True)
-        self.rate_limit_deg_s = check_number("rate_limit_deg_s", rate_limit_deg_s, minimum=0.0)
+        self.schedule_gain_rad_per_ft = check_range("schedule_gain_rad_per_ft", schedule_gain_rad_per_ft,
+                                                    r["schedule_gain_rad_per_ft"])
+        self.rate_limit_deg_s = check_range("rate_limit_deg_s", rate_limit_deg_s, r["rate_limit_deg_s"])
         bound = self.max_angle_deg if self.limiter_on else None
         self.initial_angle_deg = check_number(
             "initial_angle_deg", initial_angle_deg,
@@ -237,6 +242,7 @@ class PlaneActuators(Unit):
         "initial_bow_plane_deg": "Initial bow plane angle, deg",
         "initial_rudder_deg": "Initial rudder angle, deg",
     }
+    RANGES = ACTUATOR_RANGES
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
                  max_angle_deg: float = 35.0, speed_schedule_on: bool = False,

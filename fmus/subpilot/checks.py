@@ -9,7 +9,7 @@ hot-path test of a whole state or output vector.
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -31,6 +31,24 @@ def check_number(name: str, value, *, minimum: float | None = None,
             or (maximum is not None and number > maximum):
         raise ValueError(f"{name} = {value!r}: must be {allowed}")
     return number
+
+
+class Range(NamedTuple):
+    """The values a real parameter may take: ``minimum`` (exclusive if
+    ``exclusive_minimum``) and ``maximum`` (None: unbounded).  A unit declares its
+    ranges in ``RANGES``, checks its constructor's arguments with :func:`check_range`,
+    and the FMU's model description declares them as ``min``/``max`` (FMI has no
+    exclusive minimum: the value itself is then still refused by the FMU)."""
+
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: bool = False
+
+
+def check_range(name: str, value, allowed: Range) -> float:
+    """:func:`check_number` with a declared :class:`Range`."""
+    return check_number(name, value, minimum=allowed.minimum, maximum=allowed.maximum,
+                        exclusive_minimum=allowed.exclusive_minimum)
 
 
 def check_bool(name: str, value) -> bool:

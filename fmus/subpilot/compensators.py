@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .checks import all_finite, check_bool, check_number
+from .checks import Range, all_finite, check_bool, check_number, check_range
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
 from .lti import StateSpace, ZohStepper, affine_function, block_diagonal, from_transfer_matrix, gain, rows, \
     series, transfer_function
@@ -257,30 +257,30 @@ class SteadyStateDecoupling(_LinearCompensator):
                             "constant speed); the error limiter uses it when limit_speed_source = 'command'",
     }
     UNITS_OF = {"K1": "rad/ft", "K2": "1"}
+    RANGES = {"K1": Range(0.0), "K2": Range(0.0),
+              **{n: Range(0.0, exclusive_minimum=True) for n in ("depth_zero_rad_s", "depth_pole_rad_s",
+                                                                   "pitch_zero_rad_s", "pitch_pole_rad_s",
+                                                                   "command_speed_kn")}}
 
     def __init__(self, *, K1: float = 1.5, K2: float = 60.0,
                  depth_zero_rad_s: float = 0.4, depth_pole_rad_s: float = 4.0,
                  pitch_zero_rad_s: float = 0.5, pitch_pole_rad_s: float = 10.0,
                  error_limit_on: bool = True, limit_speed_source: str = "measured",
                  command_speed_kn: float = 9.0) -> None:
-        self.K1 = check_number("K1", K1, minimum=0.0)
-        self.K2 = check_number("K2", K2, minimum=0.0)
-        self.depth_zero_rad_s = check_number("depth_zero_rad_s", depth_zero_rad_s,
-                                             minimum=0.0, exclusive_minimum=True)
-        self.depth_pole_rad_s = check_number("depth_pole_rad_s", depth_pole_rad_s,
-                                             minimum=0.0, exclusive_minimum=True)
-        self.pitch_zero_rad_s = check_number("pitch_zero_rad_s", pitch_zero_rad_s,
-                                             minimum=0.0, exclusive_minimum=True)
-        self.pitch_pole_rad_s = check_number("pitch_pole_rad_s", pitch_pole_rad_s,
-                                             minimum=0.0, exclusive_minimum=True)
+        r = self.RANGES
+        self.K1 = check_range("K1", K1, r["K1"])
+        self.K2 = check_range("K2", K2, r["K2"])
+        self.depth_zero_rad_s = check_range("depth_zero_rad_s", depth_zero_rad_s, r["depth_zero_rad_s"])
+        self.depth_pole_rad_s = check_range("depth_pole_rad_s", depth_pole_rad_s, r["depth_pole_rad_s"])
+        self.pitch_zero_rad_s = check_range("pitch_zero_rad_s", pitch_zero_rad_s, r["pitch_zero_rad_s"])
+        self.pitch_pole_rad_s = check_range("pitch_pole_rad_s", pitch_pole_rad_s, r["pitch_pole_rad_s"])
         self.error_limit_on = check_bool("error_limit_on", error_limit_on)
         if limit_speed_source not in ("measured", "command"):
             raise ValueError(f"limit_speed_source = {limit_speed_source!r}: must be "
                              f"'measured' or 'command'")
         self.limit_speed_source = limit_speed_source
         max_kn = fps_to_kn(LIMIT_ZERO_SPEED_FPS)
-        self.command_speed_kn = check_number("command_speed_kn", command_speed_kn,
-                                             minimum=0.0, exclusive_minimum=True)
+        self.command_speed_kn = check_range("command_speed_kn", command_speed_kn, r["command_speed_kn"])
         self._command_limit_ft = error_limit_ft(kn_to_fps(self.command_speed_kn))
         if self.error_limit_on and limit_speed_source == "command" and self._command_limit_ft <= 0.0:
             raise ValueError(f"command_speed_kn = {command_speed_kn!r}: must be > 0 and < "
@@ -354,6 +354,8 @@ class TotalDecoupling(_LinearCompensator):
     VARIABLES = {**_LinearCompensator.VARIABLES,
                  "speed_fps": "Measured forward speed, ft/s: accepted so that this unit can replace "
                               "SteadyStateDecoupling; the time-scheduled limit does not use it"}
+    RANGES = {"limit_initial_ft": Range(0.0, exclusive_minimum=True), "limit_ramp_start_s": Range(0.0),
+              "limit_rate_ft_s": Range(0.0), "limit_final_ft": Range(0.0, exclusive_minimum=True)}
     PARAMETERS = {
         "error_limit_on": _ERROR_LIMIT_ON_DOC,
         "limit_initial_ft": "Depth-error limit before the ramp, ft",
@@ -366,10 +368,10 @@ class TotalDecoupling(_LinearCompensator):
                  limit_ramp_start_s: float = 3.5, limit_rate_ft_s: float = 0.2,
                  limit_final_ft: float = 12.5) -> None:
         self.error_limit_on = check_bool("error_limit_on", error_limit_on)
-        self.limit_initial_ft = check_number("limit_initial_ft", limit_initial_ft,
-                                             minimum=0.0, exclusive_minimum=True)
-        self.limit_ramp_start_s = check_number("limit_ramp_start_s", limit_ramp_start_s, minimum=0.0)
-        self.limit_rate_ft_s = check_number("limit_rate_ft_s", limit_rate_ft_s, minimum=0.0)
+        r = self.RANGES
+        self.limit_initial_ft = check_range("limit_initial_ft", limit_initial_ft, r["limit_initial_ft"])
+        self.limit_ramp_start_s = check_range("limit_ramp_start_s", limit_ramp_start_s, r["limit_ramp_start_s"])
+        self.limit_rate_ft_s = check_range("limit_rate_ft_s", limit_rate_ft_s, r["limit_rate_ft_s"])
         self.limit_final_ft = check_number("limit_final_ft", limit_final_ft,
                                            minimum=self.limit_initial_ft)
         self.elements = total_decoupling_elements()

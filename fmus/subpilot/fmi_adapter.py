@@ -119,7 +119,10 @@ def parameters_of(unit_cls: type[Unit]) -> tuple[Parameter, ...]:
             raise TypeError(f"{unit_cls.__name__}.{name}: default None cannot be an FMU parameter")
         if not unit_cls.PARAMETERS.get(name):
             raise TypeError(f"{unit_cls.__name__}.{name}: no description in {unit_cls.__name__}.PARAMETERS")
-        params.append(Parameter(name, default, unit_cls.PARAMETERS[name], unit_cls.UNITS_OF.get(name)))
+        allowed = unit_cls.RANGES.get(name)
+        params.append(Parameter(name, default, unit_cls.PARAMETERS[name], unit_cls.UNITS_OF.get(name),
+                                None if allowed is None else allowed.minimum,
+                                None if allowed is None else allowed.maximum))
     return tuple(params)
 
 
@@ -147,6 +150,8 @@ class Parameter:
     start: float | bool | str
     description: str
     unit: str | None = None  #: default: from the name suffix; "1" for dimensionless reals
+    minimum: float | None = None  #: declared as the variable's min (the unit's RANGES)
+    maximum: float | None = None  #: declared as its max
 
     @property
     def kind(self) -> str:
@@ -478,6 +483,7 @@ class UnitSlave(_PythonFmuSlave):
         root.insert(pos, unit_defs)
         root.insert(pos + 1, type_defs)
 
+        ranges = {p.name: (p.minimum, p.maximum) for p in cls.PARAMETERS if p.kind == "Real"}
         index_of: dict[str, int] = {}
         for i, sv in enumerate(root.find("ModelVariables"), start=1):
             name = sv.get("name")
@@ -486,6 +492,11 @@ class UnitSlave(_PythonFmuSlave):
             if real is not None:
                 real.set("declaredType", declared_type(real_units[name]))
                 real.set("unit", real_units[name])
+                bounds = ranges.get(name)
+                if bounds is not None:
+                    for attr, bound in zip(("min", "max"), bounds):
+                        if bound is not None:
+                            real.set(attr, repr(float(bound)))
 
         structure = root.find("ModelStructure")
         for child in list(structure):

@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .checks import all_finite, check_finite, check_positive
+from .checks import Range, all_finite, check_finite, check_positive
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
 from .integrate import rk4_advance, substeps
 from .linear import state_matrices
@@ -81,6 +81,11 @@ class _PlantUnit(Unit):
     """State handling common to both plants: the state is ``self._x`` (a list or
     tuple of floats, order ``STATE_NAMES``), set by :meth:`_initial_state` and
     checked after every :meth:`advance` by :meth:`_check`."""
+
+    #: the real parameters' ranges (checked by check_positive in the constructors,
+    #: declared as min/max in the FMUs; tests/test_fmus.py holds the two together)
+    RANGES = {"command_speed_kn": Range(0.0, exclusive_minimum=True),
+              "max_substep_s": Range(0.0, exclusive_minimum=True)}
 
     STATE_NAMES: tuple[str, ...] = ()
     max_substep_s: float

@@ -30,7 +30,7 @@ Conventions
 from __future__ import annotations
 
 import abc
-from typing import ClassVar, Mapping, Sequence
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
@@ -55,6 +55,9 @@ class Unit(abc.ABC):
     PARAMETERS: ClassVar[Mapping[str, str]] = {}
     #: name -> unit, for the real variables and parameters whose name has no unit suffix
     UNITS_OF: ClassVar[Mapping[str, str]] = {}
+    #: real constructor keyword -> the values it may take (a subpilot.checks.Range): the
+    #: constructor checks them, the FMU declares them as min/max
+    RANGES: ClassVar[Mapping[str, Any]] = {}
 
     # -- co-simulation form ---------------------------------------------------
     @abc.abstractmethod
