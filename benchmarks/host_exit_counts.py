@@ -7,11 +7,11 @@ For each folder of built FMUs (e.g. ``build/fmus`` and that of an earlier commit
 built in a ``git worktree``), every FMU runs ``--runs`` times (default 10) in each
 host, started as a shell starts it, in the environment as it is (``--malloc-check``:
 under ``MALLOC_CHECK_=3`` with glibc's debug allocator preloaded, which aborts at the
-first heap corruption it sees; ``tests/malloc_check.py``):
+first heap corruption it sees; ``tests/hosts/malloc_check.py``):
 
 * ``fmpy``: ``fmpy simulate FMU --stop-time 20`` (fmpy unloads the library, then the
   process exits normally);
-* ``c-return`` / ``c-dlclose``: ``tests/c_host/fmu_host.c``, returning from ``main``
+* ``c-return`` / ``c-dlclose``: ``tests/hosts/c_host/fmu_host.c``, returning from ``main``
   with the library loaded / after ``dlclose``.  The C host gets libpython preloaded,
   ``PYTHONHOME`` and ``PYTHONPATH`` (what pythonfmu's own binary needs; the project's
   export library needs none of it and ignores it).
@@ -33,8 +33,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
-from malloc_check import AS_A_SHELL, malloc_check_env  # noqa: E402
+sys.path.insert(0, str(ROOT))
+from tests.hosts.malloc_check import AS_A_SHELL, malloc_check_env  # noqa: E402
 
 
 def compile_host(workdir: Path) -> Path:
@@ -42,7 +42,7 @@ def compile_host(workdir: Path) -> Path:
     exe = workdir / "fmu_host"
     cc = os.environ.get("CC", "cc")
     subprocess.run([cc, "-std=c99", "-O2", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                    str(ROOT / "tests" / "c_host" / "fmu_host.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
+                    str(ROOT / "tests" / "hosts" / "c_host" / "fmu_host.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
     return exe
 
 

@@ -1,4 +1,10 @@
-"""Shared fixtures: the built FMUs (built once per session if missing or stale)."""
+"""Shared fixtures: the built FMUs (built once per session if missing or stale), the
+native actuator FMU, the master's test FMUs; the tests under ``tests/hosts/`` get the
+``hosts`` marker (``-m "not hosts"`` runs the rest alone).
+
+Layout: ``subpilot/`` the model package and its FMUs, ``master/`` the co-simulation
+master, ``thesis/`` the comparisons with the thesis's tables, ``hosts/`` our FMUs in
+other FMI hosts (fmpy's CLI, C hosts, libcosim, Ecos, FMU containers)."""
 from __future__ import annotations
 
 import importlib.util
@@ -29,3 +35,33 @@ def built_fmus(build_module) -> Path:
     """``build/fmus`` with every FMU up to date (``python build.py`` if needed)."""
     build_module.build(quiet=True)
     return build_module.OUT_DIR
+
+
+@pytest.fixture(scope="session")
+def native_fmu(built_fmus, tmp_path_factory) -> Path:
+    """``PlaneActuatorNative.fmu``: the one of ``build/fmus`` if build.py made it, else built here."""
+    from tests.helpers import load_build_native
+    prebuilt = built_fmus / "PlaneActuatorNative.fmu"
+    if prebuilt.exists():
+        return prebuilt
+    build_native = load_build_native()
+    try:
+        build_native.find_compiler()
+    except build_native.NativeBuildError as exc:
+        pytest.skip(str(exc))
+    return build_native.build_native_fmu(tmp_path_factory.mktemp("native"))
+
+
+@pytest.fixture(scope="session")
+def master_test_fmus(tmp_path_factory) -> dict[str, Path]:
+    """The master's own test FMUs (``master.testfmus``: gain, integrator, faulty ...),
+    built once per session: model name -> FMU path."""
+    from master.testfmus import build_test_fmus
+    return build_test_fmus(tmp_path_factory.mktemp("master_test_fmus"))
+
+
+def pytest_collection_modifyitems(config, items):
+    hosts = ROOT / "tests" / "hosts"
+    for item in items:
+        if hosts in Path(item.path).resolve().parents:
+            item.add_marker(pytest.mark.hosts)

@@ -12,13 +12,8 @@ from master.scenario.document import from_document
 from master.scenario.loader import load_scenario
 from master.cosim.system import SystemCheckError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
-
-@pytest.fixture(scope="session")
-def test_fmus(tmp_path_factory):
-    from master.testfmus import build_test_fmus
-    return build_test_fmus(tmp_path_factory.mktemp("master_test_fmus"))
 
 
 def decay_doc(fmus, **extra):
@@ -33,12 +28,12 @@ def decay_doc(fmus, **extra):
     return doc
 
 
-def test_jacobi_and_gauss_seidel_integrate_decay(test_fmus):
+def test_jacobi_and_gauss_seidel_integrate_decay(master_test_fmus):
     """x' = -x through an Euler integrator FMU and a gain FMU.  With the zero-order
     hold the loop is explicit Euler; with the midpoint hold the integrator's input
     is extrapolated to the middle of the step, which makes the loop the
     second-order Adams-Bashforth method (its first step Euler)."""
-    sc = from_document(decay_doc(test_fmus))
+    sc = from_document(decay_doc(master_test_fmus))
     h = 0.01
     ab2 = [1.0, 1.0 - h]
     for _ in range(199):
@@ -53,8 +48,8 @@ def test_jacobi_and_gauss_seidel_integrate_decay(test_fmus):
         assert abs(ab2[-1] - math.exp(-2.0)) < 1e-2 * abs(0.99 ** 200 - math.exp(-2.0))
 
 
-def test_adaptive_step_doubling_runs_with_rollback(test_fmus):
-    doc = decay_doc(test_fmus)
+def test_adaptive_step_doubling_runs_with_rollback(master_test_fmus):
+    doc = decay_doc(master_test_fmus)
     doc["simulation"]["record_interval_s"] = 0.5
     r = run(from_document(doc), adaptive=True, step_s=0.001)
     assert r.status == "ok" and r.info["accepted_steps"] > 0
@@ -67,13 +62,13 @@ def test_adaptive_step_doubling_runs_with_rollback(test_fmus):
     ({"connections": {"integ.u": "gain.y"}}, "'gain.u' is not connected"),
     ({"connections": {"gain.u": "integ.x", "integ.u": "gain.y", "integ.x0": "gain.y"}}, "target is an parameter"),
 ])
-def test_graph_errors_are_named(test_fmus, change, match):
+def test_graph_errors_are_named(master_test_fmus, change, match):
     with pytest.raises(SystemCheckError, match=match):
-        run(from_document(decay_doc(test_fmus, **change)))
+        run(from_document(decay_doc(master_test_fmus, **change)))
 
 
-def test_algebraic_loop_is_named(test_fmus):
-    doc = {"units": {"a": {"fmu": str(test_fmus["MasterGain"])}, "b": {"fmu": str(test_fmus["MasterGain"])}},
+def test_algebraic_loop_is_named(master_test_fmus):
+    doc = {"units": {"a": {"fmu": str(master_test_fmus["MasterGain"])}, "b": {"fmu": str(master_test_fmus["MasterGain"])}},
            "parameters": {"stop_time_s": 1.0, "step_s": 0.1},
            "connections": {"a.u": "b.y", "b.u": "a.y"}}
     with pytest.raises(SystemCheckError, match=r"algebraic loop: a\.u -> a\.y -> b\.u -> b\.y -> a\.u"):
@@ -81,9 +76,9 @@ def test_algebraic_loop_is_named(test_fmus):
 
 
 @pytest.mark.parametrize("mode, match", [("error", "injected failure"), ("nan", "not finite")])
-def test_failing_unit_keeps_partial_results(test_fmus, mode, match):
-    doc = {"units": {"src": {"fmu": str(test_fmus["MasterIntegrator"]), "start": {"u": 1.0}},
-                     "bad": {"fmu": str(test_fmus["MasterFaulty"]),
+def test_failing_unit_keeps_partial_results(master_test_fmus, mode, match):
+    doc = {"units": {"src": {"fmu": str(master_test_fmus["MasterIntegrator"]), "start": {"u": 1.0}},
+                     "bad": {"fmu": str(master_test_fmus["MasterFaulty"]),
                              "parameters": {"fail_time_s": 0.5, "mode": mode}}},
            "parameters": {"stop_time_s": 1.0, "step_s": 0.01},
            "simulation": {"record_interval_s": 0.01},

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIO_DIR = ROOT / "scenarios"
 DIGEST_FILE = ROOT / "tests" / "data" / "result_digests.json"
 RECORD_ENV = "SUBPILOT_RECORD_DIGESTS"

@@ -13,50 +13,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tests.helpers import free_instance, load_build_native  # noqa: F401
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.validation import validate_fmu
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NATIVE = "PlaneActuatorNative"
 FMI2_DISCARD, FMI2_ERROR = 2, 3
-
-
-def load_build_native():
-    """``fmus/native/build_native.py`` (not a package), imported."""
-    spec = importlib.util.spec_from_file_location("subpilot_build_native", ROOT / "fmus" / "native" / "build_native.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture(scope="session")
-def native_fmu(built_fmus, tmp_path_factory) -> Path:
-    """``PlaneActuatorNative.fmu``: the one of ``build/fmus`` if build.py made it, else built here."""
-    prebuilt = built_fmus / f"{NATIVE}.fmu"
-    if prebuilt.exists():
-        return prebuilt
-    build_native = load_build_native()
-    try:
-        build_native.find_compiler()
-    except build_native.NativeBuildError as exc:
-        pytest.skip(str(exc))
-    return build_native.build_native_fmu(tmp_path_factory.mktemp("native"))
-
-
-def free_instance(slave: FMU2Slave, generation_tool: str | None) -> None:
-    """``fmi2FreeInstance``, unloading the binary only if it is not pythonfmu's.
-
-    fmpy's ``freeInstance`` also ``dlclose``s the binary; a pythonfmu binary leaves
-    Python objects pointing into its code in this process's interpreter, so
-    unloading it makes a later garbage collection crash the process.
-    """
-    if (generation_tool or "").startswith("PythonFMU"):
-        slave.fmi2FreeInstance(slave.component)
-    else:
-        slave.freeInstance()
 
 
 class LogCapture:

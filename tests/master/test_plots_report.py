@@ -12,7 +12,7 @@ import numpy as np
 from master import load_scenario, run
 from master.outputs.plots import _overview, panels, plot_overview, plot_results, title_of
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 

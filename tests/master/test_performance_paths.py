@@ -30,7 +30,7 @@ from subpilot.integrate import rk4_advance
 from subpilot.lti import ZohStepper, affine, affine_function, rows
 from subpilot.plant import SixDofPlant
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 RAD = math.pi / 180.0
 
@@ -188,20 +188,15 @@ def test_generated_sources_are_in_linecache_and_in_the_results(built_fmus):
     assert names and "def step(t, h):" in "".join(linecache.getlines(names[-1]))
 
 
-@pytest.fixture(scope="module")
-def test_fmus(tmp_path_factory) -> dict[str, Path]:
-    from master.testfmus import build_test_fmus
-    return build_test_fmus(tmp_path_factory.mktemp("perf_test_fmus"))
-
 
 @pytest.fixture(scope="module")
-def integrator_fmu(test_fmus) -> Path:
-    return test_fmus["MasterIntegrator"]
+def integrator_fmu(master_test_fmus) -> Path:
+    return master_test_fmus["MasterIntegrator"]
 
 
 @pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("mode", ["error", "nan"])
-def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypatch, algorithm, mode):
+def test_a_failing_unit_ends_the_run_alike_with_either_step(master_test_fmus, monkeypatch, algorithm, mode):
     """A unit refusing fmi2DoStep (or giving NaN) at t = 0.5 s: the compiled step
     reports the same unit, function, time and message as the Python step and the
     plain loop, with the same rows recorded before it."""
@@ -212,10 +207,10 @@ def test_a_failing_unit_ends_the_run_alike_with_either_step(test_fmus, monkeypat
         pytest.skip("no C compiler: the compiled master step is not available")
     doc = {"parameters": {"stop_time_s": 1.0, "step_s": 0.01},
            "simulation": {"algorithm": algorithm, "record_interval_s": 0.01},
-           "units": {"a": {"fmu": str(test_fmus["MasterIntegrator"])},
-                     "bad": {"fmu": str(test_fmus["MasterFaulty"]),
+           "units": {"a": {"fmu": str(master_test_fmus["MasterIntegrator"])},
+                     "bad": {"fmu": str(master_test_fmus["MasterFaulty"]),
                              "parameters": {"fail_time_s": 0.5, "mode": mode}},
-                     "c": {"fmu": str(test_fmus["MasterIntegrator"])}},
+                     "c": {"fmu": str(master_test_fmus["MasterIntegrator"])}},
            "connections": {"bad.u": "a.x", "c.u": "bad.y"},
            "signals": {"a.u": {"kind": "sine", "amplitude": 1.0, "omega_rad_s": 2.0}}}
     sc = from_document(doc)

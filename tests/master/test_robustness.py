@@ -33,7 +33,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TABLE = Path(__file__).resolve().parent / "ROBUSTNESS.md"
 if str(ROOT) not in sys.path:  # run as a script
     sys.path.insert(0, str(ROOT))
@@ -443,18 +443,11 @@ def run_case(case: Case, work: Path, fmus: Path) -> tuple[int, str]:
 
 
 # -- fixtures ----------------------------------------------------------------------------------
-@pytest.fixture(scope="session")
-def test_fmus_dir(tmp_path_factory) -> Path:
-    from master.testfmus import build_test_fmus
-    d = tmp_path_factory.mktemp("robustness_fmus")
-    build_test_fmus(d)
-    return d
-
 
 @pytest.fixture(scope="module")
-def ready(built_fmus, test_fmus_dir):
+def ready(built_fmus, master_test_fmus):
     """The project's FMUs built, and the test FMUs' folder."""
-    return test_fmus_dir
+    return next(iter(master_test_fmus.values())).parent
 
 
 # -- the table -----------------------------------------------------------------------------------

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from malloc_check import AS_A_SHELL, exit_env
+from tests.hosts.malloc_check import AS_A_SHELL, exit_env
 from master.cosim.fmi import Fmu2Slave, real_array, vr_array
 
 pytestmark = pytest.mark.hosts

@@ -50,7 +50,7 @@ from fmpy.validation import validate_fmu
 from master.scenario.simulate import run
 from master.scenario.document import from_document
 from master.scenario.loader import load_scenario
-from test_ssp_libcosim import fixed_step_like_libcosim, relative_difference  # the libcosim scheme, the metric
+from tests.hosts.test_ssp_libcosim import fixed_step_like_libcosim, relative_difference  # the libcosim scheme, the metric
 
 STOP_S = 60.0
 STEP_S = 0.01

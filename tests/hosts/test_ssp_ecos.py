@@ -76,7 +76,7 @@ from master.scenario.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
 
 pytestmark = pytest.mark.hosts
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 STOP_S = 3.0            #: short runs (total_decoupling orders its step at 2 s)
 RTOL = 1e-9             #: |d| <= RTOL * max(1, |ref|)
 MIN_HEAP_RUNS = 50      #: Ecos runs under MALLOC_CHECK_=3 in all

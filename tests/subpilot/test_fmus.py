@@ -411,7 +411,7 @@ def test_every_unit_variable_and_parameter_is_described_and_every_real_has_a_uni
 def test_each_fmu_bundles_the_script_build_py_writes_from_its_one_template(build_module, built_fmus):
     """No FMU script in the source tree: build.py writes each from one template into
     the FMU, under the FMU's own module name."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     assert not list((root / "fmus").glob("*_fmu.py"))
     for name in PYTHON_FMUS:
         module = build_module.script_module(name)

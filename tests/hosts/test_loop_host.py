@@ -57,12 +57,12 @@ from master.scenario.simulate import run
 from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import SIGNAL_GENERATOR, scenario_from_ssp
-from test_native_actuator import load_build_native
+from tests.helpers import load_build_native
 
 pytestmark = pytest.mark.hosts
 
-ROOT = Path(__file__).resolve().parents[1]
-HOST_SOURCE = ROOT / "tests" / "c_host" / "loop_host.c"
+ROOT = Path(__file__).resolve().parents[2]
+HOST_SOURCE = ROOT / "tests" / "hosts" / "c_host" / "loop_host.c"
 #: the shipped closed-loop scenarios run: non-linear and linear plant, both compensators,
 #: and the native C actuators (three instances of one binary that dlclose really unloads;
 #: the Python FMUs' library is linked -z nodelete)

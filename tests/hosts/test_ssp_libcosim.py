@@ -63,7 +63,7 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-from malloc_check import AS_A_SHELL, exit_env
+from tests.hosts.malloc_check import AS_A_SHELL, exit_env
 
 from master import cli
 from master.cosim.algorithm import Bus, run_plan
@@ -76,7 +76,7 @@ from master.scenario.loader import load_scenario
 from master.cosim.signals import make_signal
 from master.scenario.ssp import SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 STOP_S = 60.0            #: shortened depth change (the full run is 400 s)
 STEP_S = 0.01
 N_STEPS = int(round(STOP_S / STEP_S))

@@ -13,7 +13,7 @@ import pytest
 
 from master.studies.sweep import Design, Distribution, SweepError, parse_random, parse_range, parse_vary, scenario_digest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def cli(*args, **kwargs):

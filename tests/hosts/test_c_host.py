@@ -24,8 +24,8 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from malloc_check import AS_A_SHELL, exit_env, malloc_check_env
-from test_native_actuator import free_instance, load_build_native, native_fmu  # noqa: F401  (fixture)
+from tests.hosts.malloc_check import AS_A_SHELL, exit_env, malloc_check_env
+from tests.helpers import free_instance, load_build_native
 
 HOST_SOURCE = Path(__file__).resolve().parent / "c_host" / "fmu_host.c"
 
@@ -188,7 +188,7 @@ def test_a_host_without_numpy_gets_an_fmi_error_naming_the_package(fmu_host, bui
 # -- every FMU, both exits, repeated ----------------------------------------------------
 def _drive_settings(fmu: Path) -> tuple[list[str], list[int]]:
     """The host's settings for the stepped input of tests/test_fmpy_cli.py's DRIVES."""
-    from test_fmpy_cli import DRIVES, STEP_AT_S
+    from tests.hosts.test_fmpy_cli import DRIVES, STEP_AT_S
     md = read_model_description(str(fmu))
     by_name = {v.name: v.valueReference for v in md.modelVariables}
     base, stepped, after = DRIVES[fmu.stem]
@@ -211,7 +211,7 @@ def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float,
 
 
 def _all_models() -> list[str]:
-    from test_fmpy_cli import DRIVES
+    from tests.hosts.test_fmpy_cli import DRIVES
     return list(DRIVES)
 
 
@@ -220,7 +220,7 @@ def _all_models() -> list[str]:
 def test_c_host_runs_every_fmu_and_exits_normally(model, fmu_host, built_fmus, tmp_path):
     """No environment, main returns (with and without dlclose), three times each;
     the results equal master.fmi driving the same FMU (tests/test_fmpy_cli.py)."""
-    from test_fmpy_cli import STOP_S, our_fmi_layer
+    from tests.hosts.test_fmpy_cli import STOP_S, our_fmi_layer
     from concurrent.futures import ThreadPoolExecutor
 
     fmu = built_fmus / f"{model}.fmu"
