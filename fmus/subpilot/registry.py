@@ -17,6 +17,7 @@ from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
 from subpilot.plant import LinearPlant, SixDofPlant
 from subpilot.signal_generator import SignalGenerator
 from subpilot.unit import Unit
+from subpilot.zigzag import ZigZag
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,10 @@ FMUS: dict[str, FmuRow] = {row.name: row for row in (
     FmuRow("SignalGenerator", SignalGenerator,
            "Signal source: constant, step, pulse, piecewise (hold or linear) or sine, from "
            "parameters; the external inputs of a subpilot scenario as an FMU"),
+    FmuRow("ZigZag", ZigZag,
+           "Zig-zag (overshoot) manoeuvre switching, ISO 13643 / IMO MSC.137(76): a surface put over at the "
+           "first execute and reversed each time the response (heading or pitch) changes by the trigger angle; "
+           "in place of the compensator for that surface"),
 )}
 
 #: model name -> unit class, for everything that builds units without FMI

@@ -44,6 +44,8 @@ DRIVES = {
     "PlaneActuators": ({"stern_plane_command_deg": 0.0, "bow_plane_command_deg": 0.0, "rudder_command_deg": 0.0,
                         "speed_fps": 18.5778}, "rudder_command_deg", -20.0),
     "SignalGenerator": ({}, None, None),
+    # a response ramping past the trigger: the first execute at 10 s, a reversal after it
+    "ZigZag": ({"response_deg": 0.0}, "response_deg", -15.0),
 }
 REPEATS = {"SubmarinePlant": 20}
 
