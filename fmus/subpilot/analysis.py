@@ -78,3 +78,37 @@ def roots_table(speeds: Iterable[float] = range(1, 16)) -> list[dict]:
             "depth_db": _zero_entry(transfer_function(u_c, "depth", "db")),
         })
     return rows
+
+
+#: the planes of :func:`steady_depth_rate_gain`, in the order of linearize's inputs
+PLANES = ("stern", "bow")
+
+
+def steady_depth_rate_gain(speed_kn: float, plane: str) -> float:
+    """The steady (DC) gain of depth rate to a plane, ft/s per rad, pitch free and
+    the other plane at zero, in the linear model of the non-linear plant at
+    ``speed_kn`` (:func:`linearize`): ``(-A^-1 B)[z_dot, plane]``.  Positive: the
+    plane held at a positive angle makes the boat go deeper at the steady state."""
+    if plane not in PLANES:
+        raise ValueError(f"plane = {plane!r}: must be one of {PLANES}")
+    lin = linearize(speed_kn)
+    gains = -np.linalg.solve(np.array(lin["A"]), np.array(lin["B"]))
+    return float(gains[0, PLANES.index(plane)])
+
+
+def critical_speed_kn(plane: str, low_kn: float = 0.5, high_kn: float = 20.0, grid: int = 40) -> dict:
+    """The critical speed of ``plane``: where :func:`steady_depth_rate_gain` crosses
+    zero, between ``low_kn`` and ``high_kn`` (bracketed on a grid of ``grid`` speeds,
+    then to 1e-6 kn by Brent's method).  Below and above it a plane held over moves the
+    boat in opposite directions at the steady state: at low speed the plane's own force
+    wins, at high speed the pitch it causes.  Returns ``{"plane", "speed_kn",
+    "gain_below", "gain_above"}`` (``speed_kn`` None if the gain keeps its sign)."""
+    from scipy.optimize import brentq
+
+    speeds = np.linspace(low_kn, high_kn, grid)
+    gains = [steady_depth_rate_gain(s, plane) for s in speeds]
+    for (s0, g0), (s1, g1) in zip(zip(speeds, gains), zip(speeds[1:], gains[1:])):
+        if g0 == 0.0 or g0 * g1 < 0.0:
+            speed = float(brentq(lambda s: steady_depth_rate_gain(s, plane), s0, s1, xtol=1e-6))
+            return {"plane": plane, "speed_kn": speed, "gain_below": float(g0), "gain_above": float(g1)}
+    return {"plane": plane, "speed_kn": None, "gain_below": float(gains[0]), "gain_above": float(gains[-1])}
