@@ -82,12 +82,12 @@ class ZigZag(Unit):
 
     def _reset(self) -> None:
         # started, command sign, reversals made, response at the first execute,
-        # the largest signed change since the last reversal, finished
+        # the least signed change since the last reversal (the overshoot's extreme), finished
         self._started = False
         self._sign = 0.0
         self._count = 0
         self._r0 = 0.0
-        self._peak = -math.inf
+        self._extreme = math.inf
         self._finished = False
 
     # -- co-simulation form ------------------------------------------------------
@@ -109,12 +109,14 @@ class ZigZag(Unit):
             if change >= self.trigger_deg:
                 self._sign = -self._sign
                 self._count += 1
-                self._peak = -math.inf
+                self._extreme = math.inf
             return
+        # after the last reversal the response overshoots against the surface (its
+        # change in the surface's direction falls), peaks, and turns back
         if not self._finished:
-            if change < self._peak:
+            if change > self._extreme:
                 self._finished = True    # the response has turned: its peak is behind
-            self._peak = max(self._peak, change)
+            self._extreme = min(self._extreme, change)
 
     def outputs(self, t: float, inputs: Sequence[float]) -> list[float]:
         return [self._sign * self.amplitude_deg, float(self._count), 1.0 if self._finished else 0.0]
@@ -125,13 +127,13 @@ class ZigZag(Unit):
         self._update(t, inputs[0])
 
     def get_state(self) -> list[float]:
-        return [1.0 if self._started else 0.0, self._sign, float(self._count), self._r0, self._peak,
+        return [1.0 if self._started else 0.0, self._sign, float(self._count), self._r0, self._extreme,
                 1.0 if self._finished else 0.0]
 
     def set_state(self, state: Sequence[float]) -> None:
         started, sign, count, r0, peak, finished = state
         self._started, self._sign, self._count = bool(started), float(sign), int(count)
-        self._r0, self._peak, self._finished = float(r0), float(peak), bool(finished)
+        self._r0, self._extreme, self._finished = float(r0), float(peak), bool(finished)
 
     # -- no continuous-time form ---------------------------------------------------
     def _no_reference(self):

@@ -53,11 +53,13 @@ def test_finished_once_the_response_peaks_after_the_last_reversal():
     last = t[np.argmax(count >= 2)]
     done = t[np.argmax(finished == 1.0)]
     assert finished.max() == 1.0 and done > last
-    # at that point the response has just turned (the surface lag's overshoot peak)
-    k = np.searchsorted(t, done)
-    window = resp[np.searchsorted(t, last):k]
-    signed = window * np.sign(window[-1] - window[0])
-    assert abs(signed.max() - signed[-3:].max()) < 0.05
+    # by then the response has overshot against the reversed surface and turned: its
+    # extreme over the overshoot lies just before (a step or two)
+    i0, k = np.searchsorted(t, last), np.searchsorted(t, done)
+    against = -np.sign(rows[k, 2]) * unit.response_sign     # the direction the surface no longer drives
+    overshoot = resp[i0:k + 1] * against
+    assert t[i0 + int(np.argmax(overshoot))] == pytest.approx(done, abs=3 * H)
+    assert overshoot.max() > overshoot[0] + 0.1            # it did overshoot
 
 
 def test_the_mirror_run_mirrors_the_commands():
