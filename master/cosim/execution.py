@@ -1,7 +1,9 @@
 """An *execution*: the slaves of a checked system, an algorithm, observers and
 manipulators (the external signals), after libcosim's separation.  It knows no
-scenario file: :func:`master.scenario.run` builds the system and calls
-:func:`simulate`.
+scenario file: :func:`master.scenario.simulate.run` builds the system and calls
+:func:`simulate`, which builds an :class:`Execution`, adds its observers
+(:mod:`master.cosim.observers`: the finiteness check, the recorder, the progress)
+and runs it.
 
 A failure of a unit (an FMI error, a non-finite output, an FMU whose binary will
 not load) or Ctrl-C ends the run early; the results up to that point are kept
@@ -29,7 +31,7 @@ import numpy as np
 
 from master.cosim.algorithm import ALGORITHMS, Bus, StepDoubling
 from master.cosim.fmi import FmiError, Fmu2Slave, real_array, vr_array
-from master.cosim.observers import Recorder
+from master.cosim.observers import FiniteCheck, Progress, Recorder, non_finite as _non_finite
 from master.cosim.signals import Signal
 from master.cosim.system import System
 from master.errors import SimulationError, nearest
@@ -159,159 +161,221 @@ class _Interrupted(Exception):
     """The SIGINT flag was seen between two steps."""
 
 
+class Execution:
+    """One run of a checked system (libcosim's ``execution``): the slaves, the bus,
+    an algorithm and the observers added with :meth:`add_observer`.
+
+    :meth:`run` instantiates and initializes every unit, then steps from ``t0`` in
+    ``n_steps`` steps of ``h``; each observer gets ``simulation_started(execution)``
+    once the units are initialized, ``step_complete(t, k)`` at t0 (``k = 0``) and
+    at every record point (every ``every`` steps and the last; ``k`` the steps
+    done) and ``simulation_finished(execution)`` at the end, whatever the outcome.
+    An observer that raises :class:`SimulationError` (the finiteness check) fails
+    the run.  The outcome is in ``status``, ``message``, ``error`` and ``failure``.
+    """
+
+    def __init__(self, system: System, signals: dict[str, Signal], t0: float, t_end: float, h: float,
+                 algorithm: str, coupling: str, exchange: str = "propagated", adaptive: bool = False,
+                 step: str = "python", every: int = 1):
+        self.system, self.signals = system, signals
+        self.t0, self.t_end, self.h, self.every = t0, t_end, h, every
+        self.algorithm_name, self.coupling, self.exchange = algorithm, coupling, exchange
+        self.adaptive, self.step_mode = adaptive, step
+        self.observers: list[Any] = []
+        self.slaves: dict[str, Fmu2Slave] = {}
+        self.bus: Bus | None = None
+        self.algorithm = None
+        self.adapt: StepDoubling | None = None
+        self.t = t0
+        self.n_steps = 0
+        self.status, self.message, self.error = "ok", "", None
+        self.failure: dict[str, Any] = {}
+        self.started = False
+
+    def add_observer(self, observer: Any) -> Any:
+        """Add an observer (called in the order added); returns it."""
+        self.observers.append(observer)
+        return observer
+
+    # -- the run ----------------------------------------------------------------------
+    def run(self, n_steps: int) -> None:
+        """Run ``n_steps`` steps (never raises for a unit failure or Ctrl-C: see
+        ``status``)."""
+        self.n_steps = n_steps
+        with deferred_sigint() as interrupted:
+            try:
+                try:
+                    self._instantiate()
+                    self._initialize()
+                    self._notify_started()
+                    self._loop(interrupted)
+                except BaseException as exc:
+                    if isinstance(exc, (KeyboardInterrupt, _Interrupted)):
+                        interrupted.escalate = False  # stopped: a further Ctrl-C must not cut the clean-up short
+                    elif not isinstance(exc, Exception):
+                        raise
+                    self.status, self.message, self.error, self.failure = classify_failure(exc, self.bus, self.t)
+            finally:
+                self._notify_finished()
+                self._teardown()
+
+    def _instantiate(self) -> None:
+        """Load, instantiate and set up every unit, its parameters and start values set."""
+        for name, unit in self.system.units.items():
+            cwd = os.getcwd()
+            try:
+                slave = Fmu2Slave(name, unit.fmu, unit.info.model_description)
+            except Exception as exc:  # fmpy: a binary that is missing or will not load
+                os.chdir(cwd)  # fmpy 0.3 leaves the binary's folder as cwd when loading fails
+                raise SimulationError(f"unit '{name}': cannot load {unit.fmu}: {exc}") from exc
+            self.slaves[name] = slave
+            slave.messages(clear=True)  # the log is per instance name: drop an earlier run's
+            slave.instantiate()
+            slave.setup_experiment(self.t0, self.t_end)
+            _set_parameters(slave, self.system, name)
+            slave.enter_initialization_mode()
+
+    def _initialize(self) -> None:
+        """Leave initialization in the order of the connections (the Gauss-Seidel
+        order), each unit seeing the initial outputs of the units before it; the
+        exchange then makes all of t0 consistent."""
+        t0 = self.t0
+        bus = self.bus = Bus(self.system, self.slaves, self.signals, coupling=self.coupling,
+                             exchange=self.exchange, step=self.step_mode)
+        bus.sample_signals(t0)
+        for p in bus.gauss_seidel:
+            bus.set_inputs(p, t0)
+            p.slave.exit_initialization_mode()
+            bus.get_outputs(p, t0)
+        self.algorithm = ALGORITHMS[self.algorithm_name](bus)
+        if self.adaptive:
+            self.adapt = StepDoubling(self.algorithm, h_min=self.h, h_max=self.h * self.every)
+        self.algorithm.initialize(t0)
+
+    def _notify_started(self) -> None:
+        self.started = True
+        for obs in self.observers:
+            obs.simulation_started(self)
+        for obs in self.observers:
+            obs.step_complete(self.t0, 0)
+
+    def _loop(self, interrupted: SigintFlag) -> None:
+        t0, h, n_steps, every = self.t0, self.h, self.n_steps, self.every
+        complete = [obs.step_complete for obs in self.observers]
+        if self.adapt is not None:
+            advance = self.adapt.advance
+            for r in range(1, int(math.ceil(n_steps / every)) + 1):
+                if interrupted.requested:
+                    raise _Interrupted
+                k = min(r * every, n_steps)
+                self.t = advance(self.t, t0 + k * h)
+                for f in complete:
+                    f(self.t, k)
+            return
+        step = self.algorithm.step
+        t = t0
+        try:
+            for k in range(1, n_steps + 1):
+                if interrupted.requested:
+                    raise _Interrupted
+                step(t, h)
+                t = t0 + k * h
+                if k % every == 0 or k == n_steps:
+                    for f in complete:
+                        f(t, k)
+        finally:
+            self.t = t
+
+    def _notify_finished(self) -> None:
+        if not self.started:
+            return
+        for obs in self.observers:
+            try:
+                obs.simulation_finished(self)
+            except Exception:
+                pass
+
+    def _teardown(self) -> None:
+        """Free the adaptive step's states; terminate (after a run that went well)
+        and free every unit."""
+        if self.adapt is not None:
+            try:
+                self.adapt.free()
+            except Exception:
+                pass
+        for slave in self.slaves.values():
+            try:
+                if self.status == "ok":
+                    slave.terminate()
+            except FmiError as exc:
+                if self.status == "ok":
+                    self.status, self.message, self.error = "failed", str(exc), exc
+            try:
+                slave.free_instance()
+            except Exception:
+                pass
+            slave.messages(clear=True)
+
+    def info(self) -> dict[str, Any]:
+        """What ran: the options, the end time, the step backend, the failure."""
+        bus = self.bus
+        info = {"algorithm": self.algorithm_name, "coupling": self.coupling, "exchange": self.exchange,
+                "step_s": self.h, "steps": self.n_steps, "adaptive": self.adaptive, "end_time_s": self.t,
+                # the generated step compiled (master.cosim.codegen) or in Python
+                "master_step": bus.step_backend if bus is not None else None}
+        if self.failure:
+            info["failure"] = self.failure
+        if self.adapt is not None and self.started:
+            info.update(accepted_steps=self.adapt.accepted, rejected_steps=self.adapt.rejected)
+        return info
+
+
+def classify_failure(exc: BaseException, bus: Bus | None, t: float) -> tuple[str, str, BaseException | None,
+                                                                              dict[str, Any]]:
+    """(status, message, error, failure fields) of what ended a run: a unit's
+    FMI error (or, when another unit's non-finite output caused it, that output
+    first), a :class:`SimulationError` (a unit that will not load, a non-finite
+    output), Ctrl-C, or a bug or an environment problem (the results so far are
+    kept in every case)."""
+    if isinstance(exc, FmiError):
+        failure = {"unit": exc.unit, "function": exc.function, "time_s": exc.time,
+                   "variables": list(exc.variables)}
+        # a unit that produced a non-finite output (without failing itself)
+        # is the cause when another unit then refused that value
+        cause = _non_finite(bus, exc.time if exc.time is not None else t, exclude=exc.unit) \
+            if bus is not None else None
+        if cause is not None:
+            return "failed", f"{cause[0]}; then {exc}", exc, cause[1]
+        return "failed", str(exc), exc, failure
+    if isinstance(exc, SimulationError):
+        return "failed", str(exc), exc, getattr(exc, "failure", {}) or {}
+    if isinstance(exc, (KeyboardInterrupt, _Interrupted)):
+        return "interrupted", f"interrupted by the user (Ctrl-C) at t = {t:.6g} s", None, {}
+    return "failed", f"master error at t = {t:.6g} s: {type(exc).__name__}: {exc}", exc, {}
+
+
 def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float, h: float, n_steps: int,
              every: int, algorithm: str, coupling: str, exchange: str = "propagated", adaptive: bool = False,
              progress: Callable[[float, float], None] | None = None, step: str = "python") -> Results:
     """Run a checked system by co-simulation from ``t0`` to ``t_end`` in ``n_steps``
     steps of ``h``, recording every ``every`` steps; returns :class:`Results` (never
-    raises for a unit failure or Ctrl-C: see ``status``)."""
+    raises for a unit failure or Ctrl-C: see ``status``).  An :class:`Execution`
+    with three observers: the finiteness check, the recorder and the progress."""
     wall0 = _time.perf_counter()
-    slaves: dict[str, Fmu2Slave] = {}
-    status, message, error = "ok", "", None
-    failure: dict[str, Any] = {}
-    recorder = None
-    bus = None
-    t = t0
-    adapt = None
-    alg = None
-    with deferred_sigint() as interrupted:
-        try:
-            try:
-                for name, unit in system.units.items():
-                    cwd = os.getcwd()
-                    try:
-                        slave = Fmu2Slave(name, unit.fmu, unit.info.model_description)
-                    except Exception as exc:  # fmpy: a binary that is missing or will not load
-                        os.chdir(cwd)  # fmpy 0.3 leaves the binary's folder as cwd when loading fails
-                        raise SimulationError(f"unit '{name}': cannot load {unit.fmu}: {exc}") from exc
-                    slaves[name] = slave
-                    slave.messages(clear=True)  # the log is per instance name: drop an earlier run's
-                    slave.instantiate()
-                    slave.setup_experiment(t0, t_end)
-                    _set_parameters(slave, system, name)
-                    slave.enter_initialization_mode()
-                bus = Bus(system, slaves, signals, coupling=coupling, exchange=exchange, step=step)
-                # leave initialization in the order of the connections (the
-                # Gauss-Seidel order), each unit seeing the initial outputs of the
-                # units before it; the exchange then makes all of t0 consistent
-                bus.sample_signals(t0)
-                for p in bus.gauss_seidel:
-                    bus.set_inputs(p, t0)
-                    p.slave.exit_initialization_mode()
-                    bus.get_outputs(p, t0)
-                alg = ALGORITHMS[algorithm](bus)
-                if adaptive:
-                    adapt = StepDoubling(alg, h_min=h, h_max=h * every)
-                recorder = Recorder(bus, n_steps // every + 2)
-                alg.initialize(t0)
-                _check_finite(bus, t0)
-                recorder.record(t0)
-                step = alg.step
-                record = recorder.record
-                report_every = max(1, n_steps // 100)
-                if adapt is not None:
-                    n_rec = int(math.ceil(n_steps / every))
-                    for k in range(1, n_rec + 1):
-                        if interrupted.requested:
-                            raise _Interrupted
-                        t_next = t0 + min(k * every, n_steps) * h
-                        t = adapt.advance(t, t_next)
-                        _check_finite(bus, t)
-                        record(t)
-                        if progress is not None:
-                            progress(t, t_end)
-                else:
-                    for k in range(1, n_steps + 1):
-                        if interrupted.requested:
-                            raise _Interrupted
-                        step(t, h)
-                        t = t0 + k * h
-                        if k % every == 0 or k == n_steps:
-                            _check_finite(bus, t)
-                            record(t)
-                            if progress is not None and k % report_every < every:
-                                progress(t, t_end)
-            except FmiError as exc:
-                status, error = "failed", exc
-                failure = {"unit": exc.unit, "function": exc.function, "time_s": exc.time,
-                           "variables": list(exc.variables)}
-                # a unit that produced a non-finite output (without failing itself)
-                # is the cause when another unit then refused that value
-                cause = _non_finite(bus, exc.time if exc.time is not None else t, exclude=exc.unit) \
-                    if bus is not None else None
-                if cause is not None:
-                    message = f"{cause[0]}; then {exc}"
-                    failure = cause[1]
-                else:
-                    message = str(exc)
-            except SimulationError as exc:
-                status, message, error = "failed", str(exc), exc
-                failure = getattr(exc, "failure", {}) or failure
-            except (KeyboardInterrupt, _Interrupted):
-                interrupted.escalate = False  # stopped: a further Ctrl-C must not cut the clean-up short
-                status, message = "interrupted", f"interrupted by the user (Ctrl-C) at t = {t:.6g} s"
-            except Exception as exc:  # a bug or an environment problem: the results so far are kept
-                status, error = "failed", exc
-                message = f"master error at t = {t:.6g} s: {type(exc).__name__}: {exc}"
-        finally:
-            if adapt is not None:
-                try:
-                    adapt.free()
-                except Exception:
-                    pass
-            for slave in slaves.values():
-                try:
-                    if status == "ok":
-                        slave.terminate()
-                except FmiError as exc:
-                    if status == "ok":
-                        status, message, error = "failed", str(exc), exc
-                try:
-                    slave.free_instance()
-                except Exception:
-                    pass
-                slave.messages(clear=True)
+    execution = Execution(system, signals, t0, t_end, h, algorithm, coupling, exchange, adaptive, step, every)
+    execution.add_observer(FiniteCheck())
+    recorder = execution.add_observer(Recorder(n_steps // every + 2))
+    if progress is not None:
+        execution.add_observer(Progress(progress, t_end, 1 if adaptive else max(1, n_steps // 100), every))
+    execution.run(n_steps)
     wall = _time.perf_counter() - wall0
-    info = {"algorithm": algorithm, "coupling": coupling, "exchange": exchange, "step_s": h, "steps": n_steps, "adaptive": adaptive,
-            "end_time_s": t,
-            # the generated step compiled (master.native_step) or in Python
-            "master_step": bus.step_backend if bus is not None else None}
-    if failure:
-        info["failure"] = failure
-    if recorder is None:
+    info = execution.info()
+    status, message, error = execution.status, execution.message, execution.error
+    if recorder.data is None:
         # failed while loading, instantiating or initializing: no rows
-        names: list[str] = []
-        return Results(np.zeros(0), names, [], np.zeros((0, 0)), status, message, wall, None, info, error)
+        return Results(np.zeros(0), [], [], np.zeros((0, 0)), status, message, wall, None, info, error)
     tt, data = recorder.results()
     units = recorder.units[:recorder.n_y] + [_unit_of(system, n) for n in recorder.bus.signal_names]
-    if adapt is not None:
-        info.update(accepted_steps=adapt.accepted, rejected_steps=adapt.rejected)
+    alg = execution.algorithm
     return Results(tt, recorder.names, units, data, status, message, wall, None, info, error,
                    alg.sources if alg is not None else {})
-
-
-def _non_finite(bus: Bus, t: float, exclude: str | None = None) -> tuple[str, dict[str, Any]] | None:
-    """(message, failure fields) for the first non-finite output of a unit other
-    than ``exclude``, with the errors that unit logged; None if all are finite."""
-    y = bus.y
-    bad = np.flatnonzero(~np.isfinite(y))
-    for i in bad.tolist():
-        name = bus.output_names[i]
-        unit, _, var = name.partition(".")
-        if unit == exclude:
-            continue
-        text = f"unit '{unit}': output {var} is not finite ({y[i]}) at t = {t:.6g} s"
-        port = bus.ports.get(unit)
-        logged = [m for m in port.slave.messages() if m.startswith(("[error]", "[fatal]"))] if port else []
-        if logged:
-            text += ": " + " | ".join(m.strip() for m in logged[-3:])
-        return text, {"unit": unit, "variables": [var], "time_s": t}
-    return None
-
-
-def _check_finite(bus: Bus, t: float) -> None:
-    if bus.first_non_finite() is not None:
-        text, fields = _non_finite(bus, t)
-        err = SimulationError(text)
-        err.failure = fields
-        raise err
