@@ -182,3 +182,80 @@ def zigzag_metrics(t, response, *, first_execute_s: float, trigger: float, first
         notes.append("no period: fewer than three reversals")
     out["reversal_times_s"] = rev
     return out, notes
+
+
+def plot_manoeuvre(results, metrics: Mapping[str, Any], kind: str, out_dir, dpi: int = 150):
+    """``manoeuvre.png``: for a turning circle the track (x-y, equal axes) with the
+    advance, transfer and tactical diameter marked; for a zig-zag the response and the
+    surface command with the triggers and reversals.  Returns the path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    spec = results.scenario.metrics if results.scenario else {}
+    t = results.time
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 5.0), gridspec_kw={"width_ratios": [1.1, 1.0]})
+    if kind == "turning_circle":
+        x, y, yaw = (np.asarray(results[spec.get(k, d)], float) for k, d in
+                     (("x", "plant.x_ft"), ("y", "plant.y_ft"), ("yaw", "plant.yaw_deg")))
+        ax = axes[0]
+        ax.plot(y, x, color="k", lw=1.0)
+        k0 = int(np.searchsorted(t, float(spec.get("order_time_s", 0.0))))
+        ax.plot([y[k0]], [x[k0]], "o", color="tab:blue", label="rudder order")
+        change = np.abs(yaw - yaw[k0])
+        for deg, label in ((90.0, "90 deg: advance, transfer"), (180.0, "180 deg: tactical diameter")):
+            hit = _crossing_time(t[k0:], change[k0:], deg)
+            if hit is not None:
+                when, _ = hit
+                px, py = np.interp(when, t, x), np.interp(when, t, y)
+                ax.plot([py], [px], "s", label=label)
+                ax.plot([y[k0], py], [px, px], ":", color="grey", lw=0.8)
+                ax.plot([y[k0], y[k0]], [x[k0], px], ":", color="grey", lw=0.8)
+        text = "\n".join(f"{name} {metrics.get(key):.0f} ft" for name, key in
+                         (("advance", "advance_ft"), ("transfer", "transfer_ft"),
+                          ("tactical diameter", "tactical_diameter_ft"),
+                          ("steady diameter", "steady_turning_diameter_ft")) if metrics.get(key) is not None)
+        ax.text(0.02, 0.02, text, transform=ax.transAxes, fontsize=8, va="bottom")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("y, east (ft)")
+        ax.set_ylabel("x, north (ft)")
+        ax.legend(fontsize=7, loc="upper right")
+        ax2 = axes[1]
+        ax2.plot(t, yaw - yaw[k0], label="heading change (deg)")
+        for key, label in (("roll", "roll (deg)"), ("pitch", "pitch (deg)"), ("speed", "speed (kn)")):
+            name = spec.get(key, {"roll": "plant.roll_deg", "pitch": "plant.pitch_deg", "speed": "plant.speed_kn"}[key])
+            if name in results:
+                ax2.plot(t, results[name], label=label, lw=0.9)
+        ax2.set_xlabel("time (s)")
+    else:
+        response = np.asarray(results[spec["response"]], float)
+        execute = float(spec["execute_time_s"])
+        k0 = int(np.searchsorted(t, execute))
+        ax = axes[0]
+        ax.plot(t, response - response[k0], color="k", lw=1.0, label=f"{spec['response_name']} change")
+        trig = float(spec["trigger_deg"])
+        for level in (trig, -trig):
+            ax.axhline(level, color="grey", ls="--", lw=0.8)
+        for r in metrics.get("reversal_times_s") or []:
+            ax.axvline(r, color="tab:red", ls=":", lw=0.8)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("deg")
+        ax.legend(fontsize=7, loc="upper right")
+        ax2 = axes[1]
+        for name in results.names:
+            if name.endswith("command_deg") or name.endswith("plane_deg") or name.endswith("rudder_deg"):
+                if name.startswith("actuators.") or name.startswith("zigzag."):
+                    ax2.plot(t, results[name], label=name, lw=0.9)
+        ax2.set_xlabel("time (s)")
+        ax2.set_ylabel("deg")
+    ax2.legend(fontsize=7, loc="best")
+    for a in axes:
+        a.grid(True, lw=0.3)
+    title = results.scenario.name if results.scenario else kind
+    fig.suptitle(title.replace("_", " "), fontsize=10)
+    fig.tight_layout()
+    path = Path(out_dir) / "manoeuvre.png"
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path

@@ -29,6 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from master.outputs.manoeuvres import turning_circle_metrics, zigzag_metrics
 from master.outputs.provenance import provenance
 
 CLOSED_LOOP_KEYS = ("depth_reached_s", "overshoot_ft", "max_pitch_deg", "max_bow_plane_deg",
@@ -152,12 +153,61 @@ def scenario_metrics(results, spec: Mapping[str, Any] | None = None) -> dict[str
             results.time, depth, order if order is not None else depth[0],
             pitch, opitch if opitch is not None else 0.0, get("bow_plane"), get("stern_plane"),
             get("speed"), get("yaw"), spec.get("command_speed_kn"), float(spec.get("order_time_s", 0.0))))
+    elif kind in ("turning_circle", "zigzag"):
+        return manoeuvre_metrics(results, spec, kind)
     elif kind == "open_loop":
         nl, lin = spec.get("plants", ["plant", "linear_plant"])
         pick = lambda unit: {v: results[f"{unit}.{v}"] for v in ("pitch_deg", "z_dot_fps", "depth_ft", "speed_kn")
                              if f"{unit}.{v}" in results}
         out.update(open_loop_metrics(pick(nl), pick(lin), float(spec.get("command_speed_kn", math.nan))))
     return out
+
+
+#: default signals of the manoeuvres (the [metrics] table overrides)
+MANOEUVRE_DEFAULTS = {"x": "plant.x_ft", "y": "plant.y_ft", "yaw": "plant.yaw_deg", "roll": "plant.roll_deg",
+                      "pitch": "plant.pitch_deg", "speed": "plant.speed_kn", "depth": "plant.depth_ft"}
+
+
+def manoeuvre_metrics(results, spec: Mapping[str, Any], kind: str) -> dict[str, Any]:
+    """The figures of a standard manoeuvre (``kind`` turning_circle or zigzag,
+    :mod:`master.outputs.manoeuvres`); ``metric_notes`` says why a figure is null."""
+    def get(key):
+        name = spec.get(key, MANOEUVRE_DEFAULTS.get(key))
+        return results[name] if name is not None and name in results else None
+
+    t = results.time
+    if kind == "turning_circle":
+        out, notes = turning_circle_metrics(t, get("x"), get("y"), get("yaw"),
+                                            order_time_s=float(spec.get("order_time_s", 0.0)),
+                                            speed_kn=get("speed"), roll_deg=get("roll"), pitch_deg=get("pitch"),
+                                            depth_ft=get("depth"))
+        return {**{k: (v if isinstance(v, (str, type(None))) else _f(v)) for k, v in out.items()},
+                "metric_notes": notes}
+    execute = float(spec["execute_time_s"])
+    response = np.asarray(get("response"), float)
+    k0 = int(np.searchsorted(t, execute))
+    name = spec["response_name"]
+    out, notes = zigzag_metrics(t, response - response[min(k0, response.size - 1)], first_execute_s=execute,
+                                trigger=float(spec["trigger_deg"]), first_sign=float(spec["first_sign"]), name=name)
+    rev = out.pop("reversal_times_s")
+    doc = {k: _f(v) if v is not None else None for k, v in out.items()}
+    doc["reversal_times_s"] = [float(x) for x in rev]
+    doc["first_sign"] = float(spec["first_sign"])
+    depth, roll = get("depth"), get("roll")
+    after = t >= execute
+    if name == "pitch_deg":
+        # depth gained from the first reversal to the deepest point after it
+        if depth is not None and rev:
+            k = int(np.searchsorted(t, rev[0]))
+            end = int(np.searchsorted(t, rev[1])) + 1 if len(rev) > 1 else depth.size
+            doc["first_overshoot_depth_ft"] = _f(np.max(depth[k:end]) - depth[k])
+        else:
+            doc["first_overshoot_depth_ft"] = None
+    else:
+        doc["max_depth_deviation_ft"] = _f(np.max(np.abs(depth[after] - depth[k0]))) if depth is not None else None
+        doc["max_roll_deg"] = _f(np.max(np.abs(roll[after]))) if roll is not None else None
+    doc["metric_notes"] = notes
+    return doc
 
 
 def metrics_document(res, scenario, *, status: str | None = None, message: str | None = None,

@@ -19,7 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
-from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S
+from master.outputs.manoeuvres import plot_manoeuvre
+from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S, manoeuvre_metrics
 
 
 #: dots per inch of the PNGs (small files, quick to write, readable on screen)
@@ -231,6 +232,9 @@ def plot_results(results, out_dir, title: str | None = None) -> list[Path]:
         fig.savefig(path, dpi=DPI)
         plt.close(fig)
         paths.append(path)
+    kind = results.scenario.metrics.get("kind") if results.scenario else None
+    if kind in ("turning_circle", "zigzag") and results.status == "ok":
+        paths.append(plot_manoeuvre(results, manoeuvre_metrics(results, results.scenario.metrics, kind), kind, out))
     return paths
 
 

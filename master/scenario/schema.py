@@ -69,9 +69,14 @@ TOP_KEYS = ("name", "description", "parameters", "simulation", "units", "connect
 SIMULATION_KEYS = ("algorithm", "coupling", "record_interval_s", "order", "start_time_s")
 UNIT_KEYS = ("fmu", "parameters", "start")
 METRIC_SIGNAL_KEYS = ("depth", "ordered_depth", "pitch", "ordered_pitch", "bow_plane", "stern_plane",
-                      "speed", "yaw")  #: each names a recorded signal 'unit.variable'
-METRIC_KEYS = ("kind",) + METRIC_SIGNAL_KEYS + ("command_speed_kn", "order_time_s", "plants", "x", "y")
-METRIC_KINDS = ("closed_loop", "open_loop")
+                      "speed", "yaw", "roll", "response")  #: each names a recorded signal 'unit.variable'
+#: the zig-zag's settings in [metrics]: numbers, and the name its overshoots take
+ZIGZAG_KEYS = ("trigger_deg", "first_sign", "execute_time_s", "response_name")
+METRIC_KEYS = ("kind",) + METRIC_SIGNAL_KEYS + ("command_speed_kn", "order_time_s", "plants", "x", "y") \
+    + ZIGZAG_KEYS
+#: closed_loop, open_loop (the thesis's runs), turning_circle and zigzag (the standard
+#: manoeuvres: master.outputs.manoeuvres)
+METRIC_KINDS = ("closed_loop", "open_loop", "turning_circle", "zigzag")
 ALGORITHMS = ("jacobi", "gauss-seidel")
 COUPLINGS = ("midpoint", "zoh")  #: how inputs are held over a step (master.cosim.algorithm)
 EXCHANGES = ("propagated", "direct")  #: how the Jacobi exchange is made (master.cosim.plan)
@@ -302,9 +307,18 @@ def check_metrics(metrics: Mapping[str, Any], unit_names: Iterable[str], where: 
             v = metrics[key]
             if not isinstance(v, str) or v.count(".") < 1 or not v.split(".")[0]:
                 raise ScenarioError(f"{w} {key} = {v!r}; allowed: a recorded signal 'unit.variable'")
-    for key in ("command_speed_kn", "order_time_s"):
+    for key in ("command_speed_kn", "order_time_s", "trigger_deg", "execute_time_s"):
         if key in metrics:
             check_number(key, metrics[key], w, VARIABLE_RANGES.get(key))
+    if "first_sign" in metrics and metrics["first_sign"] not in (1, -1, 1.0, -1.0):
+        raise ScenarioError(f"{w} first_sign = {metrics['first_sign']!r}; allowed: +1 or -1")
+    if "response_name" in metrics and metrics["response_name"] not in ("yaw_deg", "pitch_deg"):
+        raise ScenarioError(f"{w} response_name = {metrics['response_name']!r}; allowed: 'yaw_deg' or 'pitch_deg'")
+    if kind == "zigzag":
+        missing = [k for k in ("response", "trigger_deg", "first_sign", "execute_time_s", "response_name")
+                   if k not in metrics]
+        if missing:
+            raise ScenarioError(f"{w} kind = 'zigzag' needs {', '.join(missing)}")
     if "plants" in metrics:
         p = metrics["plants"]
         if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):
