@@ -130,21 +130,35 @@ class Bus:
         self.signal_names = list(signals)
         self.signals = [signals[n] for n in self.signal_names]
         self.signal_index = {n: i for i, n in enumerate(self.signal_names)}
-        fed = {c.target: c for c in system.connections}
+        self.ports = self._lay_out_ports(slaves)
+        self._allocate()
+        for p in self.ports.values():
+            self._bind_port(p)
+        self._order_ports()
+        self.T, self.H = c_double(), c_double()           # doStep's arguments, set per step
+        self._hold = self._make_hold()
 
+    def _lay_out_ports(self, slaves: dict[str, Fmu2Slave]) -> dict[str, UnitPort]:
+        """A port per unit, its outputs' and inputs' places in ``Y`` and ``U``
+        (inputs: those connected or fed by an external signal)."""
         ports: dict[str, UnitPort] = {}
         n_y = n_u = 0
-        for name, unit in system.units.items():
+        for name, unit in self.system.units.items():
             p = UnitPort(name, slaves[name])
-            info = unit.info
-            p.out_names = list(info.outputs)
-            p.in_names = [i for i in info.inputs if f"{name}.{i}" in fed or f"{name}.{i}" in self.signal_index]
+            p.out_names = list(unit.info.outputs)
+            p.in_names = [i for i in unit.info.inputs
+                          if f"{name}.{i}" in self._fed or f"{name}.{i}" in self.signal_index]
             p.out_offset, p.in_offset = n_y, n_u
             p.n_out, p.n_in = len(p.out_names), len(p.in_names)
             n_y += p.n_out
             n_u += p.n_in
             ports[name] = p
         self.n_y, self.n_u, self.n_s = n_y, n_u, len(self.signals)
+        return ports
+
+    def _allocate(self) -> None:
+        """The buffers of the run, once."""
+        n_y, n_u = self.n_y, self.n_u
         self.Y = (c_double * max(n_y, 1))()
         # U holds what each unit was last given; NaN (never equal) until then
         self.U = (c_double * max(n_u, 1))(*([math.nan] * max(n_u, 1)))
@@ -160,24 +174,30 @@ class Bus:
         self.y = np.frombuffer(self.Y, dtype=np.float64, count=max(n_y, 1))[:n_y]
         self.u = np.frombuffer(self.U, dtype=np.float64, count=max(n_u, 1))[:n_u]
         self.output_index: dict[str, int] = {}
-        for p in ports.values():
-            info = system.units[p.name].info
-            p.out_vr = (c_uint * max(p.n_out, 1))(*[info.variables[v].value_reference for v in p.out_names])
-            p.in_vr = (c_uint * max(p.n_in, 1))(*[info.variables[v].value_reference for v in p.in_names])
-            p.out_buf = (c_double * max(p.n_out, 1)).from_buffer(self.Y, 8 * p.out_offset) if p.n_out else None
-            p.in_buf = (c_double * max(p.n_in, 1)).from_buffer(self.U, 8 * p.in_offset) if p.n_in else None
-            p.component = p.slave.component
-            p.set_real = p.slave._set_real
-            p.get_real = p.slave._get_real
-            p.do_step = p.slave._do_step
-            p.c = p.slave.component_arg
-            p.raw_set, p.raw_get, p.raw_do = p.slave.raw_set_real, p.slave.raw_get_real, p.slave.raw_do_step
-            p.n_in_c, p.n_out_c = c_size_t(p.n_in), c_size_t(p.n_out)
-            for i, v in enumerate(p.out_names):
-                self.output_index[f"{p.name}.{v}"] = p.out_offset + i
-        self.ports = ports
+
+    def _bind_port(self, p: UnitPort) -> None:
+        """A port's value references, views of the buffers and raw entry points."""
+        info = self.system.units[p.name].info
+        p.out_vr = (c_uint * max(p.n_out, 1))(*[info.variables[v].value_reference for v in p.out_names])
+        p.in_vr = (c_uint * max(p.n_in, 1))(*[info.variables[v].value_reference for v in p.in_names])
+        p.out_buf = (c_double * max(p.n_out, 1)).from_buffer(self.Y, 8 * p.out_offset) if p.n_out else None
+        p.in_buf = (c_double * max(p.n_in, 1)).from_buffer(self.U, 8 * p.in_offset) if p.n_in else None
+        p.component = p.slave.component
+        p.set_real = p.slave._set_real
+        p.get_real = p.slave._get_real
+        p.do_step = p.slave._do_step
+        p.c = p.slave.component_arg
+        p.raw_set, p.raw_get, p.raw_do = p.slave.raw_set_real, p.slave.raw_get_real, p.slave.raw_do_step
+        p.n_in_c, p.n_out_c = c_size_t(p.n_in), c_size_t(p.n_out)
+        for i, v in enumerate(p.out_names):
+            self.output_index[f"{p.name}.{v}"] = p.out_offset + i
+
+    def _order_ports(self) -> None:
+        """The pulls of every port, the propagation and Gauss-Seidel orders, the
+        units that pull stale values in propagation order, the outputs' names."""
+        system, ports, fed = self.system, self.ports, self._fed
         gs_names = system.gauss_seidel_order()
-        gs_position = {n: i for i, n in enumerate(gs_names)}
+        self._gs_position = gs_position = {n: i for i, n in enumerate(gs_names)}
         for p in ports.values():
             p.feedthrough = any(system.units[p.name].info.feedthrough.get(o) for o in p.out_names)
             p.pull = self._make_pull(p, fed)
@@ -186,18 +206,22 @@ class Bus:
         self.propagation = [ports[n] for n in system.propagation_order()]
         self.feedthrough_ports = [p for p in self.propagation if p.feedthrough]
         position = {p.name: i for i, p in enumerate(self.propagation)}
-        stale = []
-        for p in self.propagation:
-            sources = {fed[f"{p.name}.{i}"].source_unit for i in p.in_names if f"{p.name}.{i}" in fed}
-            if any(position[s] >= position[p.name] for s in sources):
-                stale.append(p)
-        self.repull = stale
+        self.repull = [p for p in self.propagation
+                       if any(position[fed[f"{p.name}.{i}"].source_unit] >= position[p.name]
+                              for i in p.in_names if f"{p.name}.{i}" in fed)]
         self.gauss_seidel = [ports[n] for n in gs_names]
         self.output_names = [f"{p.name}.{v}" for p in ports.values() for v in p.out_names]
         self.output_units = [system.units[p.name].info.variables[v].unit for p in ports.values()
                              for v in p.out_names]
-        self.T, self.H = c_double(), c_double()           # doStep's arguments, set per step
-        self._gs_position = gs_position
+
+    def _make_hold(self) -> Callable[[float, bool, bool], None]:
+        """The midpoint hold's bookkeeping (:data:`master.cosim.plan.MIDPOINT_HOLD`) as a
+        Python function of (h, js, je), for the plain loop."""
+        src = "def hold(h, js, je):\n" + "\n".join(native_step.render_hold("python")) + "\n"
+        ns = self._namespace()
+        ns.update(hist=self._history, MOVE=_RAW_MEMMOVE, NB=c_size_t(self._y_bytes))
+        exec(compile(src, register_source("midpoint hold", src), "exec"), ns)
+        return ns["hold"]
 
     def _pull_lines(self, p: UnitPort, fed, hold: str | None = None,
                     position: dict[str, int] | None = None) -> list[tuple[int, str]]:
@@ -278,169 +302,153 @@ class Bus:
         says which ran), bit for bit the same.  The sources are registered with
         :mod:`linecache` and kept as ``step.source`` / ``step.c_source``.
         """
-        midpoint = plan.midpoint
-        order = plan.order
-        skip_unchanged = True
-        ns = self._namespace()
-        ns.update(T=self.T, H=self.H, copysign=math.copysign, fail=self.fail, HIST=self._history, JUMPS=self.jumps,
-                  MOVE=_RAW_MEMMOVE, NB=c_size_t(self._y_bytes))
-        for i, sig in enumerate(self.signals):
-            ns[f"SIG{i}"] = sig.value
-        index = {}
-        for k, p in enumerate(self.ports.values()):
-            index[p.name] = k
-            ns.update({f"P{k}": p, f"C{k}": p.c, f"SET{k}": p.raw_set, f"GET{k}": p.raw_get, f"DO{k}": p.raw_do,
-                       f"IVR{k}": p.in_vr, f"NIN{k}": p.n_in_c, f"IBUF{k}": p.in_buf,
-                       f"OVR{k}": p.out_vr, f"NOUT{k}": p.n_out_c, f"OBUF{k}": p.out_buf})
-        fed = self._fed
-
-        # a constant signal is sampled once, here, not at every step (same value)
-        constant = [sig.is_constant for sig in self.signals]
-        for i, sig in enumerate(self.signals):
-            if constant[i]:
-                self.S[i] = self.S_mid[i] = sig.value(0.0)
-        # ops first (below): the prelude samples only the signals they read
-        used: set[str] = set()
-        L: list[str] = ["    th = t + h"]
-
-        def sample(into: str, time: str) -> None:
-            for i in range(self.n_s):
-                if not constant[i] and f"{into}[{i}]" in used:
-                    L.append(f"    {into}[{i}] = SIG{i}({time})")
-
-        def prelude(native: bool) -> None:
-            # the prelude: the external signals the step reads (pure functions of
-            # time, so sampling them first changes no value; the recorder samples
-            # its own) and the midpoint hold's bookkeeping (the compiled step does
-            # the latter itself, from the jumps found here)
-            if midpoint and native:
-                L.extend(["    js, je = JUMPS(t, h, HIST[1] if HIST[0] else 0.0)",
-                          "    tm = t + 0.5 * h"])
-                sample("S_mid", "tm")
-                sample("S", "th")
-            elif midpoint:
-                L.extend(["    js, je = JUMPS(t, h, HIST[1] if HIST[0] else 0.0)",
-                          "    if HIST[0]:",
-                          "        MOVE(Ym, Y0, NB)",
-                          "        MOVE(Y0, Y, NB)",
-                          "        C[0] = 0.0 if js else 0.5 * h / HIST[1]",
-                          "    else:",
-                          "        MOVE(Y0, Y, NB)",
-                          "        MOVE(Ym, Y, NB)",
-                          "        C[0] = 0.0",
-                          "        HIST[0] = True",
-                          "    W[0] = 0.0 if je else 0.5",
-                          "    HIST[1] = h",
-                          "    cx = C[0]",
-                          "    wx = W[0]",
-                          "    tm = t + 0.5 * h"])
-                sample("S_mid", "tm")
-                sample("S", "th")
-            else:
-                sample("S", plan.signals_at)
-
+        ns = self._step_namespace()
+        self._sample_constant_signals()
         # the FMI calls of the step, in order: ("set", port, hold, late), ("do",
         # port), ("get", port, late); late: at t + h (else at t), for the error
         ops = [(_KIND[type(op)],) + tuple(op) for op in plan.ops]
-
-        def pulls(p: UnitPort, hold: str | None) -> list[tuple[int, str]]:
-            # C[0] and W[0] are read once a step, into cx and wx (the prelude)
-            return [(dst, expr.replace("C[0]", "cx").replace("W[0]", "wx"))
-                    for dst, expr in self._pull_lines(p, fed, hold, self._gs_position)]
-
-        for op in ops:
-            if op[0] == "set":
-                used.update(re.findall(r"\bS(?:_mid)?\[\d+\]", " ".join(e for _, e in pulls(op[1], op[2]))))
-
+        pulls = {(op[1].name, op[2]): self._step_pulls(op[1], op[2]) for op in ops if op[0] == "set"}
+        used = set(re.findall(r"\bS(?:_mid)?\[\d+\]", " ".join(e for ls in pulls.values() for _, e in ls)))
         self.step_backend = "python"
-        c_step = None
-        if self.step_mode == "native":
-            c = native_step.CStep(midpoint)
-            for op in ops:
-                k = index[op[1].name]
-                if op[0] == "set":
-                    c.set_inputs(k, pulls(op[1], op[2]), skip_unchanged, op[3])
-                elif op[0] == "do":
-                    c.do_step(k)
-                else:
-                    c.get_outputs(k, op[2])
-            try:
-                c_step = native_step.compile_step(c.source())
-            except RuntimeError as exc:
-                warnings.warn(f"the compiled master step is not available ({exc}); "
-                              "using the Python step", RuntimeWarning)
+        c_source = self._native_source(plan, ops, pulls) if self.step_mode == "native" else None
+        c_step = self._compile_native(c_source, ns) if c_source is not None else None
+        L: list[str] = ["    th = t + h"] + self._prelude(plan, used, native=c_step is not None)
         if c_step is not None:
             self.step_backend = "native"
-            table = (native_step.Port * len(self.ports))()
-            for k, p in enumerate(self.ports.values()):
-                table[k] = native_step.Port(
-                    p.c.value, ctypes.cast(p.set_real, c_void_p).value, ctypes.cast(p.get_real, c_void_p).value,
-                    ctypes.cast(p.do_step, c_void_p).value, ctypes.addressof(p.in_vr), p.n_in,
-                    ctypes.addressof(p.in_buf) if p.in_buf is not None else None,
-                    ctypes.addressof(p.out_vr), p.n_out,
-                    ctypes.addressof(p.out_buf) if p.out_buf is not None else None)
-            self._c_table = table    # kept alive with the bus
-            self._c_args = (c_double * 4)()
-            self._c_error = (ctypes.c_int * 4)()
-            self._c_context = native_step.Context(
-                *(ctypes.addressof(a) for a in (self.U, self.Y, self.Y0, self.Ym, self.S, self.S_mid,
-                                                self._c_args, self._history, self.C, self.W, self._c_error)),
-                self._y_bytes)
-            ns.update(CSTEP=c_step, PORTS=table, CTX=ctypes.byref(self._c_context), ARGS=self._c_args,
-                      CFAIL=self._c_fail)
-            prelude(native=True)
-            L.append("    ARGS[0] = t")
-            L.append("    ARGS[1] = h")
-            if midpoint:
-                L.append("    ARGS[2] = js")
-                L.append("    ARGS[3] = je")
-            L.append("    if CSTEP(PORTS, CTX):")
-            L.append("        CFAIL(t, th)")
+            L += self._native_call(plan.midpoint)
         else:
-            prelude(native=False)
-            L.append("    T.value = t")
-            L.append("    H.value = h")
-            for op in ops:
-                p = op[1]
-                k = index[p.name]
-                if op[0] == "set":
-                    time = "th" if op[3] else "t"
-                    if skip_unchanged:
-                        L.append("    changed = False")
-                        for dst, expr in pulls(p, op[2]):
-                            L.append(f"    v = {expr}")
-                            L.append(f"    o = U[{dst}]")
-                            L.append("    if v != o or (v == 0.0 and copysign(1.0, v) != copysign(1.0, o)):")
-                            L.append(f"        U[{dst}] = v")
-                            L.append("        changed = True")
-                        L.append("    if changed:")
-                        pad = "        "
-                    else:
-                        L.extend(f"    U[{dst}] = {expr}" for dst, expr in pulls(p, op[2]))
-                        pad = "    "
-                    L.append(f"{pad}s = SET{k}(C{k}, IVR{k}, NIN{k}, IBUF{k})")
-                    L.append(f"{pad}if s > 1:")
-                    L.append(f"{pad}    fail(P{k}, 'fmi2SetReal', s, {time}, IVR{k}, {p.n_in})")
-                elif op[0] == "do":
-                    L.append(f"    s = DO{k}(C{k}, T, H, 1)")
-                    L.append("    if s > 1:")
-                    L.append(f"        fail(P{k}, 'fmi2DoStep', s, t)")
-                else:
-                    time = "th" if op[2] else "t"
-                    L.append(f"    s = GET{k}(C{k}, OVR{k}, NOUT{k}, OBUF{k})")
-                    L.append("    if s > 1:")
-                    L.append(f"        fail(P{k}, 'fmi2GetReal', s, {time}, OVR{k}, {p.n_out})")
-        src = "def step(t, h):\n" + "\n".join(L) + "\n"
-        # bind every name as a default argument: locals are the fastest lookups
+            L += self._python_calls(ops, pulls)
+        step = self._bind("def step(t, h):\n" + "\n".join(L) + "\n", ns, f"{plan.order} step")
+        step.c_source = c_source if c_step is not None else None
+        return step
+
+    def _step_namespace(self) -> dict:
+        """The names the generated step reads: buffers, signals, per unit ``k`` its
+        port, component, raw entry points and arguments (``SET{k}``, ``IVR{k}``, ...)."""
+        ns = self._namespace()
+        ns.update(T=self.T, H=self.H, copysign=math.copysign, fail=self.fail, hist=self._history,
+                  JUMPS=self.jumps, MOVE=_RAW_MEMMOVE, NB=c_size_t(self._y_bytes))
+        for i, sig in enumerate(self.signals):
+            ns[f"SIG{i}"] = sig.value
+        self._index = {}
+        for k, p in enumerate(self.ports.values()):
+            self._index[p.name] = k
+            ns.update({f"P{k}": p, f"C{k}": p.c, f"SET{k}": p.raw_set, f"GET{k}": p.raw_get, f"DO{k}": p.raw_do,
+                       f"IVR{k}": p.in_vr, f"NIN{k}": p.n_in_c, f"IBUF{k}": p.in_buf,
+                       f"OVR{k}": p.out_vr, f"NOUT{k}": p.n_out_c, f"OBUF{k}": p.out_buf})
+        return ns
+
+    def _sample_constant_signals(self) -> None:
+        """A constant signal is sampled once, here, not at every step (same value)."""
+        self._constant = [sig.is_constant for sig in self.signals]
+        for i, sig in enumerate(self.signals):
+            if self._constant[i]:
+                self.S[i] = self.S_mid[i] = sig.value(0.0)
+
+    def _step_pulls(self, p: UnitPort, hold: str | None) -> list[tuple[int, str]]:
+        """A unit's pulls for the generated step: C[0] and W[0] are read once a
+        step, as the locals cx and wx (the midpoint hold's bookkeeping)."""
+        return [(dst, expr.replace("C[0]", "cx").replace("W[0]", "wx"))
+                for dst, expr in self._pull_lines(p, self._fed, hold, self._gs_position)]
+
+    def _prelude(self, plan: StepPlan, used: set[str], native: bool) -> list[str]:
+        """The external signals the step reads (pure functions of time, so
+        sampling them first changes no value; the recorder samples its own) and
+        the midpoint hold's bookkeeping (the compiled step does that itself, from
+        the jumps found here)."""
+        def sample(into: str, time: str) -> list[str]:
+            return [f"    {into}[{i}] = SIG{i}({time})" for i in range(self.n_s)
+                    if not self._constant[i] and f"{into}[{i}]" in used]
+
+        if not plan.midpoint:
+            return sample("S", plan.signals_at)
+        L = ["    js, je = JUMPS(t, h, hist[1] if hist[0] else 0.0)"]
+        if not native:
+            L += native_step.render_hold("python")
+        return L + ["    tm = t + 0.5 * h"] + sample("S_mid", "tm") + sample("S", "th")
+
+    def _python_calls(self, ops: list, pulls: dict) -> list[str]:
+        """The FMI calls of the ops, in Python; a unit's fmi2SetReal only when an
+        input changed (bit for bit)."""
+        L = ["    T.value = t", "    H.value = h"]
+        for op in ops:
+            p = op[1]
+            k = self._index[p.name]
+            if op[0] == "set":
+                L.append("    changed = False")
+                for dst, expr in pulls[(p.name, op[2])]:
+                    L += [f"    v = {expr}", f"    o = U[{dst}]",
+                          "    if v != o or (v == 0.0 and copysign(1.0, v) != copysign(1.0, o)):",
+                          f"        U[{dst}] = v", "        changed = True"]
+                L += ["    if changed:", f"        s = SET{k}(C{k}, IVR{k}, NIN{k}, IBUF{k})", "        if s > 1:",
+                      f"            fail(P{k}, 'fmi2SetReal', s, {'th' if op[3] else 't'}, IVR{k}, {p.n_in})"]
+            elif op[0] == "do":
+                L += [f"    s = DO{k}(C{k}, T, H, 1)", "    if s > 1:", f"        fail(P{k}, 'fmi2DoStep', s, t)"]
+            else:
+                L += [f"    s = GET{k}(C{k}, OVR{k}, NOUT{k}, OBUF{k})", "    if s > 1:",
+                      f"        fail(P{k}, 'fmi2GetReal', s, {'th' if op[2] else 't'}, OVR{k}, {p.n_out})"]
+        return L
+
+    def _native_source(self, plan: StepPlan, ops: list, pulls: dict) -> str:
+        """The C source of the ops (:class:`master.cosim.codegen.CStep`)."""
+        c = native_step.CStep(plan.midpoint)
+        for op in ops:
+            k = self._index[op[1].name]
+            if op[0] == "set":
+                c.set_inputs(k, pulls[(op[1].name, op[2])], True, op[3])
+            elif op[0] == "do":
+                c.do_step(k)
+            else:
+                c.get_outputs(k, op[2])
+        return c.source()
+
+    def _compile_native(self, source: str, ns: dict):
+        """The compiled step (or None, with a warning, when it cannot be compiled),
+        its table of ports and its context of buffers put into ``ns``."""
+        try:
+            c_step = native_step.compile_step(source)
+        except RuntimeError as exc:
+            warnings.warn(f"the compiled master step is not available ({exc}); "
+                          "using the Python step", RuntimeWarning)
+            return None
+        table = (native_step.Port * len(self.ports))()
+        for k, p in enumerate(self.ports.values()):
+            table[k] = native_step.Port(
+                p.c.value, ctypes.cast(p.set_real, c_void_p).value, ctypes.cast(p.get_real, c_void_p).value,
+                ctypes.cast(p.do_step, c_void_p).value, ctypes.addressof(p.in_vr), p.n_in,
+                ctypes.addressof(p.in_buf) if p.in_buf is not None else None,
+                ctypes.addressof(p.out_vr), p.n_out,
+                ctypes.addressof(p.out_buf) if p.out_buf is not None else None)
+        self._c_table = table    # kept alive with the bus
+        self._c_args = (c_double * 4)()
+        self._c_error = (ctypes.c_int * 4)()
+        self._c_context = native_step.Context(
+            *(ctypes.addressof(a) for a in (self.U, self.Y, self.Y0, self.Ym, self.S, self.S_mid,
+                                            self._c_args, self._history, self.C, self.W, self._c_error)),
+            self._y_bytes)
+        ns.update(CSTEP=c_step, PORTS=table, CTX=ctypes.byref(self._c_context), ARGS=self._c_args,
+                  CFAIL=self._c_fail)
+        return c_step
+
+    @staticmethod
+    def _native_call(midpoint: bool) -> list[str]:
+        L = ["    ARGS[0] = t", "    ARGS[1] = h"]
+        if midpoint:
+            L += ["    ARGS[2] = js", "    ARGS[3] = je"]
+        return L + ["    if CSTEP(PORTS, CTX):", "        CFAIL(t, th)"]
+
+    @staticmethod
+    def _bind(src: str, ns: dict, name: str) -> Callable[[float, float], None]:
+        """``src`` compiled with every name of ``ns`` bound as a default argument
+        (locals are the fastest lookups); registered with linecache."""
         names = sorted(n for n in ns if n != "__builtins__")
         factory = (f"def make({', '.join(names)}):\n"
                    + "".join(f"    {line}\n" for line in src.splitlines())
                    + "    return step\n")
         scope: dict = {}
-        exec(compile(factory, register_source(f"{order} step", factory), "exec"), scope)
+        exec(compile(factory, register_source(name, factory), "exec"), scope)
         step = scope["make"](**{n: ns[n] for n in names})
         step.source = src
-        step.c_source = c.source() if c_step is not None else None
         return step
 
     def _c_fail(self, t: float, th: float) -> None:
@@ -469,24 +477,11 @@ class Bus:
             S[i] = s.value(t)
 
     def begin_midpoint_step(self, t: float, h: float) -> None:
-        """Before a midpoint-hold step from ``t``: remember the outputs of t (and of
-        t - h), sample the signals at t + h/2.  Across a jump of an external signal
-        (a step order, a rudder put over) neither the slope nor the mean would
-        mean anything: after one, the hold is y(t) (no extrapolation from before
-        it); before one, a source already at t + h is not averaged with its
-        post-jump value.  That keeps the hold second order with orders in mid-run."""
+        """Before a midpoint-hold step from ``t``: the hold's bookkeeping
+        (:data:`master.cosim.plan.MIDPOINT_HOLD`: the outputs of t and t - h kept, the
+        factors across the external signals' jumps), the signals sampled at t + h/2."""
         jump_at_start, jump_at_end = self.jumps(t, h, self.h_previous if self.has_history else 0.0)
-        if self.has_history:
-            ctypes.memmove(self.Ym, self.Y0, self._y_bytes)
-            ctypes.memmove(self.Y0, self.Y, self._y_bytes)
-            self.C[0] = 0.0 if jump_at_start else 0.5 * h / self.h_previous
-        else:  # first step: no slope yet, the hold is y(t)
-            ctypes.memmove(self.Y0, self.Y, self._y_bytes)
-            ctypes.memmove(self.Ym, self.Y, self._y_bytes)
-            self.C[0] = 0.0
-            self.has_history = True
-        self.W[0] = 0.0 if jump_at_end else 0.5
-        self.h_previous = h
+        self._hold(h, jump_at_start, jump_at_end)
         self.sample_signals(t + 0.5 * h, self.S_mid)
 
     def set_hold(self, p: UnitPort, pull, t: float) -> None:

@@ -37,6 +37,8 @@ import warnings
 from ctypes import c_size_t, c_void_p
 from pathlib import Path
 
+from master.cosim.plan import MIDPOINT_HOLD
+
 #: ``SUBPILOT_MASTER_STEP``: ``auto`` (compiled when a C compiler works), ``native``
 #: (compiled, warn and fall back if it cannot be), ``python`` (never compiled), ``plain``
 #: (the plain loop); the default of ``run(..., step=...)``
@@ -71,28 +73,12 @@ int subpilot_step(const port_t *P, const context_t *X)
 {
     double *U = X->U, *Y = X->Y, *Y0 = X->Y0, *Ym = X->Ym, *hist = X->hist;
     const double *S = X->S, *S_mid = X->S_mid, *A = X->A;
+    double *C = X->C, *W = X->W;
     int *E = X->E;
     const double t = A[0], h = A[1];
     double cx = 0.0, wx = 0.5, v;
     int s, changed;
-    (void)Y0; (void)Ym; (void)S; (void)S_mid; (void)hist; (void)cx; (void)wx; (void)v; (void)changed;
-"""
-#: the midpoint hold's bookkeeping (Bus.begin_midpoint_step), A[2], A[3]: a signal
-#: jump at the start, at the end of the step
-MIDPOINT = r"""    if (hist[0] != 0.0) {
-        memmove(Ym, Y0, X->ny_bytes);
-        memmove(Y0, Y, X->ny_bytes);
-        cx = A[2] != 0.0 ? 0.0 : 0.5 * h / hist[1];
-    } else {
-        memmove(Y0, Y, X->ny_bytes);
-        memmove(Ym, Y, X->ny_bytes);
-        cx = 0.0;
-        hist[0] = 1.0;
-    }
-    wx = A[3] != 0.0 ? 0.0 : 0.5;
-    hist[1] = h;
-    X->C[0] = cx;
-    X->W[0] = wx;
+    (void)Y0; (void)Ym; (void)C; (void)W; (void)S; (void)S_mid; (void)hist; (void)cx; (void)wx; (void)v; (void)changed;
 """
 FUNCTIONS = ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")
 
@@ -206,6 +192,38 @@ def c_expression(python_expr: str) -> str:
         if bad in python_expr:
             raise ValueError(f"pull expression {python_expr!r} is not plain arithmetic")
     return python_expr
+
+
+def render_hold(language: str, statements=MIDPOINT_HOLD, indent: str = "    ") -> list[str]:
+    """The midpoint hold's bookkeeping (:data:`master.cosim.plan.MIDPOINT_HOLD`) as lines of
+    ``"python"`` (``MOVE``/``NB``: memmove of the outputs, ``hist``, ``C``, ``W``, ``js``,
+    ``je``, ``h`` in scope) or ``"c"`` (the compiled step's body)."""
+    python = language == "python"
+    lines: list[str] = []
+    for st in statements:
+        if st[0] == "move":
+            lines.append(f"{indent}MOVE({st[1]}, {st[2]}, NB)" if python
+                         else f"{indent}memmove({st[1]}, {st[2]}, X->ny_bytes);")
+        elif st[0] == "let":
+            expr = st[2]
+            if not isinstance(expr, str):
+                test, yes, no = expr
+                expr = f"{yes} if {test} else {no}" if python else f"{test} ? {yes} : {no}"
+            lines.append(f"{indent}{st[1]} = {expr}" + ("" if python else ";"))
+        else:  # ("if", test, then, else)
+            deeper = indent + "    "
+            lines.append(f"{indent}if {st[1]}:" if python else f"{indent}if ({st[1]} != 0.0) {{")
+            lines += render_hold(language, st[2], deeper)
+            lines.append(f"{indent}else:" if python else f"{indent}}} else {{")
+            lines += render_hold(language, st[3], deeper)
+            if not python:
+                lines.append(f"{indent}}}")
+    return lines
+
+
+#: the midpoint hold's bookkeeping in C, A[2], A[3]: a signal jump at the start, at the
+#: end of the step
+MIDPOINT = "    const int js = A[2] != 0.0, je = A[3] != 0.0;\n" + "\n".join(render_hold("c")) + "\n"
 
 
 class CStep:

@@ -110,3 +110,25 @@ def step_plan(order: str, coupling: str, exchange: str, propagation: Sequence, r
 def exchange_plan(coupling: str, exchange: str, propagation: Sequence, repull: Sequence) -> StepPlan:
     """The exchange alone (the initialization's, at t0: run it with h = 0)."""
     return StepPlan("exchange", False, "th", tuple(exchange_ops(propagation, repull, coupling, exchange)))
+
+
+#: The midpoint hold's bookkeeping before a step from t, written once, as data; rendered
+#: as Python (:func:`master.cosim.codegen.render_hold`: the plain loop's
+#: ``Bus.begin_midpoint_step`` and the generated Python step) and as C (the compiled step).
+#: Remember the outputs of t (and of t - h) in ``Y0`` (``Ym``); the extrapolation factor
+#: ``cx`` is (h/2) / h_previous, the Gauss-Seidel mean's weight ``wx`` 1/2.  Across a jump
+#: of an external signal (``js``: in (t - h_previous, t], ``je``: in (t, t + h]) neither
+#: the slope nor the mean would mean anything: after one, the hold is y(t) (``cx`` 0);
+#: before one, a source already at t + h is not averaged with its post-jump value
+#: (``wx`` 0).  On the first step (``hist[0]``: no history) there is no slope yet.
+#: Statements: ("move", dst, src) copies all outputs; ("let", target, expr) with expr
+#: a text or (test, if true, if false); ("if", test, then, else).
+MIDPOINT_HOLD = (
+    ("if", "hist[0]",
+     (("move", "Ym", "Y0"), ("move", "Y0", "Y"), ("let", "cx", ("js", "0.0", "0.5 * h / hist[1]"))),
+     (("move", "Y0", "Y"), ("move", "Ym", "Y"), ("let", "cx", "0.0"), ("let", "hist[0]", "1.0"))),
+    ("let", "wx", ("je", "0.0", "0.5")),
+    ("let", "hist[1]", "h"),
+    ("let", "C[0]", "cx"),
+    ("let", "W[0]", "wx"),
+)
