@@ -50,6 +50,8 @@ class Variable:
     unit: str | None
     start: Any
     description: str = ""
+    minimum: float | None = None  #: the model description's min (inclusive), if any
+    maximum: float | None = None  #: the model description's max (inclusive), if any
 
 
 @dataclass
@@ -83,7 +85,8 @@ class ModelInfo:
         for v in md.modelVariables:
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
             variables[v.name] = Variable(v.name, v.valueReference, v.causality, v.variability,
-                                         v.type, unit, v.start, v.description or "")
+                                         v.type, unit, v.start, v.description or "",
+                                         *_limits(v))
         inputs = tuple(v.name for v in md.modelVariables if v.causality == "input")
         outputs = tuple(v.name for v in md.modelVariables if v.causality == "output")
         input_set = set(inputs)
@@ -218,7 +221,26 @@ class System:
         if problems:
             raise SystemCheckError(problems)
 
-        # parameters and start values
+        self._check_values(problems)
+        fed = self._check_connections(problems)
+        self._check_unconnected(fed, problems)
+        if not problems:
+            loops = self.algebraic_loops()
+            for loop in loops:
+                problems.append("algebraic loop: " + " -> ".join(loop + [loop[0]]))
+        if self.order_hint is not None:
+            unknown = [n for n in self.order_hint if n not in self.units]
+            if unknown:
+                problems.append(f"order names unknown units {unknown}")
+            elif sorted(self.order_hint) != sorted(self.units):
+                problems.append(f"order must list every unit once: {sorted(self.units)}")
+        if problems:
+            raise SystemCheckError(problems)
+        return self
+
+    def _check_values(self, problems: list[str]) -> None:
+        """Parameters and start values: variables of the FMU, settable, of its type
+        and within the min/max its model description declares."""
         for u in self.units.values():
             vars_ = u.info.variables
             for pname, value in u.parameters.items():
@@ -232,13 +254,15 @@ class System:
                     err = _type_problem(v, value)
                     if err:
                         problems.append(f"'{u.name}.{pname}': {err}")
-            for sname in u.start:
+            for sname, value in u.start.items():
                 v = vars_.get(sname)
                 if v is None or v.causality != "input":
                     problems.append(f"start value for '{u.name}.{sname}': not an input of {u.info.model_name}"
                                     + nearest(sname, u.info.inputs))
 
-        # connections
+    def _check_connections(self, problems: list[str]) -> dict[str, str]:
+        """The connections and the external signals' targets; returns what feeds
+        each input."""
         self.connections = []
         fed: dict[str, str] = {}
         for source, target in self._raw_connections:
@@ -264,8 +288,9 @@ class System:
             if target in fed:
                 problems.append(f"input '{target}' is fed twice: by {fed[target]} and by an external signal")
             fed[target] = "signal"
+        return fed
 
-        # unconnected inputs
+    def _check_unconnected(self, fed: dict[str, str], problems: list[str]) -> None:
         for u in self.units.values():
             for name in u.info.inputs:
                 q = f"{u.name}.{name}"
@@ -274,20 +299,6 @@ class System:
                 if self.require_explicit_start or u.info.variables[name].start is None:
                     problems.append(f"input '{q}' is not connected, not driven and has no start value "
                                     f"(give one in [units.{u.name}.start])")
-
-        if not problems:
-            loops = self.algebraic_loops()
-            for loop in loops:
-                problems.append("algebraic loop: " + " -> ".join(loop + [loop[0]]))
-        if self.order_hint is not None:
-            unknown = [n for n in self.order_hint if n not in self.units]
-            if unknown:
-                problems.append(f"order names unknown units {unknown}")
-            elif sorted(self.order_hint) != sorted(self.units):
-                problems.append(f"order must list every unit once: {sorted(self.units)}")
-        if problems:
-            raise SystemCheckError(problems)
-        return self
 
     def _lookup(self, uname: str, var: str, problems: list[str], what: str) -> Variable | None:
         u = self.units.get(uname)
@@ -373,6 +384,38 @@ class System:
         return _toposort(self._declared_order(), edges, strict=False,
                          breakable=[n for n in self._declared_order()
                                     if not any(self.units[n].info.feedthrough.values())])
+
+
+def _limits(v) -> tuple[float | None, float | None]:
+    """(min, max) of an fmpy ScalarVariable (its own, else its declared type's), as
+    numbers; None where not declared (or not a number)."""
+    out = []
+    for attr in ("min", "max"):
+        text = getattr(v, attr, None)
+        if text is None and v.declaredType is not None:
+            text = getattr(v.declaredType, attr, None)
+        try:
+            out.append(float(text) if text is not None else None)
+        except (TypeError, ValueError):
+            out.append(None)
+    return out[0], out[1]
+
+
+def range_text(v: Variable) -> str:
+    """The range a variable's model description allows, as text (``[0, inf)``)."""
+    low = "-inf" if v.minimum is None else f"{v.minimum:g}"
+    high = "inf" if v.maximum is None else f"{v.maximum:g}"
+    return f"{'(' if v.minimum is None else '['}{low}, {high}{')' if v.maximum is None else ']'}"
+
+
+def range_problem(v: Variable, value: Any) -> str | None:
+    """Why ``value`` is outside the min/max the FMU declares for ``v`` (None if
+    inside, if none is declared, or if it is not a number)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+        return None
+    if (v.minimum is not None and value < v.minimum) or (v.maximum is not None and value > v.maximum):
+        return f"{value!r} is outside the range its FMU declares; allowed: {range_text(v)}"
+    return None
 
 
 def _type_problem(v: Variable, value: Any) -> str | None:

@@ -57,7 +57,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from master.cosim.signals import Signal, SignalError, make_signal
-from master.cosim.system import System, SystemCheckError, model_info
+from master.cosim.system import System, SystemCheckError, model_info, range_problem, range_text
 from master.errors import nearest
 from master.scenario.expressions import parse_overrides, resolve
 from master.scenario.schema import (
@@ -167,7 +167,32 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     if not isinstance(description, str):
         raise ScenarioError(f"{where}: description = {description!r}; allowed: a string")
 
-    # parameters, in file order, each may use the ones above; overrides replace
+    params = _parameters(doc, overrides, where)
+    start_t, rec, algorithm, coupling, order = _simulation(doc, params, where)
+    stop, step = params["stop_time_s"], params["step_s"]
+    units = _units(doc, path, params, where)
+    _override_variables(units, {k: v for k, v in overrides.items() if "." in k}, params, where)
+    connections = []
+    for target, source in _table(doc, "connections", f"{where}: [connections]").items():
+        if not isinstance(source, str):
+            raise ScenarioError(f"{where}: [connections] {target!r} must name a source 'unit.output', "
+                                f"got {source!r}")
+        connections.append((source, target))
+    signals, specs = _signals(doc, params, step, where)
+    metrics = _table(doc, "metrics", f"{where}: [metrics]")
+    unknown_keys(metrics, METRIC_KEYS, f"{where}: [metrics]")
+    metrics = resolve(metrics, params, f"{where}: [metrics]")
+    check_metrics(metrics, units, where)
+
+    return Scenario(name=str(name), path=path, description=description,
+                    parameters=params, units=units, connections=connections, signals=signals,
+                    signal_specs=specs, stop_time_s=float(stop), step_s=float(step),
+                    start_time_s=float(start_t), algorithm=algorithm, record_interval_s=float(rec), coupling=coupling,
+                    order=order, metrics=metrics, document=copy.deepcopy(dict(doc)), overrides=overrides)
+
+
+def _parameters(doc: Mapping[str, Any], overrides: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """[parameters], in file order, each may use the ones above; overrides replace."""
     raw_params = dict(doc.get("parameters", {}))
     raw_params.setdefault("stop_time_s", 400.0)
     raw_params.setdefault("step_s", 0.01)
@@ -175,7 +200,6 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
         if not isinstance(k, str) or not k:
             raise ScenarioError(f"--set {k!r}: expected NAME=VALUE or instance.variable=VALUE")
     param_over = {k: v for k, v in overrides.items() if "." not in k}
-    var_over = {k: v for k, v in overrides.items() if "." in k}
     for k, v in param_over.items():
         if k not in raw_params:
             raise ScenarioError(f"{where}: --set {k}: no such parameter" + nearest(k, raw_params)
@@ -199,8 +223,11 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
             val = float(val)
         params[k] = val
     check_envelope(params, where)
+    return params
 
-    # simulation
+
+def _simulation(doc: Mapping[str, Any], params: Mapping[str, Any], where: str) -> tuple:
+    """[simulation]: (start time, record interval, algorithm, coupling, order)."""
     sim = _table(doc, "simulation", f"{where}: [simulation]")
     unknown_keys(sim, SIMULATION_KEYS, f"{where}: [simulation]")
     sim = resolve(sim, params, f"{where}: [simulation]")
@@ -215,8 +242,11 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     order = sim.get("order")
     if order is not None and (not isinstance(order, list) or not all(isinstance(x, str) for x in order)):
         raise ScenarioError(f"{where}: [simulation] order = {order!r}; allowed: a list of unit names")
+    return start_t, rec, algorithm, coupling, order
 
-    # units
+
+def _units(doc: Mapping[str, Any], path: Path | None, params: Mapping[str, Any], where: str) -> dict[str, UnitSpec]:
+    """[units.<name>]: each unit's FMU, parameters and start values."""
     units_doc = _table(doc, "units", f"{where}: [units]")
     if not units_doc:
         raise ScenarioError(f"{where}: no [units.<name>] tables")
@@ -237,6 +267,12 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
         for k, v in ustart.items():
             check_number(k, v, f"{uw} start")  # inputs are Real
         units[uname] = UnitSpec(uname, fp, uparams, ustart)
+    return units
+
+
+def _override_variables(units: dict[str, UnitSpec], var_over: Mapping[str, Any], params: Mapping[str, Any],
+                        where: str) -> None:
+    """``--set instance.variable=VALUE``: a start value or a parameter of a unit."""
     for k, v in var_over.items():
         uname, _, var = k.partition(".")
         if uname not in units:
@@ -252,15 +288,10 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
         else:
             units[uname].parameters[var] = v  # checked against the FMU by build_system
 
-    # connections: target = source
-    connections = []
-    for target, source in _table(doc, "connections", f"{where}: [connections]").items():
-        if not isinstance(source, str):
-            raise ScenarioError(f"{where}: [connections] {target!r} must name a source 'unit.output', "
-                                f"got {source!r}")
-        connections.append((source, target))
 
-    # signals
+
+def _signals(doc: Mapping[str, Any], params: Mapping[str, Any], step: float, where: str) -> tuple[dict, dict]:
+    """[signals."unit.input"]: the external signals and their resolved specs."""
     signals: dict[str, Signal] = {}
     specs: dict[str, dict[str, Any]] = {}
     for target, sdoc in _table(doc, "signals", f"{where}: [signals]").items():
@@ -275,16 +306,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
         specs[target] = spec
     check_sampling(signals, step, where)
 
-    metrics = _table(doc, "metrics", f"{where}: [metrics]")
-    unknown_keys(metrics, METRIC_KEYS, f"{where}: [metrics]")
-    metrics = resolve(metrics, params, f"{where}: [metrics]")
-    check_metrics(metrics, units, where)
-
-    return Scenario(name=str(name), path=path, description=description,
-                    parameters=params, units=units, connections=connections, signals=signals,
-                    signal_specs=specs, stop_time_s=float(stop), step_s=float(step),
-                    start_time_s=float(start_t), algorithm=algorithm, record_interval_s=float(rec), coupling=coupling,
-                    order=order, metrics=metrics, document=copy.deepcopy(dict(doc)), overrides=overrides)
+    return signals, specs
 
 
 def build_system(scenario: Scenario) -> System:
@@ -335,3 +357,17 @@ def build_system(scenario: Scenario) -> System:
         return s.check()
     except SystemCheckError as exc:
         raise fail(exc.problems) from None
+
+
+def range_problems(unit: str, info, parameters: Mapping[str, Any], start: Mapping[str, Any], label) -> list[str]:
+    """Parameter and start values outside the min/max the unit's model description
+    declares (what the FMU itself would refuse), one line each: the value, the
+    variable, the allowed range."""
+    problems = []
+    for kind, table in (("parameters", parameters), ("start", start)):
+        for name, value in table.items():
+            v = info.variables.get(name)
+            if v is not None and range_problem(v, value):
+                problems.append(f"{label(kind, name, value)}: '{unit}.{name}' = {value!r} is outside the range "
+                                f"its FMU declares; allowed: {range_text(v)}")
+    return problems

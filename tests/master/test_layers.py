@@ -120,6 +120,14 @@ def test_no_function_of_master_is_longer_than_the_limit():
     assert too_long == []
 
 
+@pytest.mark.parametrize("package", ["master.cosim", pytest.param("master.scenario", marks=pytest.mark.xfail(
+    strict=True, reason="master.scenario.ssp.read_ssd (143 lines) is still to be split"))])
+def test_no_function_of_cosim_or_scenario_is_longer_than_the_limit(package):
+    too_long = [(f, n) for f, n in function_lengths().items() if f.startswith(package + ".")
+                and n > MAX_FUNCTION_LINES]
+    assert too_long == []
+
+
 if __name__ == "__main__":  # python tests/test_layers.py: the longest functions
     for f, n in longest_functions(15):
         print(f"{n:5d}  {f}")
