@@ -21,16 +21,18 @@ SCENARIO_DIR = ROOT / "scenarios"
 
 
 def find_scenario(name: str | os.PathLike) -> Path:
-    """A path, or a scenario name looked up in ``scenarios/``."""
+    """A ``.toml`` file, else a scenario name looked up in ``scenarios/`` (a folder
+    or a file of that name here does not hide a shipped scenario), else a file."""
     try:
         p = Path(name)
+        if p.suffix.lower() == ".toml" and p.is_file():
+            return p
+        for cand in (SCENARIO_DIR / p, SCENARIO_DIR / f"{p}.toml"):
+            if cand.is_file():
+                return cand
         if p.is_file():
             return p
         is_dir = p.is_dir()
-        if not is_dir:
-            for cand in (SCENARIO_DIR / p, SCENARIO_DIR / f"{p}.toml"):
-                if cand.is_file():
-                    return cand
     except (ValueError, OSError) as exc:  # an embedded NUL, a name too long ...
         raise ScenarioError(f"scenario {str(name)!r}: not a usable path ({exc})") from None
     if is_dir:

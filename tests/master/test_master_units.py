@@ -1,6 +1,7 @@
 """Pure-Python pieces of the master: signals, scenario expressions and overrides,
 metrics definitions (no FMUs needed)."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -114,3 +115,18 @@ def test_open_loop_metrics_differences():
     m = open_loop_metrics(a, b, 9.0)
     assert m == {"max_pitch_difference_deg": 0.5, "max_z_dot_difference_fps": 1.0,
                  "max_depth_difference_ft": 2.0, "max_speed_difference_kn": 0.5}
+
+
+def test_a_folder_or_file_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monkeypatch):
+    """Issue 13 item 2: a name that is not a .toml (or .ssp) file means the shipped
+    scenario, even when ./<name> exists (``cd runs && python -m master run depth_change``)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "depth_change").mkdir()          # a run folder of that name
+    (tmp_path / "turn").write_text("not a scenario")
+    assert load_scenario("depth_change").name == load_scenario(
+        Path(__file__).resolve().parents[2] / "scenarios" / "depth_change.toml").name
+    assert load_scenario("depth_change").path.parent.name == "scenarios"
+    assert load_scenario("turn").path.parent.name == "scenarios"
+    with pytest.raises(ScenarioError, match="is a folder"):
+        (tmp_path / "nothing_shipped").mkdir()
+        load_scenario("nothing_shipped")
