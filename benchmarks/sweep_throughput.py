@@ -4,7 +4,7 @@ with 2 on a 2-core machine).  A benchmark, not a test::
 
     python benchmarks/sweep_throughput.py [--runs 16] [--stop-time 120] [--repeat 3] [--check]
 
-Each measurement is a whole sweep through :func:`master.sweep.run_sweep` (tasks
+Each measurement is a whole sweep through :func:`master.studies.sweep.run_sweep` (tasks
 on the workers, the journal and ``sweep.csv`` written as runs finish) of
 ``linear_depth_change`` over ``compensator.K1``, every run ``--stop-time``
 seconds long.  Both clusters (1 and 2 workers) are started first and their

@@ -19,15 +19,13 @@ from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
 from master.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError
 from master.outputs.files import OutputError, RunFolder, write_csv, write_json
-from master.outputs.metrics import metrics_document
 from master.outputs.plots import plot_results
 from master.scenario.document import build_system
 from master.scenario.loader import load_scenario
 from master.scenario.schema import ScenarioError, check_sampling, check_timing
-from master.scenario.simulate import run
 from master.scenario.ssp import export_ssp
 from master.studies import bench, report, sweep
-from master.studies.reference import compare, run_reference
+from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
 
@@ -91,8 +89,9 @@ def _progress(t, t_end):
 
 
 def cmd_run(args) -> int:
-    """Validate everything, run, and write the run folder whole (or not at all):
-    results.csv, metrics.json (with status and message), reference.csv, plots."""
+    """Validate everything, run (:func:`master.studies.runner.run_and_measure`), and
+    write the run folder whole (or not at all): results.csv, metrics.json (with
+    status and message), reference.csv, plots."""
     scenario = load_scenario(args.scenario, args.overrides)
     where = str(scenario.path) if scenario.path else scenario.name
     if args.step is not None:
@@ -102,33 +101,21 @@ def cmd_run(args) -> int:
     system = build_system(scenario)
     show = not args.quiet and sys.stderr.isatty()
     with deferred_sigint() as interrupted, folder as staging:
-        res = run(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
-                  coupling=args.coupling, exchange=args.exchange,
-                  progress=_progress if show else None, system=system)
+        measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
+                                   coupling=args.coupling, exchange=args.exchange,
+                                   progress=_progress if show else None, system=system,
+                                   reference=args.reference, debug=args.debug)
+        res, metrics, status, message = measured.results, measured.metrics, measured.status, measured.message
         if show:
             print(file=sys.stderr)
         if args.debug and res.error is not None:
             traceback.print_exception(res.error)
-        status, message = res.status, res.message
-        extra: dict = {}
-        if args.reference and status == "ok" and not interrupted.requested:
-            try:
-                ref = run_reference(scenario, step_s=args.step)
-                write_csv(staging / "reference.csv", ref)
-                extra["reference"] = compare(res, ref)
-            except KeyboardInterrupt:
-                interrupted.requested = True
-            except Exception as exc:  # the reference is extra: the run's results are written regardless
-                if args.debug:
-                    traceback.print_exc()
-                extra["reference_error"] = f"{type(exc).__name__}: {exc}"
-                print(f"warning: reference run failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        if interrupted.requested and status == "ok":
-            status = "interrupted"
-            message = "interrupted by the user (Ctrl-C) after the run; the co-simulation results are complete"
-        metrics = metrics_document(res, scenario, status=status, message=message, extra=extra, debug=args.debug)
+        for text in measured.warnings:
+            print(f"warning: {text}", file=sys.stderr)
         interrupted.escalate = False  # the results are written whatever the user presses now
         write_csv(staging / "results.csv", res)
+        if measured.reference is not None:
+            write_csv(staging / "reference.csv", measured.reference)
         write_json(staging / "metrics.json", metrics)
         if args.debug:  # the generated step, as it ran
             for name, text in res.sources.items():

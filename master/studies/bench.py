@@ -28,7 +28,7 @@ In one process and one run, on this machine:
   stepped by a plain loop over fmpy's ``FMU2Slave.setReal/doStep/getReal``;
 * the ratios ``cosim_to_reference`` and ``cosim_to_libcosim`` and ``steps``;
 * ``master_step``: whether the master's step ran compiled (``native``,
-  :mod:`master.native_step`) or in Python; ``cosim_python_step_wall_s`` and
+  :mod:`master.cosim.codegen`) or in Python; ``cosim_python_step_wall_s`` and
   ``master_overhead_python_step_us_per_fmu_step`` are the same figures with the
   step in Python (the baseline), and ``cosim_python_step_to_cosim`` and
   ``master_python_step_to_master`` the ratios, in the same run;
@@ -58,9 +58,9 @@ from master.cosim import codegen as native_step
 from master.cosim.fmi import extracted_dir
 from master.scenario.document import ROOT, from_document
 from master.scenario.loader import load_scenario
-from master.scenario.simulate import run
 from master.scenario.ssp import export_ssp
 from master.studies.reference import run_reference
+from master.studies.runner import run_and_measure
 
 #: the keys ``--json`` always has (more may follow)
 KEYS = ("cosim_wall_s", "reference_wall_s", "reference_best_wall_s", "libcosim_wall_s",
@@ -129,9 +129,10 @@ def measure_cosim(repeat: int, stop_time_s: float | None) -> tuple[float, float,
     runs = []
     res = None
     for _ in range(1 + repeat):
-        res = run(sc)
-        if res.status != "ok":
-            raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {res.message}")
+        measured = run_and_measure(sc)
+        if measured.status != "ok":
+            raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
+        res = measured.results
         runs.append(res.wall_time_s)
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
 
@@ -161,7 +162,7 @@ def master_walls(fmu: Path, short_s: float, long_s: float, repeat: int) -> tuple
     best_a = best_b = math.inf
     extra = 0
     for _ in range(max(1, repeat)):
-        a, b = run(short), run(long_)
+        a, b = run_and_measure(short).results, run_and_measure(long_).results
         if a.status != "ok" or b.status != "ok":
             raise RuntimeError(f"bench: pass-through run failed: {a.message or b.message}")
         extra = b.info["steps"] - a.info["steps"]
@@ -217,8 +218,6 @@ def libcosim_wall_s(stop_time_s: float | None, step_s: float) -> tuple[float | N
     import importlib.util
     if importlib.util.find_spec("libcosimpy") is None:
         return None, "libcosimpy is not installed"
-    if importlib.util.find_spec("master.ssp") is None:
-        return None, "master.ssp (export-ssp) is not in this checkout"
     with tempfile.TemporaryDirectory(prefix="bench_ssp_") as tmp:
         ssp = Path(tmp) / f"{SCENARIO}.ssp"
         try:
@@ -226,7 +225,7 @@ def libcosim_wall_s(stop_time_s: float | None, step_s: float) -> tuple[float | N
         except Exception as exc:
             return None, f"export-ssp failed: {type(exc).__name__}: {exc}"
         stop = 400.0 if stop_time_s is None else float(stop_time_s)
-        cmd = [sys.executable, "-c", "import sys; from master.bench import _libcosim_child; "
+        cmd = [sys.executable, "-c", "import sys; from master.studies.bench import _libcosim_child; "
                "_libcosim_child(sys.argv[1], float(sys.argv[2]), float(sys.argv[3]))",
                str(ssp), repr(stop), repr(step_s)]
         try:
@@ -300,7 +299,7 @@ def fast_path() -> str:
 @contextlib.contextmanager
 def python_master_step():
     """Within: runs use the master's generated step in Python, not compiled
-    (:mod:`master.native_step`), the baseline of the compiled step's figures."""
+    (:mod:`master.cosim.codegen`), the baseline of the compiled step's figures."""
     before = os.environ.get(native_step.ENV)
     os.environ[native_step.ENV] = "python"
     try:

@@ -7,8 +7,10 @@ each closed-loop one also in its ``_limited`` variant (planes clamped by the
 speed schedule) to measure what the physical clamp changes.  Tables 06-10 come
 from the linear model (:func:`subpilot.analysis.roots_table`).
 
-The runs go to separate worker processes (``spawn``): pythonfmu runs all FMUs of
-a process in one interpreter and refuses a second build of ``subpilot``, so each
+The runs go to separate worker processes (``spawn``), each run through
+:func:`master.studies.runner.run_in_worker` (one at a time per process, one
+snapshot of the built FMUs for the whole suite): pythonfmu runs all FMUs of a
+process in one interpreter and refuses a second build of ``subpilot``, so each
 worker loads its own FMUs, and this process, which imports ``subpilot`` from the
 source tree for the root tables and the plane schedule, loads none.
 
@@ -23,9 +25,7 @@ import json
 import math
 import multiprocessing
 import os
-import shutil
 import sys
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -35,12 +35,11 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from master.errors import EXIT_FAILED, EXIT_OK, UsageError
-from master.outputs.metrics import PLANE_SETTLE_S, scenario_metrics
+from master.outputs.metrics import PLANE_SETTLE_S
 from master.outputs.plots import plot_overview
-from master.scenario.document import fmu_dir
 from master.scenario.loader import load_scenario
-from master.scenario.simulate import run
 from master.studies import thesis_tables as thesis
+from master.studies.runner import remove_snapshot, run_in_worker, snapshot_fmus
 
 
 #: the communication step of ``--quick`` (the default is each scenario's, 0.01 s)
@@ -53,6 +52,8 @@ GROUPS = ("table11", "table12", "table13", "total_decoupling", "initial_pitch", 
 CLOSED_LOOP_GROUPS = ("table11", "table12", "table13", "total_decoupling", "depth_change", "turn",
                       "turn_depth_change", "out_of_trim")
 
+#: keys of the metrics document that are not the scenario's metrics
+DOCUMENT_KEYS = ("status", "message", "wall_time_s", "run", "provenance")
 #: recorded signals a worker sends back for the checks made here
 KEPT_SIGNALS = ("plant.depth_ft", "compensator.ordered_depth_ft", "plant.pitch_deg",
                 "compensator.ordered_pitch_deg", "actuators.bow_plane_deg", "actuators.stern_plane_deg",
@@ -171,63 +172,56 @@ def thesis_suite(groups: Iterable[str] | None = None) -> list[RunSpec]:
 
 
 # -- one run, in a worker process ------------------------------------------------------------
-def _worker_init(fmu_dir: str | None = None) -> None:
-    """Point the worker at the suite's FMU snapshot (``$SUBPILOT_FMU_DIR``)."""
-    if fmu_dir is not None:
-        os.environ["SUBPILOT_FMU_DIR"] = fmu_dir
+def _worker_init() -> None:
     import matplotlib
     matplotlib.use("Agg")
 
 
-def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None = None) -> dict[str, Any]:
-    """Run ``spec`` (in the calling process: call it in a worker), compute its
-    metrics, draw its figure; returns metrics, kept signals and timings.  A failure
-    is returned as ``status`` ``failed`` with the message, never raised."""
+def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None = None,
+            fmus: str | None = None) -> dict[str, Any]:
+    """Run ``spec`` in this process (call it in a worker:
+    :func:`master.studies.runner.run_in_worker`, with the FMUs of ``fmus`` if
+    given), draw its figure; returns its scenario metrics, kept signals and
+    timings.  A failure is returned as ``status`` ``failed`` with the message,
+    never raised."""
     wall0 = time.perf_counter()
     out: dict[str, Any] = {"key": spec.key, "status": "failed", "message": "", "metrics": {},
                            "signals": {}, "figure": None, "run_wall_s": 0.0, "plot_wall_s": 0.0}
-    try:
-        scenario = load_scenario(spec.scenario, dict(spec.overrides))
-        res = run(scenario, step_s=step_s)
-        out.update(status=res.status, message=res.message, run_wall_s=res.wall_time_s, info=res.info,
-                   parameters=scenario.parameters, step_s=res.info.get("step_s"))
-        out["metrics"] = scenario_metrics(res)
-        if res.time.size:
-            out["signals"] = {"time": res.time, **{n: res[n] for n in KEPT_SIGNALS if n in res}}
-        if figure_dir is not None and res.time.size:
-            t0 = time.perf_counter()
-            path = plot_overview(res, Path(figure_dir) / f"{spec.key}.png")
-            out["figure"] = path.name
-            out["plot_wall_s"] = time.perf_counter() - t0
-    except Exception as exc:  # reported in the table, the other runs go on
-        out["message"] = f"{type(exc).__name__}: {exc}"
+    measured = run_in_worker(lambda: load_scenario(spec.scenario, dict(spec.overrides)), {"step_s": step_s},
+                             fmus=fmus)
+    res = measured.results
+    out.update(status=measured.status, message=measured.message)
+    if res is not None:
+        out.update(run_wall_s=res.wall_time_s, info=res.info, parameters=measured.scenario.parameters,
+                   step_s=res.info.get("step_s"))
+        out["metrics"] = {k: v for k, v in measured.metrics.items() if k not in DOCUMENT_KEYS}
+        try:
+            if res.time.size:
+                out["signals"] = {"time": res.time, **{n: res[n] for n in KEPT_SIGNALS if n in res}}
+            if figure_dir is not None and res.time.size:
+                t0 = time.perf_counter()
+                path = plot_overview(res, Path(figure_dir) / f"{spec.key}.png")
+                out["figure"] = path.name
+                out["plot_wall_s"] = time.perf_counter() - t0
+        except Exception as exc:  # reported in the table, the other runs go on
+            out.update(status="failed", message=f"{type(exc).__name__}: {exc}")
     out["total_wall_s"] = time.perf_counter() - wall0
     return out
 
 
 def run_suite(specs: Sequence[RunSpec], step_s: float | None = None, figure_dir: str | Path | None = None,
               workers: int | None = None, progress: bool = False) -> dict[str, dict[str, Any]]:
-    """Run ``specs`` in ``workers`` spawned processes (default ``os.cpu_count()``);
+    """Run ``specs`` in ``workers`` spawned processes (default ``os.cpu_count()``),
+    which load one snapshot of the built FMUs (:func:`master.studies.runner.snapshot_fmus`);
     returns :func:`execute`'s result per key."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     results: dict[str, dict[str, Any]] = {}
-    with tempfile.TemporaryDirectory(prefix="subpilot-report-fmus-") as snapshot:
-        fmus = _snapshot_fmus(Path(snapshot))
-        _run_pool(specs, step_s, figure_dir, workers, progress, fmus, results)
+    snapshot = snapshot_fmus("subpilot-report-fmus-")
+    try:
+        _run_pool(specs, step_s, figure_dir, workers, progress, snapshot and str(snapshot), results)
+    finally:
+        remove_snapshot(snapshot)
     return results
-
-
-def _snapshot_fmus(into: Path) -> str | None:
-    """Copy the built FMUs once, so that every run of the suite loads one build even
-    if ``build/fmus`` is rebuilt meanwhile (a worker process refuses a second build
-    of ``subpilot``).  None if there is nothing to copy."""
-    src = fmu_dir()
-    files = sorted(src.glob("*.fmu")) if src.is_dir() else []
-    if not files:
-        return None
-    for f in files:
-        shutil.copy2(f, into / f.name)
-    return str(into)
 
 
 def _run_pool(specs, step_s, figure_dir, workers, progress, fmus, results) -> None:
@@ -235,9 +229,8 @@ def _run_pool(specs, step_s, figure_dir, workers, progress, fmus, results) -> No
     order = sorted(specs, key=lambda s: s.group in ("table11", "table12", "table13", "total_decoupling"))
     ctx = multiprocessing.get_context("spawn")
     fig = str(figure_dir) if figure_dir is not None else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                             initargs=(fmus,)) as pool:
-        futures = {pool.submit(execute, s, step_s, fig): s for s in order}
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
+        futures = {pool.submit(execute, s, step_s, fig, fmus): s for s in order}
         for n, fut in enumerate(as_completed(futures), 1):
             spec = futures[fut]
             try:

@@ -46,8 +46,9 @@ keys, every metric of ``metrics.json``, ``status``, ``message``, ``wall_time_s``
 Monte Carlo, histograms); ``runs/<run_id>/`` with ``--keep-runs`` (``results.csv``,
 ``metrics.json`` of each run done in that invocation).
 
-:func:`run_and_measure` is the one code path from a scenario to its metrics
-dictionary, the same for a sweep row and ``metrics.json``.
+Each row's metrics come from :func:`master.studies.runner.run_and_measure`, the
+one code path from a scenario to its metrics document, the same for a sweep row,
+``metrics.json`` and the report.
 """
 from __future__ import annotations
 
@@ -66,15 +67,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from master.cosim.system import SystemCheckError, model_info
+from master.cosim.system import model_info
 from master.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, UsageError, nearest
 from master.outputs.files import atomic_write, write_csv, write_json
-from master.outputs.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS, metrics_document
+from master.outputs.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS
 from master.scenario.document import fmu_dir, from_document
 from master.scenario.expressions import parse_overrides, parse_value
 from master.scenario.loader import find_scenario, load_scenario
-from master.scenario.schema import ScenarioError
-from master.scenario.simulate import run
+from master.studies.runner import FMU_DIR_ENV, remove_snapshot, run_in_worker, snapshot_fmus
 
 #: the row columns after the design keys and the metrics
 TAIL_COLUMNS = ("status", "message", "wall_time_s")
@@ -86,19 +86,6 @@ JOURNAL, TABLE, MANIFEST, PLOT = "journal.jsonl", "sweep.csv", "sweep.json", "sw
 
 class SweepError(ValueError):
     """A malformed ``--vary``/``--random``/``--plot`` or an unusable ``--out`` (exit code 2)."""
-
-
-# -- one run: the shared code path of ``run`` and a sweep row -----------------------------
-def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | None = None,
-                    adaptive: bool = False, coupling: str | None = None,
-                    progress: Callable[[float, float], None] | None = None, system=None):
-    """Run ``scenario`` and measure it: ``(results, metrics)``, where ``metrics`` is
-    the dictionary of ``metrics.json`` (every metric, ``status``, ``message``,
-    ``wall_time_s``, ``run``, ``provenance``)."""
-    res = run(scenario, algorithm=algorithm, step_s=step_s, adaptive=adaptive, coupling=coupling,
-              progress=progress, system=system)
-    metrics = metrics_document(res, scenario)
-    return res, metrics
 
 
 # -- the design ----------------------------------------------------------------------------
@@ -299,10 +286,6 @@ def check_keys(scenario, keys: Iterable[str]) -> None:
 
 
 # -- the worker side -----------------------------------------------------------------------
-#: pythonfmu: one embedded interpreter per process, so one run at a time per process
-_RUN_LOCK = threading.Lock()
-
-
 def _one_line(text: str) -> str:
     """A message as one CSV-friendly line (a check's list of problems joined by ';')."""
     out = ""
@@ -316,31 +299,24 @@ def _one_line(text: str) -> str:
 def run_point(document: Mapping[str, Any], path: str | None, parameters: Mapping[str, Any],
               options: Mapping[str, Any], keep_files: bool = False, shipped_fmus: bool = False
               ) -> dict[str, Any]:
-    """Run one point (in a Dask worker process): the scenario document with the
-    run's parameters.  Never raises for a bad point or a failed run: returns
-    ``{"metrics": {...}, "files": {name: text}}``, with status and message in the
-    metrics (those of ``metrics.json``)."""
-    with _RUN_LOCK:
-        wall0 = time.perf_counter()
-        if shipped_fmus:
-            from distributed import get_worker
-            os.environ["SUBPILOT_FMU_DIR"] = get_worker().local_directory
-        res = None
-        try:
-            scenario = from_document(document, Path(path) if path else None, dict(parameters))
-            res, metrics = run_and_measure(scenario, **options)
-        except Exception as exc:  # a rejected point (ScenarioError, SystemCheckError ...) or a bug: one row
-            user = isinstance(exc, (ScenarioError, SystemCheckError, FileNotFoundError))
-            metrics = {"status": "failed", "message": str(exc) if user else f"{type(exc).__name__}: {exc}",
-                       "wall_time_s": time.perf_counter() - wall0}
-        files: dict[str, str] = {}
-        if keep_files and res is not None:
-            import tempfile
-            with tempfile.TemporaryDirectory(prefix="subpilot_run_") as tmp:
-                write_csv(Path(tmp) / "results.csv", res)
-                write_json(Path(tmp) / "metrics.json", metrics)
-                files = {n: (Path(tmp) / n).read_text(encoding="utf-8") for n in ("results.csv", "metrics.json")}
-    return {"metrics": metrics, "files": files}
+    """Run one point (in a Dask worker process, :func:`master.studies.runner.run_in_worker`):
+    the scenario document with the run's parameters.  Never raises for a bad point
+    or a failed run: returns ``{"metrics": {...}, "files": {name: text}}``, with
+    status and message in the metrics (those of ``metrics.json``)."""
+    fmus = None
+    if shipped_fmus:
+        from distributed import get_worker
+        fmus = get_worker().local_directory
+    measured = run_in_worker(lambda: from_document(document, Path(path) if path else None, dict(parameters)),
+                             options, fmus=fmus)
+    files: dict[str, str] = {}
+    if keep_files and measured.results is not None:
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix="subpilot_run_") as tmp:
+            write_csv(Path(tmp) / "results.csv", measured.results)
+            write_json(Path(tmp) / "metrics.json", measured.metrics)
+            files = {n: (Path(tmp) / n).read_text(encoding="utf-8") for n in ("results.csv", "metrics.json")}
+    return {"metrics": measured.metrics, "files": files}
 
 
 # -- the table -----------------------------------------------------------------------------
@@ -516,27 +492,10 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def snapshot_fmus() -> Path | None:
-    """A private copy of the built FMUs (``$SUBPILOT_FMU_DIR`` or ``build/fmus``),
-    or None if there are none: the workers of a local sweep load this copy, so
-    that ``python build.py`` run meanwhile neither mixes two builds in one sweep
-    (a worker process refuses a second build of subpilot) nor lets a run read a
-    half-written FMU."""
-    import shutil
-    import tempfile
-    fmus = sorted(fmu_dir().glob("*.fmu"))
-    if not fmus:
-        return None
-    snapshot = Path(tempfile.mkdtemp(prefix="subpilot-sweep-fmus-"))
-    for f in fmus:
-        shutil.copy2(f, snapshot / f.name)
-    return snapshot
-
-
 def open_client(workers: int | None = None, scheduler: str | None = None):
     """A Dask client: of a running scheduler, or of a new local cluster of
     ``workers`` single-threaded processes, which load a snapshot of the built
-    FMUs (:func:`snapshot_fmus`).  Returns (client, cluster or None)."""
+    FMUs (:func:`master.studies.runner.snapshot_fmus`).  Returns (client, cluster or None)."""
     import logging
     from dask.distributed import Client, LocalCluster
     if scheduler:
@@ -549,28 +508,22 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
     # to the whole process group) is the client's to handle, the runs are cancelled
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    snapshot = snapshot_fmus()
+    snapshot = snapshot_fmus("subpilot-sweep-fmus-")
     try:
         import warnings
         with warnings.catch_warnings():  # its HTTP (health) port taken by another cluster: another is chosen
             warnings.filterwarnings("ignore", message="Port .* is already in use")
             cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
-                                   env={"SUBPILOT_FMU_DIR": str(snapshot)} if snapshot else {})
+                                   env={FMU_DIR_ENV: str(snapshot)} if snapshot else {})
     except BaseException:
-        _remove(snapshot)
+        remove_snapshot(snapshot)
         raise
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
     cluster.subpilot_fmu_snapshot = snapshot
     return Client(cluster), cluster
-
-
-def _remove(folder: Path | None) -> None:
-    if folder is not None:
-        import shutil
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 def ship_fmus(client, directory: Path | None = None) -> list[str]:
@@ -789,7 +742,7 @@ def _close(client, cluster) -> None:
             cluster.close(timeout=10)
         except Exception:
             pass
-        _remove(getattr(cluster, "subpilot_fmu_snapshot", None))
+        remove_snapshot(getattr(cluster, "subpilot_fmu_snapshot", None))
 
 
 # -- the summary plot ----------------------------------------------------------------------

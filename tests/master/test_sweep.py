@@ -199,3 +199,31 @@ def test_monte_carlo_sweep_is_reproducible_and_extends(built_fmus, tmp_path):
     more = cli("sweep", *mc, "--samples", "6", "--out", str(tmp_path / "a"), "--quiet")
     assert more.returncode == 0 and "2 to do" in more.stderr, more.stderr
     assert strip(read_rows(tmp_path / "a" / "sweep.csv"))[:4] == strip(rows_a)
+
+
+def test_one_runner_measures_every_run():
+    """``run``, ``sweep``, ``report`` and ``bench`` get a scenario's metrics document
+    from :mod:`master.studies.runner` alone: none of them calls the simulator itself."""
+    import ast
+    root = Path(__file__).resolve().parents[2] / "master"
+    callers = []
+    for path in [root / "cli.py", *sorted((root / "studies").rglob("*.py"))]:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module == "master.scenario.simulate":
+                callers.append(path.relative_to(root).as_posix())
+    assert callers == ["studies/runner.py"]
+
+
+def test_worker_runner_reports_a_rejected_scenario_as_a_failed_run():
+    from master.scenario.schema import ScenarioError
+    from master.studies.runner import run_in_worker
+
+    def rejected():
+        raise ScenarioError("bad.toml: speed_kn = 30 is above 20")
+
+    def bug():
+        raise KeyError("x")
+
+    m = run_in_worker(rejected)
+    assert (m.status, m.message, m.results) == ("failed", "bad.toml: speed_kn = 30 is above 20", None)
+    assert run_in_worker(bug).message == "KeyError: 'x'"
