@@ -5,8 +5,9 @@ Python API::
     from master import load_scenario, run
     sc = load_scenario("depth_change", ["speed_kn=9"])   # a shipped name or a path
     sc = sc.override(depth_change_ft=50.0)                 # scenarios are values
-    res = run(sc, algorithm="jacobi", step_s=0.02)        # master.cosim.execution.Results
+    res = run(sc, algorithm="jacobi", step_s=0.02)        # master.outputs.results.RunResults
     res.time, res["plant.depth_ft"], res.status
+    res.metrics, res.plot(), res.to_dataframe()            # metrics.json's values, a Figure, pandas
 
 Layers, each importing only the ones below it (``tests/test_layers.py``):
 
@@ -23,11 +24,11 @@ import importlib
 
 #: the public API, imported when first used (``import master.cosim`` alone loads no
 #: scenario code: each layer imports only the ones below it)
-_API = {"Results": "master.cosim.execution", "Scenario": "master.scenario.document",
-        "ScenarioError": "master.scenario.schema", "load_scenario": "master.scenario.loader",
-        "run": "master.scenario.simulate"}
+_API = {"Results": "master.cosim.execution", "RunResults": "master.outputs.results",
+        "Scenario": "master.scenario.document", "ScenarioError": "master.scenario.schema",
+        "load_scenario": "master.scenario.loader", "run": "master.outputs.results"}
 
-__all__ = ["Scenario", "ScenarioError", "Results", "load_scenario", "run"]
+__all__ = ["Scenario", "ScenarioError", "Results", "RunResults", "load_scenario", "run"]
 
 
 def __getattr__(name: str):

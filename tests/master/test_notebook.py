@@ -1,0 +1,51 @@
+"""Notebook use: what ``from master import run`` returns, and the README's example as a script."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from master import load_scenario, run
+from master.cli import main as cli_main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def short(built_fmus):
+    return run(load_scenario("depth_change", ["stop_time_s=30"]))
+
+
+def test_metrics_are_those_of_metrics_json(short, tmp_path, built_fmus):
+    assert cli_main(["run", "depth_change", "--set", "stop_time_s=30", "--out", str(tmp_path / "r"),
+                     "--no-plots", "--quiet"]) == 0
+    written = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    for key, value in short.metrics.items():
+        assert written[key] == value, key
+
+
+def test_dataframe_has_every_signal_indexed_by_time(short):
+    pd = pytest.importorskip("pandas")
+    df = short.to_dataframe()
+    assert isinstance(df, pd.DataFrame) and list(df.columns) == short.names
+    np.testing.assert_array_equal(df.index.to_numpy(), short.time)
+    np.testing.assert_array_equal(df["plant.depth_ft"].to_numpy(), short["plant.depth_ft"])
+    assert df.attrs["units"]["plant.depth_ft"] == "ft"
+
+
+def test_plot_returns_a_figure_with_a_panel_per_quantity(short):
+    fig = short.plot()
+    assert type(fig).__name__ == "Figure"
+    assert sum(ax.get_visible() for ax in fig.axes) >= 4     # depth, pitch, planes, speed
+
+
+def test_the_readme_example_runs_as_a_script(tmp_path, built_fmus):
+    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "notebook.py")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.startswith("ok max pitch")
+    assert (tmp_path / "depth_change_9kn.png").stat().st_size > 10_000
