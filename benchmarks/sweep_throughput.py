@@ -50,7 +50,7 @@ def main(argv=None) -> int:
     p.add_argument("--check", action="store_true", help=f"exit 1 if the ratio is below {TARGET_RATIO}")
     args = p.parse_args(argv)
     from master.scenario.loader import load_scenario
-    from master.studies.sweep import _close, open_client, run_point
+    from master.studies.sweep import close_client, open_client, run_point
     load = os.getloadavg()[0]
     print(f"load average {load:.2f} on {os.cpu_count()} cores at the start"
           + ("  (other programs are running: the figures will be lower)" if load > 0.5 else ""), flush=True)
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
             best = {n: max(best[n], v) for n, v in rates.items()}
     finally:
         for client, cluster in clusters.values():
-            _close(client, cluster)
+            close_client(client, cluster)
     for n in WORKER_COUNTS:
         print(f"{n} worker{'s' if n > 1 else ' '}: {best[n]:6.3f} runs/s  "
               f"({args.runs} runs of {args.stop_time:g} s, best of {args.repeat})")

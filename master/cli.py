@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
+import signal
 import sys
 import traceback
 import zipfile
@@ -23,6 +25,7 @@ from master.outputs.plots import plot_results
 from master.scenario.document import build_system
 from master.scenario.loader import load_scenario
 from master.scenario.schema import ScenarioError, check_sampling, check_timing
+from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
 from master.studies import bench, report, sweep
 from master.studies.runner import run_and_measure
@@ -75,12 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--json", action="store_true", help="JSON output")
         q.set_defaults(handler=cmd_analysis)
     r.set_defaults(handler=cmd_run)
-    # the study tools: each has ``add_parser(subparsers, epilog)``, which adds its
-    # parser with ``set_defaults(handler=...)``; a handler returns the exit code
-    report.add_parser(sub, EPILOG)
-    sweep.add_parser(sub, EPILOG)
+    # each ``add_*_parser(subparsers, epilog)`` adds its parser with
+    # ``set_defaults(handler=...)``; a handler returns the exit code
+    add_report_parser(sub, EPILOG)
+    add_sweep_parser(sub, EPILOG)
     add_export_ssp_parser(sub, EPILOG)
-    bench.add_parser(sub, EPILOG)
+    add_bench_parser(sub, EPILOG)
     return p
 
 
@@ -231,6 +234,172 @@ def roots_text(rows: list[dict]) -> str:
         lines += ["", title, f"{'kn':>4s}  {'gain':>12s}  zeros"]
         lines += [f"{row['speed_kn']:>4g}  {row[key]['gain']:>12.4e}  {_roots(row[key]['zeros'])}" for row in rows]
     return "\n".join(lines)
+
+
+# -- report ------------------------------------------------------------------------------
+def add_report_parser(subparsers, epilog: str) -> None:
+    """``report``: the thesis suite (:mod:`master.studies.report`)."""
+    p = subparsers.add_parser(
+        "report", help="run the thesis suite and write a Markdown report", epilog=epilog,
+        description="Run the thesis's runs (Tables 01-05 and 11-13, total decoupling, section V) from the "
+                    "shipped scenario files, in parallel processes, and write DIR/report.md, DIR/report.json "
+                    "and DIR/figures/.")
+    p.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: os.cpu_count())")
+    p.add_argument("--quick", action="store_true",
+                   help=f"communication step {report.QUICK_STEP_S:g} s instead of the scenarios' 0.01 s (labelled)")
+    p.add_argument("--only", action="append", default=[], metavar="GROUP",
+                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures (about a fifth of the time)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing report folder")
+    p.add_argument("--quiet", action="store_true", help="no progress")
+    p.set_defaults(handler=cmd_report)
+
+
+def cmd_report(args) -> int:
+    groups = [g.strip() for item in args.only for g in item.split(",") if g.strip()] or list(report.GROUPS)
+    try:
+        specs = report.thesis_suite(groups)
+    except ValueError as exc:
+        raise UsageError(f"--only: {exc}") from None
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not args.force:
+        raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
+                                        figures=not args.no_figures, progress=not args.quiet)
+    failed = [k for k, r in results.items() if r["status"] != "ok"]
+    print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}")
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+# -- sweep -------------------------------------------------------------------------------
+def add_sweep_parser(subparsers, epilog: str) -> None:
+    """The ``sweep`` sub-command of ``python -m master``."""
+    p = subparsers.add_parser(
+        "sweep", help="run a scenario over a grid or Monte Carlo sample of parameters on Dask",
+        epilog=epilog + "; a sweep with failed runs completes and exits 3",
+        description="Run a scenario at every point of a parameter grid (--vary) and/or of Monte Carlo "
+                    "draws (--random), on a local Dask cluster or a running one. DIR/sweep.csv gets one "
+                    "row per run as runs finish; the same command again resumes.")
+    p.add_argument("scenario", help="scenario file, or a name in scenarios/ (e.g. linear_depth_change)")
+    p.add_argument("--vary", action="append", default=[], metavar="KEY=V1,V2|KEY=start:stop:step",
+                   help="vary a parameter or FMU variable (repeatable: the full grid); a range includes "
+                        "its stop when on the grid")
+    p.add_argument("--random", action="append", default=[], metavar="KEY=normal(MEAN,SD)|uniform(LO,HI)",
+                   help="Monte Carlo: draw KEY for each of --samples runs (repeatable)")
+    p.add_argument("--samples", type=int, default=0, metavar="N", help="number of Monte Carlo draws")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the draws (default 0)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
+                   help="fix a parameter or FMU variable for every run (as run --set)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help=f"local Dask worker processes (default: one per core, here {sweep.default_workers()})")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="address of a running Dask scheduler (tcp://host:8786)")
+    p.add_argument("--ship-fmus", action="store_true",
+                   help="upload the client's built FMUs to every worker (else each worker uses its own)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (an existing sweep resumes)")
+    p.add_argument("--keep-runs", action="store_true", help="also write DIR/runs/<run_id>/results.csv, metrics.json")
+    p.add_argument("--retry-failed", action="store_true", help="run the failed rows of an earlier sweep again")
+    p.add_argument("--plot", metavar="METRIC[,METRIC]", help="write DIR/sweep.png of these metrics")
+    p.add_argument("--algorithm", choices=["jacobi", "gauss-seidel"], help="as run --algorithm")
+    p.add_argument("--coupling", choices=["midpoint", "zoh"], help="as run --coupling")
+    p.add_argument("--step", type=float, help="communication step, s (as run --step)")
+    p.add_argument("--adaptive", action="store_true", help="as run --adaptive")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(handler=cmd_sweep)
+
+
+def design_from_args(args) -> sweep.Design:
+    """The design of ``sweep``'s arguments."""
+    grid: dict[str, list] = {}
+    for text in args.vary:
+        key, values = sweep.parse_vary(text)
+        if key in grid:
+            raise sweep.SweepError(f"--vary {key}: given twice")
+        grid[key] = values
+    random: dict[str, sweep.Distribution] = {}
+    for text in args.random:
+        key, dist = sweep.parse_random(text)
+        if key in random:
+            raise sweep.SweepError(f"--random {key}: given twice")
+        random[key] = dist
+    if args.samples < 0:
+        raise sweep.SweepError("--samples must be >= 0")
+    if args.step is not None and not (args.step > 0 and math.isfinite(args.step)):
+        raise sweep.SweepError(f"--step {args.step}: must be > 0")
+    options = {"algorithm": args.algorithm, "coupling": args.coupling, "step_s": args.step,
+               "adaptive": args.adaptive}
+    return sweep.Design(args.scenario, parse_overrides(args.overrides), grid, random, args.samples, args.seed,
+                  {k: v for k, v in options.items() if v not in (None, False)})
+
+
+def cmd_sweep(args) -> int:
+    try:
+        design = design_from_args(args)
+        plot = sweep.parse_plot(args.plot)
+        if plot and not design.keys:
+            raise sweep.SweepError("--plot needs a --vary or a --random key")
+        if args.workers is not None and args.workers < 1:
+            raise sweep.SweepError("--workers must be >= 1")
+    except sweep.SweepError as exc:
+        raise UsageError(str(exc)) from None
+
+    def terminate(signum, frame):  # SIGTERM as Ctrl-C: keep every finished row
+        raise KeyboardInterrupt
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        outcome = sweep.run_sweep(design, args.out, workers=args.workers, scheduler=args.scheduler,
+                            keep_runs=args.keep_runs, retry_failed=args.retry_failed, ship=args.ship_fmus,
+                            progress=not args.quiet)
+    except sweep.SweepError as exc:
+        raise UsageError(str(exc)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    if plot and outcome.rows and not outcome.interrupted:
+        png = sweep.plot_sweep(outcome.rows, design, plot, Path(args.out) / sweep.PLOT)
+        print(f"  plot: {png}")
+    print(f"{design.scenario}: {len(outcome.rows)} of {outcome.total} runs, {outcome.ok} ok, "
+          f"{outcome.failed} failed; table in {outcome.table}")
+    for r in [r for r in outcome.rows if r.get("status") == "failed"][:5]:
+        print(f"  failed {r['run_id']} " + " ".join(f"{k}={sweep.csv_cell(r.get(k))}" for k in design.keys)
+              + f": {r.get('message')}")
+    if design.random and plot:
+        print("\n".join(sweep.summary_lines(outcome.rows, plot)))
+    if outcome.interrupted:
+        print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    missing = outcome.total - len(outcome.rows)
+    if missing:
+        print(f"{missing} runs not done (cancelled by the cluster); run the same command again to resume",
+              file=sys.stderr)
+    return EXIT_FAILED if outcome.failed or missing else EXIT_OK
+
+
+# -- bench -------------------------------------------------------------------------------
+def cmd_bench(args) -> int:
+    result = bench.bench(quick=args.quick, repeat=args.repeat)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(bench.table(result))
+    return 0
+
+
+def add_bench_parser(subparsers, epilog: str) -> None:
+    p = subparsers.add_parser(
+        "bench", help="measure co-simulation, reference, libcosim and the master's overhead",
+        epilog=epilog, description=bench.__doc__.splitlines()[0])
+    p.add_argument("--json", action="store_true", help="one JSON object instead of the table")
+    p.add_argument("--quick", action="store_true",
+                   help="short runs (checks the machinery; the figures mean little)")
+    p.add_argument("--repeat", type=int, default=None,
+                   help="warm repetitions per figure, the best is kept (default 2; 1 with --quick)")
+    p.set_defaults(handler=cmd_bench)
 
 
 def main(argv=None) -> int:

@@ -427,24 +427,3 @@ def table(r: dict[str, Any]) -> str:
     if r.get("quick"):
         extra.append("quick mode: short runs, figures not meaningful")
     return "\n".join(lines + [""] + extra)
-
-
-def cmd_bench(args) -> int:
-    result = bench(quick=args.quick, repeat=args.repeat)
-    if args.json:
-        print(json.dumps(result, indent=2))
-    else:
-        print(table(result))
-    return 0
-
-
-def add_parser(subparsers, epilog: str) -> None:
-    p = subparsers.add_parser(
-        "bench", help="measure co-simulation, reference, libcosim and the master's overhead",
-        epilog=epilog, description=__doc__.splitlines()[0])
-    p.add_argument("--json", action="store_true", help="one JSON object instead of the table")
-    p.add_argument("--quick", action="store_true",
-                   help="short runs (checks the machinery; the figures mean little)")
-    p.add_argument("--repeat", type=int, default=None,
-                   help="warm repetitions per figure, the best is kept (default 2; 1 with --quick)")
-    p.set_defaults(handler=cmd_bench)

@@ -1,0 +1,87 @@
+"""``python -m master report``: run the thesis suite and write a Markdown report.
+
+Every run is a shipped scenario file with overrides (``--set`` values), nothing
+else: Tables 11-13 and the total-decoupling runs on the linear plant, the
+open-loop comparison runs of Tables 01-05, and the non-linear runs of section V,
+each closed-loop one also in its ``_limited`` variant (planes clamped by the
+speed schedule) to measure what the physical clamp changes.  Tables 06-10 come
+from the linear model (:func:`subpilot.analysis.roots_table`).
+
+The runs go to separate worker processes (``spawn``), each run through
+:func:`master.studies.runner.run_in_worker` (one at a time per process, one
+snapshot of the built FMUs for the whole suite): pythonfmu runs all FMUs of a
+process in one interpreter and refuses a second build of ``subpilot``, so each
+worker loads its own FMUs, and this process, which imports ``subpilot`` from the
+source tree for the root tables and the plane schedule, loads none.
+
+``DIR/report.md`` holds the tables beside the thesis's printed ones
+(:mod:`master.studies.thesis_tables`, misprints flagged), the check of every closed-loop
+run against the design specifications of section III, the clamp-effect table and
+links to one figure per run (``DIR/figures/``); ``DIR/report.json`` all numbers.
+
+Modules: :mod:`.suite` (the runs: which scenario, which overrides), :mod:`.runs`
+(the worker processes), :mod:`.checks` (section III, the statements, Tables
+06-13), :mod:`.markdown` (the text); here :func:`write_report`.  The command line
+is in :mod:`master.cli`.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from master.studies.report.checks import compare_roots, compare_runs, spec_check, total_decoupling_figures
+from master.studies.report.markdown import build_report
+from master.studies.report.runs import execute, run_suite
+from master.studies.report.suite import CLOSED_LOOP_GROUPS, GROUPS, QUICK_STEP_S, RunSpec, thesis_suite
+
+__all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
+           "compare_runs", "compare_roots", "build_report", "write_report", "GROUPS", "CLOSED_LOOP_GROUPS",
+           "QUICK_STEP_S"]
+
+
+def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,
+                 workers: int | None = None, figures: bool = True, progress: bool = False
+                 ) -> tuple[dict[str, dict[str, Any]], float]:
+    """Run ``specs`` and write ``out/report.md``, ``out/report.json`` and, with
+    ``figures``, ``out/figures/``; returns each run's result and the wall time."""
+    figure_dir = out / "figures"
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    step_s = QUICK_STEP_S if quick else None
+    workers = workers or os.cpu_count() or 1
+    if progress:
+        print(f"report: {len(specs)} runs on {workers} worker processes"
+              + (f" (QUICK: step {QUICK_STEP_S:g} s)" if quick else ""), file=sys.stderr)
+    load0 = _load_average()
+    wall0 = time.perf_counter()
+    results = run_suite(specs, step_s, figure_dir if figures else None, workers, progress=progress)
+    wall = time.perf_counter() - wall0
+    text, doc = build_report(specs, results, step_s=step_s, quick=quick, wall_s=wall, workers=workers,
+                             groups=groups, load_average=(load0, _load_average()))
+    (out / "report.md").write_text(text, encoding="utf-8")
+    (out / "report.json").write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")
+    return results, wall
+
+
+def _load_average() -> float | None:
+    try:
+        return os.getloadavg()[0]
+    except (OSError, AttributeError):
+        return None
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, complex):
+        return [x.real, x.imag]
+    if isinstance(x, Path):
+        return str(x)
+    return str(x)

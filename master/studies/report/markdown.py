@@ -1,0 +1,357 @@
+"""``report.md``: the tables, in Markdown, and ``report.json``'s document."""
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from master.studies import thesis_tables as thesis
+from master.studies.report.checks import (PLANE_LIMIT_TOLERANCE_DEG, ROOTS_REL, compare_roots, compare_runs,
+                                          relative_deviation, spec_check, total_decoupling_figures)
+from master.studies.report.suite import GROUPS, QUICK_STEP_S, RunSpec
+
+
+def _fmt(x, digits: int = 3) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, (int, np.integer)):
+        return str(x)
+    x = float(x)
+    if not math.isfinite(x):
+        return "-"
+    if x != 0 and (abs(x) < 1e-2 or abs(x) >= 1e5):
+        return f"{x:.{digits}e}"
+    return f"{x:.{digits}g}" if abs(x) < 1 else f"{x:.{max(digits, len(str(int(abs(x)))) + 1)}g}"
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100.0 * x:+.1f} %"
+
+
+def _pf(ok) -> str:
+    return "-" if ok is None else ("pass" if ok else "**FAIL**")
+
+
+def _table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return lines + [""]
+
+
+COLUMN_TITLES = {"depth_reached_s": "depth reached (s)", "overshoot_ft": "overshoot (ft)",
+                 "max_pitch_deg": "max pitch (deg)", "max_bow_plane_deg": "max DB (deg)",
+                 "max_stern_plane_deg": "max DS (deg)"}
+
+
+def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *, step_s: float | None,
+                 quick: bool, wall_s: float, workers: int, groups: Sequence[str],
+                 load_average: tuple[float | None, float | None] = (None, None)) -> tuple[str, dict[str, Any]]:
+    """The Markdown text and the JSON document of a finished suite."""
+    checks = {s.key: spec_check(s, results[s.key]) for s in specs if s.closed_loop and s.key in results}
+    run_rows = compare_runs(results)
+    roots = compare_roots() if {"table11", "table12", "table13"} & set(groups) else []
+    td = {s.key: total_decoupling_figures(results[s.key]) for s in specs
+          if s.group == "total_decoupling" and s.key in results}
+    failed = [k for k, r in results.items() if r["status"] != "ok"]
+    md: list[str] = ["# The thesis suite: Nitsche & Luessow (1976) by co-simulation", ""]
+    step_text = f"{step_s:g} s" if step_s is not None else "each scenario's, 0.01 s"
+    if quick:
+        md += [f"> **QUICK RUN: communication step {QUICK_STEP_S:g} s instead of 0.01 s.** The numbers are "
+               "coarser than the default's (the coupling error grows with the step); do not quote them.", ""]
+    cpu = sum(r.get("total_wall_s", 0.0) for r in results.values())
+    md += [f"{len(results)} runs ({len(failed)} failed) from the shipped scenario files with overrides, "
+           f"communication step {step_text}, {workers} worker processes; wall time **{wall_s:.1f} s** "
+           f"(sum of the runs' own times {cpu:.1f} s).", ""]
+    md += _timing_section(specs, results, wall_s, workers, load_average)
+    if failed:
+        md += ["## Failed runs", ""] + _table(["run", "message"], [(k, results[k]["message"]) for k in failed])
+    if roots:
+        md += _roots_section(roots)
+    if run_rows:
+        md += _runs_section(run_rows, results, checks)
+    if td:
+        md += _td_section(specs, results, td)
+    md += _open_loop_section(specs, results)
+    md += _nonlinear_section(specs, results)
+    if checks:
+        md += _spec_section(specs, results, checks)
+        md += _clamp_section(specs, results)
+    if any(r.get("figure") for r in results.values()):
+        md += ["## Figures", "", "One sheet per run (depth going down, pitch, plane deflections, speed, track).", ""]
+    for s in specs:
+        r = results.get(s.key)
+        if r and r.get("figure"):
+            md.append(f"- [{s.key}](figures/{r['figure']}): {s.group}, {s.label}"
+                      + (", planes limited" if s.limited else ""))
+    md.append("")
+    doc = {
+        "quick": quick, "step_s": step_s, "workers": workers, "wall_time_s": wall_s, "groups": list(groups),
+        "cpu_count": os.cpu_count(), "load_average_start_end": list(load_average),
+        "runs": {s.key: {"group": s.group, "scenario": s.scenario, "overrides": dict(s.overrides),
+                         "label": s.label, "limited": s.limited, "status": results[s.key]["status"],
+                         "message": results[s.key]["message"], "metrics": results[s.key]["metrics"],
+                         "run_wall_s": results[s.key]["run_wall_s"], "plot_wall_s": results[s.key]["plot_wall_s"],
+                         "figure": results[s.key]["figure"], "design_specifications": checks.get(s.key),
+                         "total_decoupling": td.get(s.key)}
+                 for s in specs if s.key in results},
+        "tables_11_13": run_rows, "tables_06_10": roots,
+        "total_decoupling_statements": thesis.TOTAL_DECOUPLING_STATEMENTS,
+    }
+    return "\n".join(md), doc
+
+
+def _timing_section(specs, results, wall_s, workers, load_average=(None, None)) -> list[str]:
+    rows = []
+    for group in GROUPS:
+        rs = [results[s.key] for s in specs if s.group == group and s.key in results]
+        if rs:
+            rows.append((group, len(rs), f"{sum(r['run_wall_s'] for r in rs):.1f}",
+                         f"{sum(r['plot_wall_s'] for r in rs):.1f}",
+                         f"{sum(r.get('total_wall_s', 0.0) for r in rs):.1f}"))
+    return (["## Where the time goes", "",
+             f"Wall time {wall_s:.1f} s on {workers} worker processes, {os.cpu_count()} CPUs"
+             + (f", one-minute load average {load_average[0]:.1f} at the start and {load_average[1]:.1f} at the end "
+                "(above the CPU count, other processes shared the machine)" if None not in load_average else "")
+             + ". Per group, the sum over its runs of the "
+             "co-simulation time, the plotting time and the whole time in the worker (loading the scenario and "
+             "the FMUs included):", ""]
+            + _table(["group", "runs", "co-simulation (s)", "figures (s)", "total (s)"], rows))
+
+
+def _roots_section(rows) -> list[str]:
+    md = ["## Tables 06-10: the linear model's roots, zeros and gains", "",
+          f"From the printed constants A11...B22 (`subpilot.analysis.roots_table`). Each cell: printed / ours "
+          f"(deviation relative to the printed value). Agreement within {100 * ROOTS_REL:g} % (of the corrected "
+          "value for a misprint, \\*; a sign misprint is compared with the printed value's negative).", ""]
+    bad = [r for r in rows if not r["pass"]]
+    mis = [r for r in rows if r["misprint"]]
+    md.append(f"{len(rows)} printed values: {len(rows) - len(bad)} agree, {len(mis)} of them known misprints "
+              f"(flagged), {len(bad)} disagree" + (": " + ", ".join(
+                  f"Table {r['table']} {r['speed_kn']} kn {r['column']}" for r in bad) if bad else "") + ".")
+    md.append("")
+    titles = {"06": "Table 06: characteristic roots", "07": "Table 07: pitch/ds", "08": "Table 08: pitch/db",
+              "09": "Table 09: depth/ds", "10": "Table 10: depth/db"}
+    for table in ("06", "07", "08", "09", "10"):
+        trows = [r for r in rows if r["table"] == table]
+        by_speed: dict[int, list] = {}
+        for r in trows:
+            by_speed.setdefault(r["speed_kn"], []).append(r)
+        width = max(len(v) for v in by_speed.values())
+        header = ["speed (kn)"] + (["real root", "pair re", "pair im"] if table == "06" else
+                                   ["gain", "zero"] if table in ("07", "08") else ["gain", "zeros", ""])
+        out = []
+        for speed, cells in by_speed.items():
+            line = [speed]
+            for c in cells:
+                name = c["column"] + ": " if table in ("09", "10") and c["column"] != "gain" else ""
+                star = "\\*" if c["misprint"] else ""
+                verdict = "" if c["pass"] else " **differs**"
+                line.append(f"{name}{_fmt(c['printed'], 4)}{star} / {_fmt(c['ours'], 4)} "
+                            f"({_pct(c['deviation'])}){verdict}")
+            out.append(line + [""] * (width + 1 - len(line)))
+        md += [f"### {titles[table]}", ""] + _table(header[:width + 1], out)
+        for r in (r for r in trows if r["misprint"]):
+            md.append(f"\\* {r['speed_kn']} kn, {r['column']}: known misprint ({r['misprint']}); "
+                      f"ours {_fmt(r['ours'], 4)}, {_pct(relative_deviation(r['ours'], r['corrected']))} from "
+                      f"{_fmt(r['corrected'], 4)}.")
+        md.append("")
+    return md
+
+
+def _runs_section(rows, results, checks) -> list[str]:
+    md = ["## Tables 11-13: the compensated linear model", "",
+          "Linear plant, steady-state decoupling, actuator limiter off (the thesis's configuration), "
+          "`scenarios/linear_depth_change.toml` with overrides. Plane maxima from 5 s after the order "
+          "(the thesis quotes the plateau after the initial spike). Tolerances: depth reached 3 %, overshoot "
+          "0.2 ft or 10 % (the larger), pitch and planes 5 %; a misprint's verdict is against the corrected "
+          "value of the reading notes.", ""]
+    titles = {"11": "Table 11: gains, 10 ft at 9 kn", "12": "Table 12: 10 ft, 3-15 kn",
+              "13": "Table 13: 100 ft, 7-15 kn"}
+    for table in ("11", "12", "13"):
+        trows = [r for r in rows if r["table"] == table]
+        if not trows:
+            continue
+        md += [f"### {titles[table]}", ""]
+        header = ["run" if table == "11" else "speed (kn)"]
+        for c in thesis.RUN_COLUMNS:
+            header += [f"{COLUMN_TITLES[c]} printed", "ours", "dev."]
+        header += ["agrees", "spec (III)"]
+        by_row: dict[Any, list] = {}
+        for r in trows:
+            by_row.setdefault(r["row"], []).append(r)
+        out = []
+        for row, cells in by_row.items():
+            line: list[Any] = [row]
+            for c in cells:
+                mark = f"{_fmt(c['printed'])}\\*" if c["misprint"] else _fmt(c["printed"])
+                line += [mark, _fmt(c["ours"]), _pct(c["deviation"])]
+            line.append(_pf(all(c["pass"] for c in cells)))
+            line.append(_pf(checks.get(cells[0]["key"], {}).get("pass")))
+            out.append(line)
+        md += _table(header, out)
+        notes = [r for r in trows if r["misprint"]]
+        for r in notes:
+            md.append(f"\\* {'run' if table == '11' else ''} {r['row']}{'' if table == '11' else ' kn'}, "
+                      f"{COLUMN_TITLES[r['column']]}: known misprint ({r['misprint']}); corrected "
+                      f"{_fmt(r['corrected'])}, ours {_fmt(r['ours'])} ({_pct(r['deviation_from_corrected'])}).")
+        md.append("")
+    return md
+
+
+def _td_section(specs, results, td) -> list[str]:
+    st = thesis.TOTAL_DECOUPLING_STATEMENTS
+    md = ["## Total decoupling (section IV.C.2)", "",
+          "Linear plant, the 9 kn compensator as printed, order at t = 2 s (the DSL's `STEP(2.)`), actuator "
+          "lag 0.667 s, limiter off. Times are after the order.", ""]
+    md += _table(["run", "99 % at (s)", "max dev. from (0.2/(s+0.2))^2 (ft)", "overshoot (%)", "max pitch (deg)",
+                  "peak bow (deg)", "bow > 30 deg (s)", "peak stern (deg)"],
+                 [(specs_label(specs, k), _fmt(v.get("t99_after_order_s")),
+                   _fmt(v.get("max_deviation_from_designed_ft")), _fmt(v.get("overshoot_pct")),
+                   _fmt(v.get("max_pitch_deg")), _fmt(v.get("peak_bow_plane_deg")),
+                   _fmt(v.get("bow_above_30_deg_s")), _fmt(v.get("peak_stern_plane_deg")))
+                  for k, v in td.items()])
+    u = td.get("td_10ft_9kn_unconstrained", {})
+    s7, s11 = td.get("td_10ft_7kn_unconstrained", {}), td.get("td_10ft_11kn_unconstrained", {})
+    l10, l100 = td.get("td_10ft_9kn_error_limited", {}), td.get("td_100ft_9kn_error_limited", {})
+    stmt = [
+        ("10 ft, 9 kn: 99 % of the order", f"{thesis.TOTAL_DECOUPLING_T99_S:.1f} s (designed response)",
+         u.get("t99_after_order_s"), "the actuator lag in the loop speeds the response up; without it 33.2 s"),
+        ("10 ft, 9 kn: pitch", "of the order of 1e-4 deg (text: 1e-5)", u.get("max_pitch_deg"),
+         "coupling error of the order step mid-run (see below)"),
+        ("10 ft, 9 kn: peak bow plane", f"{st['peak_bow_plane_deg']:g} deg", u.get("peak_bow_plane_deg"), ""),
+        ("10 ft, 9 kn: bow plane above 30 deg", f"{st['bow_above_30_deg_s']:g} s", u.get("bow_above_30_deg_s"), ""),
+        ("10 ft, 9 kn: peak stern plane", f"{st['peak_stern_plane_deg']:g} deg", u.get("peak_stern_plane_deg"), ""),
+        ("10 ft, 7 kn: overshoot", f"{st['overshoot_7kn_pct']:g} %", s7.get("overshoot_pct"), ""),
+        ("10 ft, 7 kn: pitch", f"{st['pitch_7kn_deg']:g} deg", s7.get("max_pitch_deg"), ""),
+        ("10 ft, 11 kn: overshoot", f"{st['overshoot_11kn_pct']:g} %", s11.get("overshoot_pct"), ""),
+        ("10 ft, 11 kn: pitch", f"{st['pitch_11kn_deg']:g} deg", s11.get("max_pitch_deg"), ""),
+        ("10 ft error-limited: peak bow plane", f"< {st['limited_10ft_bow_deg']:g} deg",
+         l10.get("peak_bow_plane_deg"), ""),
+        ("100 ft error-limited: peak bow plane", f"< {st['limited_100ft_bow_deg']:g} deg",
+         l100.get("peak_bow_plane_deg"), "the reading notes: about 31 deg in the ramp phase"),
+    ]
+    md += ["### The statements", ""]
+    md += _table(["statement", "thesis", "ours", "note"], [(a, b, _fmt(c), d) for a, b, c, d in stmt if c is not None])
+    md += ["The thesis's simulation includes the plane actuators (`REALPL(0.,.667,...)` in the DSL of Appendix "
+           "D.B), which the design neglects: with them the loop closes on s(s+0.4)(1+0.667 s) + 0.04 instead of "
+           "(s+0.2)^2 and reaches 99 % about 5 s sooner (with 0.001 s actuators the co-simulation gives 33.2 s; "
+           "`tests/test_thesis_runs.py`). The pitch: with the order mid-run (t = 2 s) the master's midpoint "
+           "hold averages the compensator's output across the jump for one step, a first-order coupling error "
+           "(measured: 1.9e-3 deg at h = 0.01 s, 1.1e-3 at 0.005 s, 5e-4 at 0.002 s); with the order at t0 "
+           "(compensator states zero), and in the monolithic reference, the pitch is 1.8e-4 deg, the thesis's "
+           "order of magnitude.", ""]
+    return md
+
+
+def specs_label(specs, key) -> str:
+    for s in specs:
+        if s.key == key:
+            return s.label + (", planes limited" if s.limited else "")
+    return key
+
+
+def _open_loop_section(specs, results) -> list[str]:
+    md: list[str] = []
+    for group, title in (("initial_pitch", "Tables 01-02: initial pitch, open loop"),
+                         ("forced_planes", "Tables 03-05: sinusoidal planes A sin(B t), open loop")):
+        ss = [s for s in specs if s.group == group and s.key in results]
+        if not ss:
+            continue
+        md += [f"## {title}", "",
+               "Non-linear and linear plant side by side on the same inputs, 400 s. The thesis's tables are "
+               "withheld from this copy: our values only.", ""]
+        md += _table(["run", "max pitch diff. (deg)", "max z_dot diff. (ft/s)", "max depth diff. (ft)",
+                      "max speed diff. (kn)", "status"],
+                     [(s.label, _fmt(results[s.key]["metrics"].get("max_pitch_difference_deg")),
+                       _fmt(results[s.key]["metrics"].get("max_z_dot_difference_fps")),
+                       _fmt(results[s.key]["metrics"].get("max_depth_difference_ft")),
+                       _fmt(results[s.key]["metrics"].get("max_speed_difference_kn")), results[s.key]["status"])
+                      for s in ss])
+    return md
+
+
+NONLINEAR_COLUMNS = (("depth_reached_s", "reached (s)"), ("overshoot_ft", "overshoot (ft)"),
+                     ("max_pitch_deg", "max pitch (deg)"), ("max_bow_plane_deg", "max DB (deg)"),
+                     ("max_stern_plane_deg", "max DS (deg)"), ("max_speed_loss_kn", "speed loss (kn)"),
+                     ("max_depth_deviation_ft", "max depth dev. (ft)"), ("final_yaw_deg", "yaw at end (deg)"),
+                     ("final_pitch_error_deg", "pitch error at end (deg)"),
+                     ("final_depth_error_ft", "depth error at end (ft)"))
+
+
+def _nonlinear_section(specs, results) -> list[str]:
+    ss = [s for s in specs if s.group in ("depth_change", "turn", "turn_depth_change", "out_of_trim")
+          and s.key in results]
+    if not ss:
+        return []
+    md = ["## Section V: the compensated non-linear model (Tables 14-18)", "",
+          "Non-linear 6-DOF plant, in trim for the command speed, 400 s; the error limit on the measured speed. "
+          "The thesis's tables are withheld from this copy: our values only. Plane maxima from 5 s after the "
+          "order; the depth deviation over the run includes the ordered change itself.", ""]
+    md += _table(["group", "run", "planes"] + [t for _, t in NONLINEAR_COLUMNS],
+                 [(s.group, s.label, "limited" if s.limited else "thesis")
+                  + tuple(_fmt(results[s.key]["metrics"].get(k)) for k, _ in NONLINEAR_COLUMNS) for s in ss])
+    return md
+
+
+def _spec_section(specs, results, checks) -> list[str]:
+    md = ["## Design specifications of section III", "",
+          "Every closed-loop run: depth change time (below 9 kn 10 ft in 120 s, 100 ft in 240 s; from 9 kn on "
+          "10 ft in 60 s, 100 ft in 100 s), overshoot (5 % up to 100 ft, 5 ft above), pitch within 2 deg of the "
+          "order, planes within the speed schedule 0.015 rad/ft x LIM(u) at the measured speed (at most 35 deg) "
+          f"from 5 s after the order (the thesis's plane metric; {PLANE_LIMIT_TOLERANCE_DEG} deg for the "
+          "printed rounding). The last column, not part of the verdict, is the whole run against the 35 deg "
+          "mechanical limit: the unclamped step order drives the bow plane far beyond it for about a second.",
+          "", "Times are those at which the ordered depth is first reached; an overdamped response (the total "
+          "decoupling runs) creeps to the order, so its first-reach time is long although it is within 1 % of "
+          "the order much sooner (see the total-decoupling table).", ""]
+    rows = []
+    for s in specs:
+        c = checks.get(s.key)
+        if c is None:
+            continue
+        cell = lambda k, v: "-" if k not in c else f"{_fmt(c[k][v])} {_pf(c[k]['pass'])}"
+        rows.append((s.group, s.label, "limited" if s.limited else "thesis",
+                     cell("time", "value_s") if "time" in c else "n/a",
+                     cell("overshoot", "value_ft") if "overshoot" in c else "n/a",
+                     cell("pitch", "value_deg"),
+                     "-" if "planes" not in c else f"{_fmt(-c['planes']['largest_excess_deg'])} {_pf(c['planes']['pass'])}",
+                     "-" if "mechanical" not in c else f"{_fmt(c['mechanical']['peak_deg'])} "
+                                                       f"{'ok' if c['mechanical']['pass'] else 'exceeded'}",
+                     _pf(c["pass"])))
+    md += ["The thesis drops Table 11 runs 4 and 5 because their fairwater planes \"exceed the design "
+           "specifications\": their 10 ft plateaus (9.8 deg) are well inside the schedule; what exceeds it is "
+           "K1 = 2.0 (0.02 rad/ft) times the error limit LIM(U) of a large change, against the schedule's "
+           "0.015 rad/ft x LIM(U). The check here measures the runs as they are.", ""]
+    n_pass = sum(1 for c in checks.values() if c["pass"])
+    md.append(f"{n_pass} of {len(checks)} closed-loop runs meet the specifications.")
+    md.append("")
+    md += _table(["group", "run", "planes", "time (s)", "overshoot (ft)", "max pitch (deg)",
+                  "margin to plane schedule (deg)", "whole-run peak (deg) vs 35", "verdict"], rows)
+    return md
+
+
+CLAMP_COLUMNS = (("depth_reached_s", "reached (s)"), ("overshoot_ft", "overshoot (ft)"),
+                 ("max_pitch_deg", "max pitch (deg)"), ("max_bow_plane_deg", "max DB from 5 s (deg)"),
+                 ("peak_bow_plane_deg", "peak DB (deg)"), ("max_stern_plane_deg", "max DS (deg)"))
+
+
+def _clamp_section(specs, results) -> list[str]:
+    pairs = [(s, next((x for x in specs if x.limited and x.base_key == s.key), None)) for s in specs
+             if s.closed_loop and not s.limited]
+    pairs = [(a, b) for a, b in pairs if b is not None and a.key in results and b.key in results]
+    if not pairs:
+        return []
+    md = ["## What the physical clamp changes", "",
+          "Each closed-loop run in the thesis's configuration (actuator lag only) and in its `_limited` variant "
+          "(bow and stern planes clamped by the speed schedule, at most 35 deg; rudder at 35 deg): "
+          "thesis / limited.", ""]
+    rows = []
+    for a, b in pairs:
+        ma, mb = results[a.key]["metrics"], results[b.key]["metrics"]
+        rows.append((a.group, a.label) + tuple(f"{_fmt(ma.get(k))} / {_fmt(mb.get(k))}" for k, _ in CLAMP_COLUMNS))
+    md += _table(["group", "run"] + [t for _, t in CLAMP_COLUMNS], rows)
+    return md

@@ -1,0 +1,94 @@
+"""The runs of the suite in worker processes (``spawn``), each through
+:func:`master.studies.runner.run_in_worker`, one snapshot of the built FMUs for
+the whole suite."""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Sequence
+
+from master.outputs.plots import plot_overview
+from master.scenario.loader import load_scenario
+from master.studies.runner import remove_snapshot, run_in_worker, snapshot_fmus
+from master.studies.report.suite import KEPT_SIGNALS, RunSpec
+
+
+#: keys of the metrics document that are not the scenario's metrics
+DOCUMENT_KEYS = ("status", "message", "wall_time_s", "run", "provenance")
+
+
+def _worker_init() -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+
+
+def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None = None,
+            fmus: str | None = None) -> dict[str, Any]:
+    """Run ``spec`` in this process (call it in a worker:
+    :func:`master.studies.runner.run_in_worker`, with the FMUs of ``fmus`` if
+    given), draw its figure; returns its scenario metrics, kept signals and
+    timings.  A failure is returned as ``status`` ``failed`` with the message,
+    never raised."""
+    wall0 = time.perf_counter()
+    out: dict[str, Any] = {"key": spec.key, "status": "failed", "message": "", "metrics": {},
+                           "signals": {}, "figure": None, "run_wall_s": 0.0, "plot_wall_s": 0.0}
+    measured = run_in_worker(lambda: load_scenario(spec.scenario, dict(spec.overrides)), {"step_s": step_s},
+                             fmus=fmus)
+    res = measured.results
+    out.update(status=measured.status, message=measured.message)
+    if res is not None:
+        out.update(run_wall_s=res.wall_time_s, info=res.info, parameters=measured.scenario.parameters,
+                   step_s=res.info.get("step_s"))
+        out["metrics"] = {k: v for k, v in measured.metrics.items() if k not in DOCUMENT_KEYS}
+        try:
+            if res.time.size:
+                out["signals"] = {"time": res.time, **{n: res[n] for n in KEPT_SIGNALS if n in res}}
+            if figure_dir is not None and res.time.size:
+                t0 = time.perf_counter()
+                path = plot_overview(res, Path(figure_dir) / f"{spec.key}.png")
+                out["figure"] = path.name
+                out["plot_wall_s"] = time.perf_counter() - t0
+        except Exception as exc:  # reported in the table, the other runs go on
+            out.update(status="failed", message=f"{type(exc).__name__}: {exc}")
+    out["total_wall_s"] = time.perf_counter() - wall0
+    return out
+
+
+def run_suite(specs: Sequence[RunSpec], step_s: float | None = None, figure_dir: str | Path | None = None,
+              workers: int | None = None, progress: bool = False) -> dict[str, dict[str, Any]]:
+    """Run ``specs`` in ``workers`` spawned processes (default ``os.cpu_count()``),
+    which load one snapshot of the built FMUs (:func:`master.studies.runner.snapshot_fmus`);
+    returns :func:`execute`'s result per key."""
+    workers = max(1, int(workers or os.cpu_count() or 1))
+    results: dict[str, dict[str, Any]] = {}
+    snapshot = snapshot_fmus("subpilot-report-fmus-")
+    try:
+        _run_pool(specs, step_s, figure_dir, workers, progress, snapshot and str(snapshot), results)
+    finally:
+        remove_snapshot(snapshot)
+    return results
+
+
+def _run_pool(specs, step_s, figure_dir, workers, progress, fmus, results) -> None:
+    # the non-linear and open-loop runs are the longest: start them first
+    order = sorted(specs, key=lambda s: s.group in ("table11", "table12", "table13", "total_decoupling"))
+    ctx = multiprocessing.get_context("spawn")
+    fig = str(figure_dir) if figure_dir is not None else None
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
+        futures = {pool.submit(execute, s, step_s, fig, fmus): s for s in order}
+        for n, fut in enumerate(as_completed(futures), 1):
+            spec = futures[fut]
+            try:
+                results[spec.key] = fut.result()
+            except Exception as exc:  # the worker died
+                results[spec.key] = {"key": spec.key, "status": "failed", "message": f"worker: {exc}",
+                                     "metrics": {}, "signals": {}, "figure": None, "run_wall_s": 0.0,
+                                     "plot_wall_s": 0.0, "total_wall_s": 0.0}
+            if progress:
+                r = results[spec.key]
+                print(f"  [{n:3d}/{len(order)}] {spec.key:44s} {r['status']:6s} {r['run_wall_s']:5.1f} s",
+                      file=sys.stderr, flush=True)

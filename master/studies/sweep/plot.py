@@ -1,0 +1,109 @@
+"""``sweep.png`` and the summary lines of a sweep's metrics."""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from master.errors import nearest
+from master.outputs.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS
+from master.studies.sweep.design import Design, SweepError, canonical_value
+from master.studies.sweep.store import csv_cell
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def plot_sweep(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Sequence[str],
+               path: str | os.PathLike, title: str = "") -> Path:
+    """``sweep.png``: each metric against the first varied key, one line per
+    combination of the other varied keys; with Monte Carlo, a histogram of each
+    metric (one per grid point).  Failed runs leave gaps."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    path = Path(path)
+    ok = [r for r in rows if r.get("status") == "ok"]
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(7.5, 3.0 * len(metrics)), squeeze=False)
+    grid_keys = list(design.grid)
+
+    def group_label(r, keys):
+        return ", ".join(f"{k} = {csv_cell(r.get(k))}" for k in keys)
+
+    if design.random:
+        groups: dict[str, list] = {}
+        for r in ok:
+            groups.setdefault(group_label(r, grid_keys), []).append(r)
+        for ax, m in zip(axes[:, 0], metrics):
+            for label, rs in groups.items():
+                vals = [r[m] for r in rs if _is_number(r.get(m))]
+                if vals:
+                    ax.hist(vals, bins=min(30, max(5, int(math.sqrt(len(vals))) + 1)), alpha=0.6 if len(groups) > 1
+                            else 0.9, label=f"{label} ({len(vals)} runs)" if label else f"{len(vals)} runs")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+            else:
+                ax.text(0.5, 0.5, f"no values of {m}", transform=ax.transAxes, ha="center", va="center")
+            ax.set_xlabel(m)
+            ax.set_ylabel("runs")
+            ax.grid(alpha=0.3)
+        fig.suptitle(title or f"{design.scenario}: {design.samples} random samples (seed {design.seed})\n"
+                     + ", ".join(f"{k} ~ {d}" for k, d in design.random.items()), fontsize=9)
+    else:
+        if not grid_keys:
+            raise SweepError("--plot needs a --vary or a --random key")
+        x_key, others = grid_keys[0], grid_keys[1:]
+        x_values = design.grid[x_key]
+        numeric = all(_is_number(v) for v in x_values)
+        position = {canonical_value(v): (float(v) if numeric else i) for i, v in enumerate(x_values)}
+        groups = {}
+        for r in rows:
+            groups.setdefault(group_label(r, others), []).append(r)
+        for ax, m in zip(axes[:, 0], metrics):
+            for label, rs in groups.items():
+                pts = sorted((position[canonical_value(r[x_key])],
+                              r[m] if r.get("status") == "ok" and _is_number(r.get(m)) else math.nan) for r in rs)
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label or None)
+            if not any(_is_number(r.get(m)) for r in ok):
+                ax.text(0.5, 0.5, f"no values of {m}", transform=ax.transAxes, ha="center", va="center")
+            if not numeric:
+                ax.set_xticks(range(len(x_values)), [str(v) for v in x_values])
+            ax.set_xlabel(x_key)
+            ax.set_ylabel(m)
+            if others:
+                ax.legend(fontsize=7)
+            ax.grid(alpha=0.3)
+        fig.suptitle(title or f"{design.scenario}: {', '.join(grid_keys)}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def metric_names() -> tuple[str, ...]:
+    return CLOSED_LOOP_KEYS + OPEN_LOOP_KEYS + ("wall_time_s",)
+
+
+def parse_plot(text: str | None) -> list[str]:
+    if not text:
+        return []
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    known = metric_names()
+    for m in names:
+        if m not in known:
+            raise SweepError(f"--plot {m}: not a metric" + nearest(m, known) + f"; metrics: {', '.join(known)}")
+    return names
+
+
+def summary_lines(rows: Sequence[Mapping[str, Any]], metrics: Sequence[str]) -> list[str]:
+    """Mean, standard deviation, min and max of each metric over the ok runs."""
+    import numpy as np
+    lines = []
+    for m in metrics:
+        vals = np.array([r[m] for r in rows if r.get("status") == "ok" and _is_number(r.get(m))], float)
+        if vals.size:
+            lines.append(f"  {m:26s} mean {vals.mean():10.4g}  sd {vals.std(ddof=1) if vals.size > 1 else 0.0:10.4g}"
+                         f"  min {vals.min():10.4g}  max {vals.max():10.4g}  ({vals.size} runs)")
+    return lines
