@@ -28,7 +28,8 @@ What the export holds, from the resolved scenario (``--set`` applied):
   which ignores units, applies exactly the transformation);
 * each external signal (``step``, ``pulse``, ``piecewise``, ``sine``, and
   ``constant`` too, so that reading the archive back gives the same signals) as
-  an instance of our ``SignalGenerator`` FMU (``fmus/signal_generator_fmu.py``)
+  an instance of our ``SignalGenerator`` FMU (``build.py`` writes its script from
+  its row in ``fmus/subpilot/registry.py``, class ``subpilot.signal_generator``)
   named ``sig_<unit>_<input>``, its parameters the signal's keys, its output of
   the input's unit connected to the input;
 * ``ssd:DefaultExperiment`` with the start and stop times and libcosim's
@@ -95,7 +96,8 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 ANNOTATION_TYPE = "org.subpilot.scenario"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
-SIGNAL_GENERATOR = "SignalGenerator"  #: model name of fmus/signal_generator_fmu.py
+#: model name of the SignalGenerator FMU (its row in fmus/subpilot/registry.py; build.py builds it)
+SIGNAL_GENERATOR = "SignalGenerator"
 SIGNAL_PREFIX = "sig_"
 DEFAULT_STEP_S = 0.01
 #: the order of SI base-unit exponents in master.system.ModelInfo.unit_definitions
@@ -474,65 +476,111 @@ def _annotation(parent: ET.Element | None, kind: str) -> ET.Element | None:
     return None
 
 
-def read_ssd(ssd_dir: Path, where: str, generators_as_signals: bool = True) -> dict[str, Any]:
-    """A scenario document (see :func:`master.scenario.from_document`) from the
-    ``SystemStructure.ssd`` in ``ssd_dir``; ``generators_as_signals=False`` keeps
-    SignalGenerator components as units (the system exactly as an FMU-only host
-    such as libcosim runs it)."""
-    root = _read_xml(ssd_dir / SSD_NAME, ("ssd", "SystemStructureDescription"), where)
+def _system(root: ET.Element, where: str) -> ET.Element:
+    """The SSD's ``ssd:System``, which must be closed (no system-level connectors)."""
     system = root.find(_q("ssd", "System"))
     if system is None:
         raise SspError(f"{where}: no ssd:System")
     system_connectors = system.find(_q("ssd", "Connectors"))
     if system_connectors is not None and len(system_connectors):
         raise SspError(f"{where}: system-level connectors are not supported (a closed system is needed)")
+    return system
 
-    # components
+
+def _component_fmu(el: ET.Element, ssd_dir: Path, where: str, taken: Iterable[str]) -> tuple[str, Path, ModelInfo]:
+    """Name, FMU path and model description of one element of ``ssd:Elements``,
+    which must be a co-simulation FMU ``ssd:Component`` whose ``source`` is in the
+    archive and whose name is an identifier not in ``taken``."""
+    tag = el.tag.rpartition("}")[2]
+    name = el.get("name", "")
+    cw = f"{where}: component {name!r}"
+    if tag != "Component":
+        raise SspError(f"{where}: element {name!r}: {tag} elements (nested systems, signal "
+                       f"dictionaries) are not supported")
+    if el.get("type", FMU_TYPE) != FMU_TYPE:
+        raise SspError(f"{cw}: type {el.get('type')!r} is not an FMU")
+    if el.get("implementation", "any") == "ModelExchange":
+        raise SspError(f"{cw}: implementation='ModelExchange'; the master runs co-simulation FMUs")
+    source = el.get("source")
+    if not source:
+        raise SspError(f"{cw}: no source")
+    fmu = (ssd_dir / _relative_uri(source)).resolve()
+    if not fmu.is_file():
+        raise SspError(f"{cw}: source {source!r} not found in the archive")
+    if not name.isidentifier() or name in taken:
+        raise SspError(f"{cw}: names must be distinct identifiers")
+    try:
+        info = model_info(fmu)
+    except (FileNotFoundError, ValueError) as exc:
+        raise SspError(f"{cw}: {exc}") from None
+    return name, fmu, info
+
+
+def _component_values(el: ET.Element, info: ModelInfo, ssd_dir: Path,
+                      cw: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The (parameters, start values of inputs) a component's parameter bindings
+    give its FMU's variables, checked against the FMU's declarations (variable,
+    causality, unit)."""
+    parameters: dict[str, Any] = {}
+    start: dict[str, Any] = {}
+    for pname, value, unit in _bindings(el, ssd_dir, cw):
+        var = info.variables.get(pname)
+        if var is None:
+            raise SspError(f"{cw}: parameter binding {pname!r}: {info.model_name} has no such variable")
+        if unit and var.unit and unit != var.unit:
+            raise SspError(f"{cw}: parameter {pname!r} bound in {unit!r}, the FMU declares {var.unit!r}; "
+                           f"give the value in {var.unit!r}")
+        if var.causality == "input":
+            start[pname] = value
+        elif var.causality == "parameter":
+            parameters[pname] = float(value) if var.type == "Real" else value
+        else:
+            raise SspError(f"{cw}: parameter binding {pname!r}: a {var.causality} cannot be set")
+    return parameters, start
+
+
+def _read_components(system: ET.Element, ssd_dir: Path,
+                     where: str) -> tuple[dict[str, dict[str, Any]], dict[str, ModelInfo]]:
+    """The system's ``ssd:Elements``: the scenario's units (FMU, parameters, start
+    values) and each unit's model description, by component name."""
     units: dict[str, dict[str, Any]] = {}
     infos: dict[str, ModelInfo] = {}
     elements = system.find(_q("ssd", "Elements"))
     for el in [] if elements is None else list(elements):
-        tag = el.tag.rpartition("}")[2]
-        name = el.get("name", "")
-        cw = f"{where}: component {name!r}"
-        if tag != "Component":
-            raise SspError(f"{where}: element {name!r}: {tag} elements (nested systems, signal "
-                           f"dictionaries) are not supported")
-        if el.get("type", FMU_TYPE) != FMU_TYPE:
-            raise SspError(f"{cw}: type {el.get('type')!r} is not an FMU")
-        if el.get("implementation", "any") == "ModelExchange":
-            raise SspError(f"{cw}: implementation='ModelExchange'; the master runs co-simulation FMUs")
-        source = el.get("source")
-        if not source:
-            raise SspError(f"{cw}: no source")
-        fmu = (ssd_dir / _relative_uri(source)).resolve()
-        if not fmu.is_file():
-            raise SspError(f"{cw}: source {source!r} not found in the archive")
-        if not name.isidentifier() or name in units:
-            raise SspError(f"{cw}: names must be distinct identifiers")
-        try:
-            info = model_info(fmu)
-        except (FileNotFoundError, ValueError) as exc:
-            raise SspError(f"{cw}: {exc}") from None
+        name, fmu, info = _component_fmu(el, ssd_dir, where, units)
         infos[name] = info
-        parameters: dict[str, Any] = {}
-        start: dict[str, Any] = {}
-        for pname, value, unit in _bindings(el, ssd_dir, cw):
-            var = info.variables.get(pname)
-            if var is None:
-                raise SspError(f"{cw}: parameter binding {pname!r}: {info.model_name} has no such variable")
-            if unit and var.unit and unit != var.unit:
-                raise SspError(f"{cw}: parameter {pname!r} bound in {unit!r}, the FMU declares {var.unit!r}; "
-                               f"give the value in {var.unit!r}")
-            if var.causality == "input":
-                start[pname] = value
-            elif var.causality == "parameter":
-                parameters[pname] = float(value) if var.type == "Real" else value
-            else:
-                raise SspError(f"{cw}: parameter binding {pname!r}: a {var.causality} cannot be set")
+        parameters, start = _component_values(el, info, ssd_dir, f"{where}: component {name!r}")
         units[name] = {"fmu": str(fmu), "parameters": parameters, "start": start}
+    return units, infos
 
-    # connections: target input = source output
+
+def _check_transformation(c: ET.Element, a, b, expected: tuple[float, float] | None, lw: str) -> None:
+    """Refuse a connection's transformation (``ssc:LinearTransformation`` and
+    ``suppressUnitConversion``) unless it is the unit conversion ``expected``
+    from ``a``'s unit to ``b``'s that the master applies itself, or none."""
+    transformations = [t for t in c if t.tag.rpartition("}")[2] not in ("ConnectionGeometry", "Annotations")]
+    suppress = c.get("suppressUnitConversion", "false") in ("true", "1")
+    if transformations:
+        t = transformations[0]
+        if t.tag != _q("ssc", "LinearTransformation"):
+            raise SspError(f"{lw}: transformation {t.tag.rpartition('}')[2]} is not supported")
+        got = (_attr_float(t, "factor", 1.0, lw), _attr_float(t, "offset", 0.0, lw))
+        if not suppress and got != (1.0, 0.0):
+            raise SspError(f"{lw}: a LinearTransformation in addition to the unit conversion "
+                           f"(suppressUnitConversion is not true) is not supported")
+        if suppress and (expected is None or not _same_conversion(got, expected)):
+            raise SspError(f"{lw}: LinearTransformation factor {got[0]!r}, offset {got[1]!r} is not the unit "
+                           f"conversion {a.unit} -> {b.unit} the master applies ({expected}); other "
+                           f"transformations are not supported")
+    elif suppress and expected not in (None, (1.0, 0.0)):
+        raise SspError(f"{lw}: suppressUnitConversion between {a.unit} and {b.unit} without a transformation "
+                       f"is not supported (the master converts declared units)")
+
+
+def _read_connections(system: ET.Element, infos: Mapping[str, ModelInfo], where: str) -> dict[str, str]:
+    """The system's ``ssd:Connections`` as the scenario's connections (target
+    ``unit.input`` -> source ``unit.output``), between known connectors of
+    components, each input fed at most once, transformations checked."""
     connections: dict[str, str] = {}
     conns = system.find(_q("ssd", "Connections"))
     for c in [] if conns is None else conns.findall(_q("ssd", "Connection")):
@@ -546,31 +594,18 @@ def read_ssd(ssd_dir: Path, where: str, generators_as_signals: bool = True) -> d
         if a is None or b is None:
             raise SspError(f"{lw}: unknown connector")
         expected = unit_conversion(a.unit, b.unit, infos[su].unit_definitions, infos[tu].unit_definitions)
-        transformations = [t for t in c if t.tag.rpartition("}")[2] not in ("ConnectionGeometry", "Annotations")]
-        suppress = c.get("suppressUnitConversion", "false") in ("true", "1")
-        if transformations:
-            t = transformations[0]
-            if t.tag != _q("ssc", "LinearTransformation"):
-                raise SspError(f"{lw}: transformation {t.tag.rpartition('}')[2]} is not supported")
-            got = (_attr_float(t, "factor", 1.0, lw), _attr_float(t, "offset", 0.0, lw))
-            if not suppress and got != (1.0, 0.0):
-                raise SspError(f"{lw}: a LinearTransformation in addition to the unit conversion "
-                               f"(suppressUnitConversion is not true) is not supported")
-            if suppress and (expected is None or not _same_conversion(got, expected)):
-                raise SspError(f"{lw}: LinearTransformation factor {got[0]!r}, offset {got[1]!r} is not the unit "
-                               f"conversion {a.unit} -> {b.unit} the master applies ({expected}); other "
-                               f"transformations are not supported")
-        elif suppress and expected not in (None, (1.0, 0.0)):
-            raise SspError(f"{lw}: suppressUnitConversion between {a.unit} and {b.unit} without a transformation "
-                           f"is not supported (the master converts declared units)")
+        _check_transformation(c, a, b, expected, lw)
         target = f"{tu}.{tv}"
         if target in connections:
             raise SspError(f"{lw}: input {target} is already fed by {connections[target]}")
         connections[target] = f"{su}.{sv}"
+    return connections
 
-    signals = _generators_to_signals(units, infos, connections) if generators_as_signals else {}
 
-    # unconnected inputs keep the FMU's start value, explicitly
+def _start_unconnected_inputs(units: dict[str, dict[str, Any]], infos: Mapping[str, ModelInfo],
+                              connections: Mapping[str, str], signals: Mapping[str, Any], where: str) -> None:
+    """Give every input that no connection, signal or binding sets its FMU's start
+    value as an explicit start (the master refuses unconnected inputs)."""
     for name, unit in units.items():
         info = infos[name]
         for inp in info.inputs:
@@ -582,7 +617,11 @@ def read_ssd(ssd_dir: Path, where: str, generators_as_signals: bool = True) -> d
                 raise SspError(f"{where}: input {q} is not connected and its FMU gives no start value")
             unit["start"][inp] = float(start) if info.variables[inp].type == "Real" else start
 
-    # experiment and our own settings
+
+def _read_experiment(root: ET.Element, where: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The scenario parameters (``stop_time_s``, ``step_s``) and simulation settings
+    (``start_time_s``) of the SSD's ``ssd:DefaultExperiment`` and its libcosim
+    ``baseStepSize`` annotation (else :data:`DEFAULT_STEP_S`)."""
     experiment = root.find(_q("ssd", "DefaultExperiment"))
     params: dict[str, Any] = {}
     simulation: dict[str, Any] = {}
@@ -594,16 +633,40 @@ def read_ssd(ssd_dir: Path, where: str, generators_as_signals: bool = True) -> d
         if start_t is not None:
             simulation["start_time_s"] = start_t
     params["step_s"] = _osp_step(experiment, where) or DEFAULT_STEP_S
-    doc: dict[str, Any] = {"name": root.get("name") or system.get("name") or "ssp",
-                           "description": system.get("description", ""), "parameters": params}
+    return params, simulation
+
+
+def _our_settings(root: ET.Element, where: str) -> dict[str, Any] | None:
+    """The JSON of our own annotation (:data:`ANNOTATION_TYPE`, written by
+    :func:`export_ssp`), or None when the archive has none."""
     ours = _annotation(root, ANNOTATION_TYPE)
     settings_el = None if ours is None else ours.find(_q("subpilot", "Scenario"))
+    if settings_el is None or not settings_el.text:
+        return None
+    try:
+        return json.loads(settings_el.text)
+    except ValueError as exc:
+        raise SspError(f"{where}: annotation {ANNOTATION_TYPE}: {exc}") from None
+
+
+def read_ssd(ssd_dir: Path, where: str, generators_as_signals: bool = True) -> dict[str, Any]:
+    """A scenario document (see :func:`master.scenario.from_document`) from the
+    ``SystemStructure.ssd`` in ``ssd_dir``; ``generators_as_signals=False`` keeps
+    SignalGenerator components as units (the system exactly as an FMU-only host
+    such as libcosim runs it)."""
+    root = _read_xml(ssd_dir / SSD_NAME, ("ssd", "SystemStructureDescription"), where)
+    system = _system(root, where)
+    units, infos = _read_components(system, ssd_dir, where)
+    connections = _read_connections(system, infos, where)
+    signals = _generators_to_signals(units, infos, connections) if generators_as_signals else {}
+    _start_unconnected_inputs(units, infos, connections, signals, where)
+
+    params, simulation = _read_experiment(root, where)
+    doc: dict[str, Any] = {"name": root.get("name") or system.get("name") or "ssp",
+                           "description": system.get("description", ""), "parameters": params}
+    settings = _our_settings(root, where)
     metrics: dict[str, Any] = {}
-    if settings_el is not None and settings_el.text:
-        try:
-            settings = json.loads(settings_el.text)
-        except ValueError as exc:
-            raise SspError(f"{where}: annotation {ANNOTATION_TYPE}: {exc}") from None
+    if settings is not None:
         doc["name"] = settings.get("name") or doc["name"]
         doc["description"] = settings.get("description") or doc["description"]
         for key in ("algorithm", "coupling", "record_interval_s", "order"):

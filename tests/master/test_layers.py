@@ -120,8 +120,7 @@ def test_no_function_of_master_is_longer_than_the_limit():
     assert too_long == []
 
 
-@pytest.mark.parametrize("package", ["master.cosim", pytest.param("master.scenario", marks=pytest.mark.xfail(
-    strict=True, reason="master.scenario.ssp.read_ssd (143 lines) is still to be split"))])
+@pytest.mark.parametrize("package", ["master.cosim", "master.scenario"])
 def test_no_function_of_cosim_or_scenario_is_longer_than_the_limit(package):
     too_long = [(f, n) for f, n in function_lengths().items() if f.startswith(package + ".")
                 and n > MAX_FUNCTION_LINES]
