@@ -128,3 +128,12 @@ def test_report_rejects_an_unknown_group(tmp_path):
     proc = _report("--only", "table99", "--out", str(tmp_path / "r"))
     assert proc.returncode == 2
     assert "table99" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_no_function_of_studies_outputs_or_cli_is_longer_than_the_limit():
+    """master.studies, master.outputs and master.cli: every function under the
+    layers test's limit (the rest of master is held by test_layers' xfail)."""
+    from tests.master.test_layers import MAX_FUNCTION_LINES, function_lengths
+    mine = ("master.studies.", "master.outputs.", "master.cli.")
+    too_long = {f: n for f, n in function_lengths().items() if f.startswith(mine) and n > MAX_FUNCTION_LINES}
+    assert too_long == {}
