@@ -114,7 +114,6 @@ def longest_functions(n: int = 10) -> list[tuple[str, int]]:
     return sorted(function_lengths().items(), key=lambda kv: -kv[1])[:n]
 
 
-@pytest.mark.xfail(strict=True, reason="the long functions are still to be split")
 def test_no_function_of_master_is_longer_than_the_limit():
     too_long = [(f, n) for f, n in longest_functions(50) if n > MAX_FUNCTION_LINES]
     assert too_long == []
