@@ -116,8 +116,8 @@ def title_of(results) -> str:
     title = ", ".join(p for p in parts if p)
     if "TotalDecoupling" in _fmu_names(results):
         title = "TOTAL DECOUPLING\n" + title
-    if sc is not None and sc.name.endswith("_limited"):
-        title += " (PLANES LIMITED)"
+    if sc is not None and sc.name.endswith("_thesis"):
+        title += " (THESIS: PLANES UNLIMITED)"
     return title
 
 

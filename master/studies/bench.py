@@ -78,7 +78,7 @@ TARGETS: dict[str, tuple[str, Callable[[dict], bool]]] = {
     "cosim_to_libcosim": ("< 0.5", lambda r: r["cosim_to_libcosim"] < 0.5),
 }
 
-SCENARIO = "depth_change"
+SCENARIO = "depth_change_thesis"  #: the thesis configuration: smooth, so every reference solver runs it
 N_PASSTHROUGH = 5           # as many units as the depth change has
 BEST_METHODS = ("DOP853", "LSODA")
 BEST_RTOL, BEST_ATOL = 1e-6, 1e-8

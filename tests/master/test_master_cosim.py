@@ -118,9 +118,11 @@ def test_cosimulation_converges_to_reference_as_step_shrinks(built_fmus):
     """Coupling error of the 100 ft change at 11 kn (first 200 s: the transient,
     depth reached and overshoot) against the monolithic reference (same model
     code, RK4 at 0.01 s).  With the midpoint hold it is of second order and below
-    0.05 ft at 0.01 s; with the zero-order hold, of first order."""
+    0.05 ft at 0.01 s; with the zero-order hold, of first order.  The thesis's
+    configuration (no plane limit): the orders hold for smooth inputs, and a
+    clamped plane is not smooth."""
     from master.studies.reference import compare, run_reference
-    sc = load_scenario("depth_change", ["stop_time_s=200"])
+    sc = load_scenario("depth_change_thesis", ["stop_time_s=200"])
     ref = run_reference(sc)
     assert ref.status == "ok", ref.message
     steps = (0.1, 0.05, 0.02, 0.01)

@@ -250,21 +250,20 @@ def test_native_unsupported_calls_are_logged_fmi_errors(native_fmu):
     act.close(terminate=False)
 
 
-@pytest.mark.parametrize("variant", ["", "_limited"])
+@pytest.mark.parametrize("variant", ["", "_thesis"])
 def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, built_fmus, variant):
     """``scenarios/depth_change_native_actuators.toml``: the depth change with the
     PlaneActuators FMU replaced by three PlaneActuatorNative FMUs (C, another
     tool's kind of FMU, one per surface), run by the same master: every shared
-    signal is identical, bit for bit (the limited variant by setting the native
-    units' limits as depth_change_limited sets the Python unit's)."""
+    signal is identical, bit for bit, with the physical limits as shipped (the
+    rudder's 35 deg included) and in the thesis's configuration (the native units'
+    limiter off, as depth_change_thesis sets the Python unit's)."""
     from master.scenario.simulate import run
     from master.scenario.loader import load_scenario
     overrides = ["stop_time_s=120"]
     native_overrides = list(overrides)
     if variant:
-        native_overrides += [f"{u}.{k}" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")
-                             for k in ("limiter_on=true", "max_angle_deg=35")]
-        native_overrides += ["stern_actuator.speed_schedule_on=true", "bow_actuator.speed_schedule_on=true"]
+        native_overrides += [f"{u}.limiter_on=false" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")]
     if native_fmu.parent != built_fmus:
         pytest.skip("PlaneActuatorNative was not built into build/fmus (no C compiler for build.py)")
     python = run(load_scenario("depth_change" + variant, overrides))
@@ -275,5 +274,5 @@ def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, b
                "actuators.rudder_command_deg": "rudder_actuator.command_deg"}
     for name in python.names:
         assert np.array_equal(python[name], native[renamed.get(name, name)]), name
-    if variant:   # the clamp acted: the bow plane sat on the speed schedule
+    if not variant:   # the clamp acted: the bow plane sat on the speed schedule
         assert np.max(np.abs(python["actuators.bow_plane_deg"])) < 30.0

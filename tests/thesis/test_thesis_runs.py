@@ -1,6 +1,7 @@
 """Tables 11-13 and the total-decoupling statements (section IV.C.2), reproduced by
 co-simulation of the linear plant from the shipped scenario files with overrides
-(``linear_depth_change.toml``, ``total_decoupling.toml``), at their 0.01 s step.
+(``linear_depth_change_thesis.toml``, ``total_decoupling_thesis.toml``: the
+thesis's configuration, actuator lag only), at their 0.01 s step.
 
 Tolerances (issue 3): depth reached within 3 %, overshoot within 0.2 ft or 10 %
 (the larger), maximum pitch and plane angles within 5 %, plane maxima taken from
@@ -44,9 +45,9 @@ def _extra_specs() -> list[RunSpec]:
     td = (("speed_kn", 9.0), ("depth_change_ft", 10.0), ("compensator.error_limit_on", False),
           ("stop_time_s", 150.0))
     return [
-        RunSpec("td_order_at_t0", "total_decoupling", "total_decoupling", td + (("order_time_s", 0.0),),
+        RunSpec("td_order_at_t0", "total_decoupling", "total_decoupling_thesis", td + (("order_time_s", 0.0),),
                 "order at t0"),
-        RunSpec("td_fast_actuators", "total_decoupling", "total_decoupling",
+        RunSpec("td_fast_actuators", "total_decoupling", "total_decoupling_thesis",
                 td + (("actuators.time_constant_s", 0.001),),
                 "0.001 s actuators"),
     ]

@@ -15,7 +15,8 @@ QUICK_STEP_S = 0.05
 #: the groups of runs, in report order (``--only`` takes these names)
 GROUPS = ("table11", "table12", "table13", "total_decoupling", "initial_pitch", "forced_planes",
           "depth_change", "turn", "turn_depth_change", "out_of_trim")
-#: groups that exist in a thesis configuration and a ``_limited`` variant
+#: groups that exist in a thesis configuration (``<scenario>_thesis.toml``: actuator lag
+#: only) and a ``_limited`` variant (the shipped ``<scenario>.toml``: the physical boat)
 CLOSED_LOOP_GROUPS = ("table11", "table12", "table13", "total_decoupling", "depth_change", "turn",
                       "turn_depth_change", "out_of_trim")
 #: recorded signals a worker sends back for the checks made here
@@ -49,11 +50,12 @@ def _tag(x: float) -> str:
 
 
 def _with_limited(specs: list[RunSpec]) -> list[RunSpec]:
+    """Each run in the thesis's configuration (``<scenario>_thesis``, compared with the
+    printed tables) and as the physical boat (the shipped ``<scenario>``: planes clamped)."""
     out = []
     for s in specs:
-        out.append(s)
-        out.append(RunSpec(s.key + "_limited", s.group, s.scenario + "_limited", s.overrides,
-                           s.label, s.row, True))
+        out.append(RunSpec(s.key, s.group, s.scenario + "_thesis", s.overrides, s.label, s.row))
+        out.append(RunSpec(s.key + "_limited", s.group, s.scenario, s.overrides, s.label, s.row, True))
     return out
 
 
