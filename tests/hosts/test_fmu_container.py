@@ -1,7 +1,7 @@
 """An FMU container of the closed loop, built by fmu_manipulation_toolbox 2.0.
 
 One FMU (``SubmarineLoop.fmu``) embeds our three kinds of FMU as the three units of
-``scenarios/depth_change.toml``: ``SubmarinePlant``, ``SteadyStateDecoupling``
+``scenarios/depth_change_thesis.toml``: ``SubmarinePlant``, ``SteadyStateDecoupling``
 and ``PlaneActuators``, wired by internal links exactly as the
 scenario's connections, with the scenario's parameter values as start values.
 The scenario's external signals (the depth order, the ordered pitch, the rudder
@@ -59,7 +59,7 @@ N_STEPS = int(round(STOP_S / STEP_S))
 
 def _scenario():
     """The depth change, 60 s, every step recorded."""
-    sc = load_scenario("depth_change", [f"stop_time_s={STOP_S}"])
+    sc = load_scenario("depth_change_thesis", [f"stop_time_s={STOP_S}"])
     doc = dict(sc.document)
     doc["simulation"] = {**doc.get("simulation", {}), "record_interval_s": STEP_S}
     return from_document(doc, sc.path, sc.overrides)

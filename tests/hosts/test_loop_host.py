@@ -303,12 +303,12 @@ def test_bad_input_is_an_fmi_failure_with_a_logged_message_not_a_crash(case, mod
     fmi2Warning, the unit logs what and when, the host names unit, function,
     status and time, frees every instance and returns its failure code (3).
 
-    What the FMUs answer (subpilot.fmi_adapter's documented behaviour): an
-    invalid parameter is logged at error status by fmi2ExitInitializationMode,
-    which returns fmi2OK with the unit's outputs NaN; the first status above
-    fmi2Warning is then fmi2Discard from fmi2DoStep at t = 0 (here the plant's,
-    stepped first, which refused the NaN inputs)."""
-    _, ssp, _, _, _ = prepared("depth_change")
+    What the FMUs answer: an invalid parameter is logged at error status by
+    fmi2ExitInitializationMode, which returns fmi2Error (the export library returns
+    the worst status logged during a call); a runaway gain makes the plant refuse a
+    step (fmi2Discard).  The runaway case runs the thesis's configuration: with the
+    planes clamped, the boat survives any gain."""
+    _, ssp, _, _, _ = prepared("depth_change_thesis" if case == "runaway compensator gain" else "depth_change")
     setting, expected = BAD_INPUTS[case]
     plan, _ = write_plan(ssp, tmp_path, extra=[setting])
     proc, _ = run_host(loop_host, plan, tmp_path / "out", EXIT_MODES[mode], timeout=120)
