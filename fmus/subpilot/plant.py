@@ -224,8 +224,8 @@ class SixDofPlant(_PlantUnit):
         super()._check(t, x)
         pitch_deg = x[THETA] * DEG_PER_RAD
         if abs(pitch_deg) >= MAX_PITCH_DEG:
-            raise ModelError(f"SixDofPlant at t={t:.6g} s: state pitch_rad is "
-                             f"{pitch_deg:.3f} deg, |pitch| >= {MAX_PITCH_DEG} deg "
+            raise ModelError(f"SixDofPlant at t={t:.6g} s: state pitch_rad is {x[THETA]:.6g} rad "
+                             f"({pitch_deg:.6g} deg), |pitch| >= {MAX_PITCH_DEG} deg "
                              f"(Euler-angle singularity)")
         if x[U] <= 0.0:
             raise ModelError(f"SixDofPlant at t={t:.6g} s: state u_fps is {x[U]:.6g} ft/s "

@@ -251,7 +251,7 @@ class System:
                 elif v.causality not in ("parameter", "input"):
                     problems.append(f"'{u.name}.{pname}' is an {v.causality}, not a parameter; it cannot be set")
                 else:
-                    err = _type_problem(v, value)
+                    err = _type_problem(v, value) or range_problem(v, value)
                     if err:
                         problems.append(f"'{u.name}.{pname}': {err}")
             for sname, value in u.start.items():
@@ -259,6 +259,8 @@ class System:
                 if v is None or v.causality != "input":
                     problems.append(f"start value for '{u.name}.{sname}': not an input of {u.info.model_name}"
                                     + nearest(sname, u.info.inputs))
+                elif range_problem(v, value):
+                    problems.append(f"start value for '{u.name}.{sname}': {range_problem(v, value)}")
 
     def _check_connections(self, problems: list[str]) -> dict[str, str]:
         """The connections and the external signals' targets; returns what feeds

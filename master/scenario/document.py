@@ -349,7 +349,8 @@ def build_system(scenario: Scenario) -> System:
             if key in scenario.overrides:
                 return f"--set {key}={value!r}"
             return f"[units.{unit}] {kind}.{name}"
-        problems += fmu_value_problems(u.name, info, u.parameters, u.start, label)
+        problems += fmu_value_problems(u.name, info, u.parameters, u.start, label) \
+            or range_problems(u.name, info, u.parameters, u.start, label)
         problems += binary_problems(u.name, info)
     if problems:
         raise fail(problems)

@@ -159,3 +159,28 @@ def test_midpoint_hold_stays_second_order_with_an_order_in_mid_run(built_fmus):
                 for h in (0.02, 0.01)]
         assert errs[0] / errs[1] > 3.0, (alg, errs)
         assert errs[1] < 1e-5, (alg, errs)
+
+
+def test_a_set_the_fmu_would_refuse_is_a_usage_error_before_anything_runs(tmp_path):
+    """Issue 13 item 3: a value outside the min/max the FMU declares (K2 min 0) is
+    exit 2, one line naming the value, the variable and the allowed range, and no
+    run folder; a value inside is unchanged."""
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "k2"
+    proc = subprocess.run([sys.executable, "-m", "master", "run", "depth_change", "--set", "compensator.K2=-60",
+                           "--out", str(out), "--no-plots", "--quiet"], cwd=root, capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if "compensator.K2" in ln]
+    assert len(lines) == 1 and "-60" in lines[0] and "allowed: [0, inf)" in lines[0], proc.stderr
+    assert not out.exists()
+    with pytest.raises(SystemCheckError, match=r"compensator.K1' = -1.5 is outside .*allowed: \[0, inf\)"):
+        run(load_scenario("depth_change", ["compensator.K1=-1.5", "stop_time_s=1"]))
+    assert run(load_scenario("depth_change", ["compensator.K2=0", "stop_time_s=0.5"])).status == "ok"
+
+
+def test_system_check_refuses_values_outside_the_declared_range():
+    from master.cosim.system import Variable, range_problem, range_text
+    v = Variable("K", 0, "parameter", "fixed", "Real", None, 1.0, "", 0.0, 10.0)
+    assert range_problem(v, 5.0) is None and range_problem(v, 0.0) is None and range_problem(v, 10) is None
+    assert "allowed: [0, 10]" in range_problem(v, -1e-9) and range_problem(v, 11.0)
+    assert range_text(Variable("x", 0, "input", "continuous", "Real", None, 0.0)) == "(-inf, inf)"

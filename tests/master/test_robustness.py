@@ -323,10 +323,15 @@ CASES: list[Case] = [
       ["unit 'bad'", "fmi2DoStep", "t = 0.49 s", "injected failure"], {"s.toml": two_units(fail=0.5)}, sub=True),
     C("unit_output_nan", "MasterFaulty's output becomes NaN at t = 0.5 s", "{work}/s.toml", 3,
       ["unit 'bad'", "output y is not finite (nan)", "t = 0.5 s"], {"s.toml": two_units(fail=0.5, mode="nan")}),
-    C("fmu_rejects_parameter", "--set plant.max_substep_s=-1 (the FMU refuses it)", "depth_change --set stop_time_s=1 "
-      "--set plant.max_substep_s=-1", 3, ["unit 'plant'", "t = 0 s", "invalid parameter: max_substep_s=-1.0"]),
+    C("fmu_rejects_parameter", "--set plant.max_substep_s=-1 (outside the min the FMU declares)",
+      "depth_change --set stop_time_s=1 --set plant.max_substep_s=-1", 2,
+      ["'plant.max_substep_s' = -1", "allowed: [0, inf)"]),
+    C("fmu_refuses_parameter_at_init", "--set plant.max_substep_s=0 (in the declared range; the FMU refuses it)",
+      "depth_change --set stop_time_s=1 --set plant.max_substep_s=0", 3,
+      ["unit 'plant'", "t = 0 s", "invalid parameter: max_substep_s=0.0"]),
     C("plant_pitch_guard", "pitch driven past 85 deg", "{work}/s.toml", 3,
-      ["unit 'plant'", "t = 4.9 s", "pitch_rad is 85", "Euler-angle singularity"], {"s.toml": PITCH_GUARD}, sub=True),
+      ["unit 'plant'", "t = 4.9 s", "pitch_rad is 1.484", "(85.0", "Euler-angle singularity"],
+      {"s.toml": PITCH_GUARD}, sub=True),
     C("plant_speed_guard", "forward speed driven below 0", "{work}/s.toml", 3,
       ["unit 'plant'", "u_fps", "forward speed <= 0"], {"s.toml": SPEED_GUARD}),
     C("ctrl_c", "SIGINT (Ctrl-C) in the middle of a run", "{work}/s.toml", 130,
@@ -574,14 +579,15 @@ def test_failing_unit_leaves_partial_results_and_failed_status(ready, tmp_path, 
 
 
 def test_unit_failing_at_initialization_is_named(ready, tmp_path):
-    """The compensator refuses its parameter at initialization (its outputs become
-    NaN); the message names it, not the plant that then refuses NaN inputs."""
-    code, output = run_in_process(["run", "depth_change", "--set", "stop_time_s=1", "--set", "compensator.K2=-60",
-                                   "--out", str(tmp_path / "out"), "--no-plots"])
+    """The compensator refuses its parameter at initialization (a value inside the
+    range its FMU declares, 0 <= pole, that it refuses all the same: a pole must be
+    > 0); the message names it, not the plant that then refuses NaN inputs."""
+    code, output = run_in_process(["run", "depth_change", "--set", "stop_time_s=1", "--set",
+                                   "compensator.depth_pole_rad_s=0", "--out", str(tmp_path / "out"), "--no-plots"])
     assert code == 3, output
     m = _metrics(tmp_path / "out")
     assert m["status"] == "failed" and m["message"].startswith("unit 'compensator'"), m["message"]
-    assert "K2" in m["message"] and "t = 0 s" in m["message"]
+    assert "depth_pole_rad_s" in m["message"] and "t = 0 s" in m["message"]
 
 
 def test_plant_guard_reaches_the_user_as_a_failed_run(ready, tmp_path):
