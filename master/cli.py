@@ -24,7 +24,8 @@ from master.outputs.files import OutputError, RunFolder, write_csv, write_json
 from master.outputs.plots import plot_results
 from master.scenario.document import build_system
 from master.scenario.loader import load_scenario
-from master.scenario.schema import ScenarioError, check_sampling, check_timing
+from master.scenario.loader import SCENARIO_DIR
+from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
 from master.studies import bench, report, sweep
@@ -43,7 +44,18 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m master", description=__doc__.splitlines()[0], epilog=EPILOG)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
+    p.add_argument("--version", action="version", version=f"subpilot {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    ls = sub.add_parser("list", help="list the shipped scenarios, one line each", epilog=EPILOG,
+                        description="The shipped scenarios (scenarios/*.toml): name and description.")
+    ls.set_defaults(handler=cmd_list)
+    cs = sub.add_parser("critical-speed", epilog=EPILOG,
+                        help="the speed at which each plane's steady effect on depth rate reverses",
+                        description="Critical speeds of the stern and bow planes: where the steady (DC) gain of "
+                                    "depth rate to the plane (pitch free, the other plane at zero) crosses zero "
+                                    "in the linear model of the non-linear plant.")
+    cs.add_argument("--json", action="store_true", help="JSON output")
+    cs.set_defaults(handler=cmd_critical_speed)
     r = sub.add_parser("run", help="run one scenario", epilog=EPILOG,
                        description="Run a scenario file (or a shipped scenario name) by co-simulation.")
     r.add_argument("scenario", help="scenario file, or a name in scenarios/ (e.g. depth_change)")
@@ -188,8 +200,58 @@ def cmd_export_ssp(args) -> int:
     return EXIT_OK
 
 
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("subpilot")
+    except Exception:   # not installed (run from a checkout)
+        import subpilot
+        return subpilot.__version__
+
+
+def cmd_list(args) -> int:
+    import tomllib
+    for path in sorted(SCENARIO_DIR.glob("*.toml")):
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        print(f"{path.stem:32s} {doc.get('description', '')}")
+    return EXIT_OK
+
+
+def cmd_critical_speed(args) -> int:
+    from subpilot import analysis
+    found = [analysis.critical_speed_kn(plane) for plane in analysis.PLANES]
+    for f in found:   # confirmed by simulation: the plane held at 5 deg for 300 s
+        v = f["speed_kn"]
+        f["simulated_speed_kn"] = None if v is None else analysis.simulated_critical_speed_kn(f["plane"], v)
+        f["depth_rate_fps_at"] = {} if v is None else {
+            f"{s:g}": analysis.held_plane_depth_rate(s, f["plane"]) for s in (max(0.5, v - 1.0), v + 1.0)}
+    if args.json:
+        print(json.dumps(found, indent=2))
+    else:
+        for f in found:
+            speed = "none in 0.5-20 kn" if f["speed_kn"] is None else f"{f['speed_kn']:.3f} kn"
+            sim = f["simulated_speed_kn"]
+            print(f"{f['plane']:6s} plane: critical speed {speed} in the linear model (steady depth-rate gain "
+                  f"{f['gain_below']:+.4g} below, {f['gain_above']:+.4g} above, ft/s per rad); "
+                  f"{'%.2f kn' % sim if sim is not None else 'no reversal within 4 kn'} in the non-linear plant "
+                  f"(plane held at 5 deg for 300 s; final depth rate "
+                  + ", ".join(f"{z:+.3f} ft/s at {float(s):.2f} kn" for s, z in f["depth_rate_fps_at"].items()) + ")")
+    return EXIT_OK
+
+
+def _check_speeds(args) -> None:
+    """The speeds of linearize and roots within the envelope, before anything runs."""
+    speeds = [args.speed_kn] if args.command == "linearize" else (args.speed_kn or [])
+    for v in speeds:
+        try:
+            check_number("--speed-kn", v, args.command, PARAMETER_RANGES["speed_kn"])
+        except ScenarioError as exc:
+            raise UsageError(str(exc)) from None
+
+
 def cmd_analysis(args) -> int:
     from subpilot import analysis
+    _check_speeds(args)
     if args.command == "linearize":
         result = analysis.linearize(args.speed_kn)
     else:

@@ -112,3 +112,44 @@ def critical_speed_kn(plane: str, low_kn: float = 0.5, high_kn: float = 20.0, gr
             speed = float(brentq(lambda s: steady_depth_rate_gain(s, plane), s0, s1, xtol=1e-6))
             return {"plane": plane, "speed_kn": speed, "gain_below": float(g0), "gain_above": float(g1)}
     return {"plane": plane, "speed_kn": None, "gain_below": float(gains[0]), "gain_above": float(gains[-1])}
+
+
+def held_plane_depth_rate(speed_kn: float, plane: str, plane_deg: float = 5.0, duration_s: float = 300.0,
+                          step_s: float = 0.05) -> float:
+    """The depth rate (ft/s, + = deeper) of the non-linear plant after ``plane`` has been
+    held at ``plane_deg`` for ``duration_s`` from trim at ``speed_kn``, pitch free, the
+    other plane and the rudder at zero: a simulation of what
+    :func:`steady_depth_rate_gain` predicts (its sign)."""
+    from .plant import SixDofPlant
+
+    if plane not in PLANES:
+        raise ValueError(f"plane = {plane!r}: must be one of {PLANES}")
+    unit = SixDofPlant(command_speed_kn=speed_kn)
+    inputs = [plane_deg, 0.0, 0.0] if plane == "stern" else [0.0, plane_deg, 0.0]
+    unit.initialize(0.0, inputs)
+    n = int(round(duration_s / step_s))
+    for k in range(n):
+        unit.advance(k * step_s, step_s, inputs)
+    outs = dict(zip(SixDofPlant.OUTPUTS, unit.outputs(duration_s, inputs)))
+    return float(outs["z_dot_fps"])
+
+
+def simulated_critical_speed_kn(plane: str, around_kn: float, plane_deg: float = 5.0, span_kn: float = 4.0,
+                                tol_kn: float = 0.05) -> float | None:
+    """The critical speed the non-linear plant shows: where the sign of
+    :func:`held_plane_depth_rate` (``plane`` held at ``plane_deg`` for 300 s) changes,
+    found by bisection within ``around_kn`` +- ``span_kn`` (to ``tol_kn``); None if
+    the sign does not change there."""
+    lo, hi = max(0.5, around_kn - span_kn), min(20.0, around_kn + span_kn)
+    f_lo = held_plane_depth_rate(lo, plane, plane_deg)
+    f_hi = held_plane_depth_rate(hi, plane, plane_deg)
+    if f_lo * f_hi > 0.0:
+        return None
+    while hi - lo > tol_kn:
+        mid = 0.5 * (lo + hi)
+        f_mid = held_plane_depth_rate(mid, plane, plane_deg)
+        if f_mid * f_lo > 0.0:
+            lo, f_lo = mid, f_mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
