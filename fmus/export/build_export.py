@@ -15,7 +15,6 @@ from __future__ import annotations
 import hashlib
 import os
 import platform
-import shutil
 import site
 import subprocess
 import sys
@@ -38,26 +37,31 @@ class ExportBuildError(RuntimeError):
     """The export library cannot be built (no compiler, headers or shared libpython)."""
 
 
+def _native():
+    """``fmus/native/build_native.py``: the compiler and FMI-header lookup, written once."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("subpilot_build_native_tools", HERE.parent / "native" / "build_native.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def find_compiler() -> str:
-    candidates = [os.environ["CC"]] if os.environ.get("CC") else ["cc", "gcc"]
-    for name in candidates:
-        path = shutil.which(name)
-        if path:
-            return path
-    raise ExportBuildError(
-        f"no C compiler found (tried {', '.join(candidates)}): the FMUs' export library is built "
-        f"from C ({C_SOURCE.name}); install one (e.g. 'apt-get install gcc') or set CC")
+    """The C compiler (``$CC``, ``cc`` or ``gcc``), as for the native FMU."""
+    native = _native()
+    try:
+        return native.find_compiler()
+    except native.NativeBuildError as exc:
+        raise ExportBuildError(f"{exc} (the FMUs' export library {C_SOURCE.name} is C too)") from None
 
 
 def fmi2_header_dir() -> Path:
+    """The FMI 2.0 headers shipped by fmpy, as for the native FMU."""
+    native = _native()
     try:
-        import fmpy
-    except ImportError:  # pragma: no cover - fmpy is a dependency
-        raise ExportBuildError("fmpy is not installed: the FMI 2.0 headers are taken from fmpy's c-code folder") from None
-    path = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (path / "fmi2Functions.h").exists():
-        raise ExportBuildError(f"fmi2Functions.h not found in {path} (fmpy {fmpy.__version__})")
-    return path
+        return native.fmi2_header_dir()
+    except native.NativeBuildError as exc:
+        raise ExportBuildError(str(exc)) from None
 
 
 def python_include_dir() -> Path:
