@@ -135,20 +135,43 @@ def cmd_run(args) -> int:
         if args.debug:  # the generated step, as it ran
             for name, text in res.sources.items():
                 (staging / name).write_text(text, encoding="utf-8")
-        if not args.no_plots and res.time.size and not interrupted.requested:
+        if not args.no_plots and res.time.size > 1 and not interrupted.requested:
             interrupted.escalate = True
             _plots(res, staging, args.debug)
             interrupted.escalate = False
         out = folder.commit()
-    print(f"{scenario.name}: {status}" + (f" ({message})" if message else ""))
-    if status != "ok":
-        print(f"error: {scenario.name} {status}: {message}", file=sys.stderr)
-    for k in ("depth_reached_s", "overshoot_ft", "max_pitch_deg", "max_bow_plane_deg", "max_stern_plane_deg",
-              "max_speed_loss_kn", "final_yaw_deg", "max_pitch_difference_deg", "max_depth_difference_ft"):
-        if isinstance(metrics.get(k), (int, float)):
-            print(f"  {k:26s} {metrics[k]:10.3f}")
-    print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
+    _summary(scenario, res, metrics, status, message, out)
     return EXIT_OF_STATUS[status]
+
+
+#: what the console summary shows, by the scenario's kind (the rest is in metrics.json)
+SUMMARY_KEYS = {
+    "depth_change": ("depth_reached_s", "overshoot_ft", "max_pitch_deg", "max_bow_plane_deg",
+                     "max_stern_plane_deg", "max_speed_loss_kn"),
+    "turn": ("max_depth_deviation_ft", "final_yaw_deg", "max_pitch_deg", "max_speed_loss_kn"),
+    "out_of_trim": ("final_depth_error_ft", "final_pitch_error_deg", "overshoot_ft", "max_pitch_deg"),
+    "open_loop": ("max_pitch_difference_deg", "max_z_dot_difference_fps", "max_depth_difference_ft"),
+    "turning_circle": ("advance_ft", "transfer_ft", "tactical_diameter_ft", "steady_turning_diameter_ft",
+                       "steady_speed_kn", "max_roll_deg"),
+    "zigzag": ("time_to_first_reversal_s", "first_overshoot_yaw_deg", "second_overshoot_yaw_deg",
+               "first_overshoot_pitch_deg", "second_overshoot_pitch_deg", "period_s"),
+}
+
+
+def _summary(scenario, res, metrics, status, message, out) -> None:
+    """One line of status; a failed run says so once (on stderr, with the unit, the
+    variable and the time) and shows no metrics of its partial results."""
+    if status != "ok":
+        t_end = f" at t = {res.time[-1]:g} s" if res.time.size else ""
+        print(f"{scenario.name}: {status}{t_end}; partial results in {out}")
+        print(f"error: {scenario.name} {status}: {message}", file=sys.stderr)
+        return
+    print(f"{scenario.name}: ok")
+    kind = scenario.document.get("kind", "depth_change")
+    for k in SUMMARY_KEYS.get(kind, SUMMARY_KEYS["depth_change"]):
+        if isinstance(metrics.get(k), (int, float)):
+            print(f"  {k:28s} {metrics[k]:10.3f}")
+    print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
 
 
 def _plots(res, staging: Path, debug: bool) -> None:

@@ -61,7 +61,7 @@ from master.cosim.system import System, SystemCheckError, model_info, range_prob
 from master.errors import nearest
 from master.scenario.expressions import parse_overrides, resolve
 from master.scenario.schema import (
-    ALGORITHMS, COUPLINGS, METRIC_KEYS, SIMULATION_KEYS, TOP_KEYS, UNIT_KEYS, ScenarioError, binary_problems,
+    ALGORITHMS, COUPLINGS, METRIC_KEYS, SCENARIO_KINDS, SIMULATION_KEYS, TOP_KEYS, UNIT_KEYS, ScenarioError, binary_problems,
     check_choice, check_envelope, check_metrics, check_name, check_number, check_parameter, check_recording, check_sampling,
     check_timing, check_variable_value, fmu_value_problems, unknown_keys)
 
@@ -166,6 +166,9 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError(f"{where}: description = {description!r}; allowed: a string")
+    if "kind" in doc and doc["kind"] not in SCENARIO_KINDS:
+        raise ScenarioError(f"{where}: kind = {doc['kind']!r}; allowed: {', '.join(SCENARIO_KINDS)}"
+                            + nearest(str(doc["kind"]), SCENARIO_KINDS))
 
     params = _parameters(doc, overrides, where)
     start_t, rec, algorithm, coupling, order = _simulation(doc, params, where)

@@ -65,7 +65,10 @@ class ScenarioError(ValueError):
 
 
 # -- the tables and their keys ------------------------------------------------------------
-TOP_KEYS = ("name", "description", "parameters", "simulation", "units", "connections", "signals", "metrics")
+TOP_KEYS = ("name", "kind", "description", "parameters", "simulation", "units", "connections", "signals",
+            "metrics")
+#: what a scenario is (its ``kind``): what the console summary of a run shows
+SCENARIO_KINDS = ("depth_change", "turn", "out_of_trim", "open_loop", "turning_circle", "zigzag")
 SIMULATION_KEYS = ("algorithm", "coupling", "record_interval_s", "order", "start_time_s")
 UNIT_KEYS = ("fmu", "parameters", "start")
 METRIC_SIGNAL_KEYS = ("depth", "ordered_depth", "pitch", "ordered_pitch", "bow_plane", "stern_plane",

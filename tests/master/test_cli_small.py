@@ -47,3 +47,34 @@ def test_critical_speed_prints_both_planes_and_both_figures(capsys):
     below, above = stern["depth_rate_fps_at"].values()
     assert below < 0.0 < above
     assert found["bow"]["speed_kn"] > 10.0 and found["bow"]["simulated_speed_kn"] > 10.0
+
+
+def test_a_failed_run_says_so_once_with_unit_variable_value_and_time(tmp_path, built_fmus):
+    """Issue 13 item 5: one clear message, the variable's value in its own unit, no
+    plotting warning, and a summary that says the run failed (no metrics of the
+    partial results)."""
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-W", "error::UserWarning", "-m", "master", "run", "depth_change_thesis",
+                           "--set", "compensator.K1=1e6", "--out", str(tmp_path / "k1")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 3
+    assert "Warning" not in proc.stderr, proc.stderr
+    assert proc.stderr.count("Euler-angle singularity") == 1, proc.stderr
+    assert "unit 'plant'" in proc.stderr and "pitch_rad is" in proc.stderr and " rad (" in proc.stderr
+    assert "t = 0.01 s" in proc.stderr
+    assert "failed" in proc.stdout and "max_pitch_deg" not in proc.stdout, proc.stdout
+
+
+def test_the_summary_shows_what_matters_for_the_kind(tmp_path, capsys, built_fmus):
+    assert main(["run", "turn", "--set", "stop_time_s=30", "--out", str(tmp_path / "t"), "--no-plots", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "max_depth_deviation_ft" in out and "final_yaw_deg" in out and "depth_reached_s" not in out
+
+
+def test_an_unknown_scenario_kind_is_named(tmp_path, capsys):
+    text = (ROOT / "scenarios" / "turn.toml").read_text().replace('kind = "turn"', 'kind = "trun"')
+    (tmp_path / "s.toml").write_text(text)
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "kind = 'trun'" in err and "did you mean 'turn'" in err
