@@ -35,7 +35,34 @@ from master.outputs.provenance import provenance
 CLOSED_LOOP_KEYS = ("depth_reached_s", "overshoot_ft", "max_pitch_deg", "max_bow_plane_deg",
                     "max_stern_plane_deg", "peak_bow_plane_deg", "peak_stern_plane_deg",
                     "max_speed_loss_kn", "max_depth_deviation_ft", "final_yaw_deg",
-                    "final_pitch_error_deg", "final_depth_error_ft")
+                    "final_pitch_error_deg", "final_depth_error_ft",
+                    "peak_bow_plane_signed_deg", "peak_stern_plane_signed_deg", "settling_time_s",
+                    "rise_time_s", "iae_depth_ft_s", "stern_plane_travel_deg", "bow_plane_travel_deg")
+
+#: what each closed-loop metric is: its window ("run": the whole run; "order": from the
+#: order on; "settled": from PLANE_SETTLE_S after the order) and whether it is a
+#: magnitude; written into metrics.json as "definitions" and tabled in the README
+DEFINITIONS = {
+    "depth_reached_s": ("order", False, "time from the order to the first time the ordered depth is reached, s"),
+    "overshoot_ft": ("order", True, "largest excursion beyond the ordered depth once reached, ft"),
+    "max_pitch_deg": ("run", True, "largest |pitch - ordered pitch|, deg"),
+    "max_bow_plane_deg": ("settled", True, "largest |bow plane angle| from 5 s after the order, deg"),
+    "max_stern_plane_deg": ("settled", True, "largest |stern plane angle| from 5 s after the order, deg"),
+    "peak_bow_plane_deg": ("run", True, "largest |bow plane angle|, deg"),
+    "peak_stern_plane_deg": ("run", True, "largest |stern plane angle|, deg"),
+    "peak_bow_plane_signed_deg": ("run", False, "the bow plane angle of largest magnitude, with its sign, deg"),
+    "peak_stern_plane_signed_deg": ("run", False, "the stern plane angle of largest magnitude, with its sign, deg"),
+    "max_speed_loss_kn": ("run", True, "largest command speed - speed, kn (0 if never below)"),
+    "max_depth_deviation_ft": ("run", True, "largest |depth - ordered depth|, ft"),
+    "final_yaw_deg": ("run", False, "yaw at the end less yaw at the start (unwrapped), deg"),
+    "final_pitch_error_deg": ("run", False, "pitch - ordered pitch at the end, deg"),
+    "final_depth_error_ft": ("run", False, "depth - ordered depth at the end, ft"),
+    "settling_time_s": ("order", False, "time from the order to the last entry into +-1 % of the ordered change, s"),
+    "rise_time_s": ("order", False, "time from 10 % to 90 % of the ordered change, s"),
+    "iae_depth_ft_s": ("run", True, "integral of |depth - ordered depth| over the run, ft s"),
+    "stern_plane_travel_deg": ("run", True, "total variation of the stern plane angle, deg"),
+    "bow_plane_travel_deg": ("run", True, "total variation of the bow plane angle, deg"),
+}
 OPEN_LOOP_KEYS = ("max_pitch_difference_deg", "max_z_dot_difference_fps", "max_depth_difference_ft",
                   "max_speed_difference_kn")
 #: seconds after the order from which the "max" plane angles are taken
@@ -71,6 +98,27 @@ def first_crossing(t: np.ndarray, e: np.ndarray) -> float | None:
     return float(t[i - 1] + (t[i] - t[i - 1]) * (-e0) / (e1 - e0))
 
 
+def _signed_peak(x: np.ndarray) -> float | None:
+    """The value of largest magnitude, with its sign (-313 where the plot says -313)."""
+    return float(x[int(np.argmax(np.abs(x)))]) if x.size else None
+
+
+def _response_times(t: np.ndarray, progress: np.ndarray, change: float, order_time_s: float) -> dict:
+    """Settling time (last entry into +-1 % of the change) and rise time (10 % to 90 %)
+    of a response ``progress`` (0 at the order, ``change`` at the ordered value)."""
+    out = {"settling_time_s": None, "rise_time_s": None}
+    outside = np.nonzero(np.abs(progress - change) > 0.01 * change)[0]
+    if outside.size == 0:
+        out["settling_time_s"] = 0.0
+    elif outside[-1] + 1 < t.size:
+        out["settling_time_s"] = float(t[outside[-1] + 1] - order_time_s)
+    t10 = first_crossing(t, progress - 0.1 * change)
+    t90 = first_crossing(t, progress - 0.9 * change)
+    if t10 is not None and t90 is not None:
+        out["rise_time_s"] = t90 - t10
+    return out
+
+
 def closed_loop_metrics(t, depth, ordered_depth, pitch, ordered_pitch, bow_plane, stern_plane,
                         speed_kn=None, yaw_deg=None, command_speed_kn=None,
                         order_time_s: float = 0.0) -> dict[str, float | None]:
@@ -95,19 +143,26 @@ def closed_loop_metrics(t, depth, ordered_depth, pitch, ordered_pitch, bow_plane
             out["depth_reached_s"] = reached - order_time_s
             beyond = ea[ta >= reached]
             out["overshoot_ft"] = max(0.0, float(np.max(beyond))) if beyond.size else 0.0
+        out.update(_response_times(ta, sign * (depth[after] - start_depth), abs(change), order_time_s))
     out["max_pitch_deg"] = _absmax(pitch - ordered_pitch)
     settled = t >= order_time_s + PLANE_SETTLE_S - 1e-9
     if bow_plane is not None:
         bow = np.asarray(bow_plane, float)
         out["max_bow_plane_deg"] = _absmax(bow[settled])
         out["peak_bow_plane_deg"] = _absmax(bow)
+        out["peak_bow_plane_signed_deg"] = _signed_peak(bow)
+        out["bow_plane_travel_deg"] = float(np.sum(np.abs(np.diff(bow)))) if bow.size else None
     if stern_plane is not None:
         stern = np.asarray(stern_plane, float)
         out["max_stern_plane_deg"] = _absmax(stern[settled])
         out["peak_stern_plane_deg"] = _absmax(stern)
+        out["peak_stern_plane_signed_deg"] = _signed_peak(stern)
+        out["stern_plane_travel_deg"] = float(np.sum(np.abs(np.diff(stern)))) if stern.size else None
     if speed_kn is not None and command_speed_kn is not None:
         out["max_speed_loss_kn"] = max(0.0, float(np.max(command_speed_kn - np.asarray(speed_kn, float))))
     out["max_depth_deviation_ft"] = _absmax(depth - ordered_depth)
+    err = np.abs(depth - ordered_depth)
+    out["iae_depth_ft_s"] = float(np.sum(0.5 * (err[1:] + err[:-1]) * np.diff(t))) if t.size > 1 else 0.0
     if yaw_deg is not None:
         yaw = np.degrees(np.unwrap(np.radians(np.asarray(yaw_deg, float))))
         out["final_yaw_deg"] = float(yaw[-1] - yaw[0])
@@ -229,6 +284,8 @@ def metrics_document(res, scenario, *, status: str | None = None, message: str |
     metrics.update(status=res.status if status is None else status,
                    message=res.message if message is None else message,
                    wall_time_s=res.wall_time_s)
+    metrics["definitions"] = {k: {"window": w, "magnitude": m, "meaning": text}
+                              for k, (w, m, text) in DEFINITIONS.items() if k in metrics}
     metrics["run"] = res.info
     metrics["provenance"] = provenance(scenario)
     return metrics

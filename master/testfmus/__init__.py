@@ -12,7 +12,11 @@
 
 :func:`build_test_fmus` builds the pythonfmu ones into a folder (a few seconds;
 cached by the caller), :func:`build_native_passthrough` the C one (needs a C
-compiler and fmpy's FMI headers).  They depend on pythonfmu only, not on subpilot.
+compiler and fmpy's FMI headers).  They depend on pythonfmu only, not on subpilot;
+in a checkout of the project their binary is the project's export library
+(``fmus/export/pyfmi2.c``), as the project's own FMUs': pythonfmu 0.7.0's binary
+corrupts the heap when the process exits (see that file), and the tests load these
+FMUs in the pytest process itself.
 """
 from __future__ import annotations
 
@@ -31,17 +35,36 @@ SCRIPTS = {
 }
 
 
+#: the project's export library builder, where the project's sources are (a checkout)
+EXPORT_BUILDER = HERE.parents[1] / "fmus" / "export" / "build_export.py"
+
+
+def _export_builder():
+    if not EXPORT_BUILDER.exists():
+        return None
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("subpilot_build_export_testfmus", EXPORT_BUILDER)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def build_test_fmus(dest: str | Path) -> dict[str, Path]:
     """Build every test FMU into ``dest``; returns model name -> path."""
     from pythonfmu.builder import FmuBuilder
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
+    export = _export_builder()
     out = {}
     for name, script in SCRIPTS.items():
         target = dest / f"{name}.fmu"
         if not target.exists():
-            FmuBuilder.build_FMU(script, dest=target, canGetAndSetFMUstate=True,
+            partial = dest / f".{name}.partial.fmu"
+            FmuBuilder.build_FMU(script, dest=partial, canGetAndSetFMUstate=True,
                                  canHandleVariableCommunicationStepSize=True)
+            if export is not None:
+                export.install_into(partial, name, export.build_library(HERE.parents[1] / "build" / "export"))
+            partial.replace(target)
         out[name] = target
     return out
 

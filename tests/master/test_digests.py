@@ -44,7 +44,7 @@ DIGEST_FILE = ROOT / "tests" / "data" / "result_digests.json"
 RECORD_ENV = "SUBPILOT_RECORD_DIGESTS"
 RECORD_COMMAND = f"{RECORD_ENV}=1 python -m pytest tests/test_digests.py"
 #: keys of metrics.json that are not metric values (run description, machine or time dependent)
-NON_METRIC_KEYS = frozenset({"status", "message", "wall_time_s", "run", "provenance", "reference"})
+NON_METRIC_KEYS = frozenset({"status", "message", "wall_time_s", "run", "provenance", "reference", "definitions"})
 WORKERS = 2
 RUN_TIMEOUT_S = 600.0
 

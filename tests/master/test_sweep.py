@@ -118,7 +118,7 @@ def test_sweep_gives_exactly_the_metrics_of_separate_runs(built_fmus, tmp_path):
         metrics = json.loads((tmp_path / f"run{s}" / "metrics.json").read_text())
         row = rows[float(s)]
         assert row["status"] == metrics["status"] == "ok" and row["message"] == metrics["message"] == ""
-        compared = [k for k, v in metrics.items() if k not in ("status", "message", "wall_time_s", "run",
+        compared = [k for k, v in metrics.items() if k not in ("status", "message", "wall_time_s", "run", "definitions",
                                                                 "provenance", "reference")]
         assert "overshoot_ft" in compared and metrics["depth_reached_s"] is not None
         for k in compared:
