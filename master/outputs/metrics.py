@@ -189,6 +189,26 @@ def open_loop_metrics(nonlinear: Mapping[str, np.ndarray], linear: Mapping[str, 
     return {k: _f(v) for k, v in out.items()}
 
 
+#: the plant input a role's signal feeds: a unit swapped for others (three native
+#: actuators for PlaneActuators) is found by what its output drives
+ROLE_INPUTS = {"bow_plane": "plant.bow_plane_deg", "stern_plane": "plant.stern_plane_deg"}
+
+
+def signal_of_role(results, spec: Mapping[str, Any], role: str) -> str | None:
+    """The recorded signal of ``role`` (depth, bow_plane, ...): the one ``[metrics]``
+    names, else the default, else (for the planes) whatever recorded output feeds the
+    plant's input of that role; None if none is recorded."""
+    name = spec.get(role, CLOSED_LOOP_DEFAULTS[role])
+    if name in results:
+        return name
+    if role in spec or role not in ROLE_INPUTS or results.scenario is None:
+        return None
+    for source, target in results.scenario.connections:
+        if target == ROLE_INPUTS[role] and source in results:
+            return source
+    return None
+
+
 def scenario_metrics(results, spec: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Metrics of a :class:`master.execution.Results` per the scenario's
     ``[metrics]`` table; every key of both kinds is present (null if n/a)."""
@@ -197,8 +217,7 @@ def scenario_metrics(results, spec: Mapping[str, Any] | None = None) -> dict[str
     out: dict[str, Any] = dict.fromkeys(CLOSED_LOOP_KEYS + OPEN_LOOP_KEYS)
     if results.time.size == 0:
         return out
-    get = lambda key: results[spec.get(key, CLOSED_LOOP_DEFAULTS[key])] \
-        if spec.get(key, CLOSED_LOOP_DEFAULTS[key]) in results else None
+    get = lambda key: (results[name] if (name := signal_of_role(results, spec, key)) is not None else None)
     if kind == "closed_loop":
         depth, order = get("depth"), get("ordered_depth")
         pitch, opitch = get("pitch"), get("ordered_pitch")

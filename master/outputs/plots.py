@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from master.outputs.manoeuvres import plot_manoeuvre
-from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S, manoeuvre_metrics
+from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S, manoeuvre_metrics, signal_of_role
 
 
 #: dots per inch of the PNGs (small files, quick to write, readable on screen)
@@ -144,8 +144,9 @@ def panels(results) -> list[Panel]:
         depth.append(Series(d["ordered_depth"], "ORDERED", ":", "0.4"))
     out.append(Panel("depth", "DEPTH (FT)", [s for s in depth if have(s.name)], invert_y=True))
     out.append(Panel("pitch", "PITCH (DEG)", [s for s in [Series(d["pitch"], "PITCH")] if have(s.name)]))
-    planes = [Series(d["bow_plane"], "FAIRWATER (BOW)", "-", "k"),
-              Series(d["stern_plane"], "STERN", "--", "tab:blue")]
+    spec = results.scenario.metrics if results.scenario is not None else {}
+    planes = [Series(signal_of_role(results, spec, "bow_plane") or d["bow_plane"], "FAIRWATER (BOW)", "-", "k"),
+              Series(signal_of_role(results, spec, "stern_plane") or d["stern_plane"], "STERN", "--", "tab:blue")]
     rudder = next((n for n in RUDDER_SIGNALS if have(n)), None)
     if rudder is not None and np.any(results[rudder] != 0.0):
         planes.append(Series(rudder, "RUDDER", "-.", "tab:green"))

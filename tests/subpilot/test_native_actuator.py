@@ -274,5 +274,9 @@ def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, b
                "actuators.rudder_command_deg": "rudder_actuator.command_deg"}
     for name in python.names:
         assert np.array_equal(python[name], native[renamed.get(name, name)]), name
+    # metrics find the planes by their role, whatever unit provides them (issue 13 item 4)
+    from master.outputs.metrics import scenario_metrics
+    mp, mn = scenario_metrics(python), scenario_metrics(native)
+    assert mn == mp and mn["max_bow_plane_deg"] is not None and mn["max_stern_plane_deg"] is not None
     if not variant:   # the clamp acted: the bow plane sat on the speed schedule
         assert np.max(np.abs(python["actuators.bow_plane_deg"])) < 30.0
