@@ -146,18 +146,13 @@ def closed_loop_metrics(t, depth, ordered_depth, pitch, ordered_pitch, bow_plane
         out.update(_response_times(ta, sign * (depth[after] - start_depth), abs(change), order_time_s))
     out["max_pitch_deg"] = _absmax(pitch - ordered_pitch)
     settled = t >= order_time_s + PLANE_SETTLE_S - 1e-9
-    if bow_plane is not None:
-        bow = np.asarray(bow_plane, float)
-        out["max_bow_plane_deg"] = _absmax(bow[settled])
-        out["peak_bow_plane_deg"] = _absmax(bow)
-        out["peak_bow_plane_signed_deg"] = _signed_peak(bow)
-        out["bow_plane_travel_deg"] = float(np.sum(np.abs(np.diff(bow)))) if bow.size else None
-    if stern_plane is not None:
-        stern = np.asarray(stern_plane, float)
-        out["max_stern_plane_deg"] = _absmax(stern[settled])
-        out["peak_stern_plane_deg"] = _absmax(stern)
-        out["peak_stern_plane_signed_deg"] = _signed_peak(stern)
-        out["stern_plane_travel_deg"] = float(np.sum(np.abs(np.diff(stern)))) if stern.size else None
+    for name, plane in (("bow", bow_plane), ("stern", stern_plane)):
+        if plane is not None:
+            angle = np.asarray(plane, float)
+            out[f"max_{name}_plane_deg"] = _absmax(angle[settled])
+            out[f"peak_{name}_plane_deg"] = _absmax(angle)
+            out[f"peak_{name}_plane_signed_deg"] = _signed_peak(angle)
+            out[f"{name}_plane_travel_deg"] = float(np.sum(np.abs(np.diff(angle)))) if angle.size else None
     if speed_kn is not None and command_speed_kn is not None:
         out["max_speed_loss_kn"] = max(0.0, float(np.max(command_speed_kn - np.asarray(speed_kn, float))))
     out["max_depth_deviation_ft"] = _absmax(depth - ordered_depth)
