@@ -630,106 +630,69 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 /* -- FMI 2.0: values ---------------------------------------------------------------------- */
+/* instance.<method>(vrs) as a list of nvr values (a new reference), or NULL with *s the
+ * status to return (the error logged).  GIL held. */
+static PyObject *get_values(Instance *in, int method, const char *fname, const fmi2ValueReference vr[],
+                            size_t nvr, fmi2Status *s) {
+    PyObject *vrs = vr_list(vr, nvr), *res;
+    res = vrs ? call(in, method, &vrs, 1) : NULL;
+    if (vrs) p_Py_DecRef(vrs);
+    if (!res) {
+        *s = python_error(in, fname);
+        return NULL;
+    }
+    if (p_PyList_Size(res) != (Py_ssize_t)nvr) {
+        if (p_PyErr_Occurred()) p_PyErr_Clear();
+        log_format(in, fmi2Error, "logStatusError", "%s: %s returned no list of %zu values", fname,
+                   METHOD_NAMES[method], nvr);
+        p_Py_DecRef(res);
+        *s = fmi2Error;
+        return NULL;
+    }
+    *s = fmi2OK;
+    return res;
+}
+
+/* The getters of Real, Integer and Boolean: the values of get_<type>(vrs), each
+ * converted by CONVERT(item). */
+#define GET_VALUES(FNAME, METHOD, CONVERT)                                                       \
+    GET_INSTANCE(c, FNAME);                                                                      \
+    {                                                                                            \
+        PyGILState_STATE gil = p_PyGILState_Ensure();                                           \
+        fmi2Status s;                                                                            \
+        size_t i;                                                                                \
+        PyObject *res = get_values(in, METHOD, FNAME, vr, nvr, &s);                              \
+        if (res) {                                                                               \
+            for (i = 0; i < nvr; i++) {                                                          \
+                PyObject *item = p_PyList_GetItem(res, (Py_ssize_t)i);                           \
+                value[i] = CONVERT;                                                              \
+            }                                                                                    \
+            s = p_PyErr_Occurred() ? python_error(in, FNAME) : fmi2OK;                           \
+            p_Py_DecRef(res);                                                                    \
+            if (s == fmi2OK) s = drain_log(in);                                                  \
+        }                                                                                        \
+        p_PyGILState_Release(gil);                                                              \
+        return s;                                                                                \
+    }
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
-    GET_INSTANCE(c, "fmi2GetReal");
-    {
-        PyGILState_STATE gil = p_PyGILState_Ensure();
-        PyObject *vrs = vr_list(vr, nvr), *res;
-        fmi2Status s = fmi2OK;
-        size_t i;
-        res = vrs ? call(in, M_GET_REAL, &vrs, 1) : NULL;
-        if (vrs) p_Py_DecRef(vrs);
-        if (!res) s = python_error(in, "fmi2GetReal");
-        else {
-            if (p_PyList_Size(res) != (Py_ssize_t)nvr) {
-                if (p_PyErr_Occurred()) p_PyErr_Clear();
-                log_format(in, fmi2Error, "logStatusError", "fmi2GetReal: get_real returned no list of %zu values", nvr);
-                s = fmi2Error;
-            } else {
-                for (i = 0; i < nvr; i++) value[i] = p_PyFloat_AsDouble(p_PyList_GetItem(res, (Py_ssize_t)i));
-                if (p_PyErr_Occurred()) s = python_error(in, "fmi2GetReal");
-            }
-            p_Py_DecRef(res);
-            if (s == fmi2OK) s = drain_log(in);
-        }
-        p_PyGILState_Release(gil);
-        return s;
-    }
+    GET_VALUES("fmi2GetReal", M_GET_REAL, p_PyFloat_AsDouble(item))
 }
-
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    GET_INSTANCE(c, "fmi2GetInteger");
-    {
-        PyGILState_STATE gil = p_PyGILState_Ensure();
-        PyObject *vrs = vr_list(vr, nvr), *res;
-        fmi2Status s = fmi2OK;
-        size_t i;
-        res = vrs ? call(in, M_GET_INTEGER, &vrs, 1) : NULL;
-        if (vrs) p_Py_DecRef(vrs);
-        if (!res) s = python_error(in, "fmi2GetInteger");
-        else {
-            if (p_PyList_Size(res) != (Py_ssize_t)nvr) {
-                if (p_PyErr_Occurred()) p_PyErr_Clear();
-                log_format(in, fmi2Error, "logStatusError", "fmi2GetInteger: get_integer returned no list of %zu values", nvr);
-                s = fmi2Error;
-            } else {
-                for (i = 0; i < nvr; i++) value[i] = (fmi2Integer)p_PyLong_AsLong(p_PyList_GetItem(res, (Py_ssize_t)i));
-                if (p_PyErr_Occurred()) s = python_error(in, "fmi2GetInteger");
-            }
-            p_Py_DecRef(res);
-            if (s == fmi2OK) s = drain_log(in);
-        }
-        p_PyGILState_Release(gil);
-        return s;
-    }
+    GET_VALUES("fmi2GetInteger", M_GET_INTEGER, (fmi2Integer)p_PyLong_AsLong(item))
 }
-
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    GET_INSTANCE(c, "fmi2GetBoolean");
-    {
-        PyGILState_STATE gil = p_PyGILState_Ensure();
-        PyObject *vrs = vr_list(vr, nvr), *res;
-        fmi2Status s = fmi2OK;
-        size_t i;
-        res = vrs ? call(in, M_GET_BOOLEAN, &vrs, 1) : NULL;
-        if (vrs) p_Py_DecRef(vrs);
-        if (!res) s = python_error(in, "fmi2GetBoolean");
-        else {
-            if (p_PyList_Size(res) != (Py_ssize_t)nvr) {
-                if (p_PyErr_Occurred()) p_PyErr_Clear();
-                log_format(in, fmi2Error, "logStatusError", "fmi2GetBoolean: get_boolean returned no list of %zu values", nvr);
-                s = fmi2Error;
-            } else {
-                for (i = 0; i < nvr; i++) {
-                    int t = p_PyObject_IsTrue(p_PyList_GetItem(res, (Py_ssize_t)i));
-                    value[i] = t > 0 ? fmi2True : fmi2False;
-                }
-                if (p_PyErr_Occurred()) s = python_error(in, "fmi2GetBoolean");
-            }
-            p_Py_DecRef(res);
-            if (s == fmi2OK) s = drain_log(in);
-        }
-        p_PyGILState_Release(gil);
-        return s;
-    }
+    GET_VALUES("fmi2GetBoolean", M_GET_BOOLEAN, p_PyObject_IsTrue(item) > 0 ? fmi2True : fmi2False)
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
     GET_INSTANCE(c, "fmi2GetString");
     {
         PyGILState_STATE gil = p_PyGILState_Ensure();
-        PyObject *vrs = vr_list(vr, nvr), *res;
-        fmi2Status s = fmi2OK;
+        fmi2Status s;
         size_t i;
-        res = vrs ? call(in, M_GET_STRING, &vrs, 1) : NULL;
-        if (vrs) p_Py_DecRef(vrs);
-        if (!res) s = python_error(in, "fmi2GetString");
-        else if (p_PyList_Size(res) != (Py_ssize_t)nvr) {
-            if (p_PyErr_Occurred()) p_PyErr_Clear();
-            log_format(in, fmi2Error, "logStatusError", "fmi2GetString: get_string returned no list of %zu values", nvr);
-            p_Py_DecRef(res);
-            s = fmi2Error;
-        } else {
+        PyObject *res = get_values(in, M_GET_STRING, "fmi2GetString", vr, nvr, &s);
+        if (res) {
             /* the strings stay valid until the next fmi2GetString: the list keeps them */
             for (i = 0; i < nvr && s == fmi2OK; i++) {
                 value[i] = p_PyUnicode_AsUTF8(p_PyList_GetItem(res, (Py_ssize_t)i));
