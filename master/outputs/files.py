@@ -1,8 +1,10 @@
 """Result files that a person (and a spreadsheet) can read.
 
-* :func:`write_csv` writes ``results.csv``: a ``time_s`` column and one column per
-  signal, named ``unit.variable [unit]``; numbers with 17 significant digits
-  (``repr``), so the file round-trips and two runs compare byte for byte;
+* :func:`write_csv` writes ``results.csv``: a ``time [s]`` column and one column per
+  signal, named ``unit.variable [unit]``; the signals with 17 significant digits
+  (``repr``), so the file round-trips and two runs compare byte for byte; the times
+  as the exact decimals of their grid points (``0.7``, not the ``0.7000000000000001``
+  that ``70 * 0.01`` is in binary floating point: :func:`time_texts`);
 * :func:`write_json` writes ``metrics.json``.
 
 Every file is written to a temporary name, synced and renamed: a file that exists
@@ -10,6 +12,7 @@ is complete.  :class:`RunFolder` does the same for a run's whole output folder.
 """
 from __future__ import annotations
 
+import decimal
 import json
 import math
 import os
@@ -132,12 +135,44 @@ class RunFolder:
             self.path = None
 
 
+def _decimals(x: Any) -> int | None:
+    """Decimal places of a number as written (``repr``): 0.01 -> 2, 400.0 -> 1."""
+    try:
+        exponent = decimal.Decimal(repr(float(x))).as_tuple().exponent
+    except (TypeError, ValueError, decimal.InvalidOperation):
+        return None
+    return max(0, -exponent) if isinstance(exponent, int) else None
+
+
+def time_decimals(results) -> int | None:
+    """The decimal places of the grid a run's times lie on: those of its start and
+    stop times, its record interval and its communication step (every recorded time
+    is the start plus a whole number of steps, or a record grid point); None if the
+    run does not say (then the times are written as they are)."""
+    scenario = getattr(results, "scenario", None)
+    grid = [getattr(scenario, a, None) for a in ("start_time_s", "stop_time_s", "record_interval_s")]
+    grid.append((getattr(results, "info", None) or {}).get("step_s"))
+    places = [d for d in (_decimals(x) for x in grid if x is not None) if d is not None]
+    return max(places) if places else None
+
+
+def time_texts(times, decimals: int | None) -> list[str]:
+    """Each time as the shortest decimal of its grid point: rounded to ``decimals``
+    places (``70 * 0.01`` -> ``0.7``, ``123 * 0.1`` -> ``12.3``).  The times the FMUs
+    were given are unchanged; only their text is exact."""
+    if decimals is None or decimals > 15:
+        return [repr(t) for t in times]
+    return [repr(round(t, decimals) + 0.0) for t in times]  # + 0.0: -0.0 is written 0.0
+
+
 def write_csv(path: str | os.PathLike, results) -> None:
-    """``results.csv`` of a :class:`master.execution.Results`."""
+    """``results.csv`` of a :class:`master.execution.Results` (and ``reference.csv``
+    of the monolithic reference's): the times by :func:`time_texts`."""
     lines = [",".join(column_names(results.names, results.units))]
     data = results.data
-    for i, t in enumerate(results.time.tolist()):
-        lines.append(",".join([repr(t)] + [repr(v) for v in data[i].tolist()]))
+    times = time_texts(results.time.tolist(), time_decimals(results))
+    for i, t in enumerate(times):
+        lines.append(",".join([t] + [repr(v) for v in data[i].tolist()]))
     atomic_write(path, "\n".join(lines) + "\n")
 
 
