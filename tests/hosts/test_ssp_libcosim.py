@@ -400,14 +400,16 @@ def test_run_accepts_an_ssp_file_and_reproduces_the_scenario(depth_change_ssp, t
     """``python -m master run FILE.ssp``: our own export runs exactly as its TOML
     scenario, in the scenario's own algorithm (Gauss-Seidel, midpoint hold), the
     signals being sampled by the master again."""
-    from master.outputs.files import read_csv
+    from master.outputs.files import read_csv, time_decimals, time_texts
     out = tmp_path / "run"
     assert cli.main(["run", str(depth_change_ssp), "--out", str(out), "--no-plots", "--quiet"]) == 0
     names, data = read_csv(out / "results.csv")
     sc = load_scenario("depth_change", [f"stop_time_s={STOP_S}"])
     ref = run(sc)
     assert ref.status == "ok" and data.shape == (ref.time.size, len(ref.names) + 1)
-    assert np.array_equal(data[:, 0], ref.time)
+    # results.csv writes each time as the exact decimal of its grid point (0.7, not 70 * 0.01)
+    assert np.array_equal(data[:, 0], [float(t) for t in time_texts(ref.time.tolist(), time_decimals(ref))])
+    assert np.allclose(data[:, 0], ref.time, rtol=0, atol=1e-9)
     assert np.array_equal(data[:, 1:], ref.data)
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["status"] == "ok" and metrics["max_bow_plane_deg"] is not None
