@@ -41,8 +41,13 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _plain(text: str) -> str:
+    """Help text from a docstring, without its RST double backticks."""
+    return text.replace("``", "")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m master", description=__doc__.splitlines()[0], epilog=EPILOG)
+    p = _Parser(prog="python -m master", description=_plain(__doc__.splitlines()[0]), epilog=EPILOG)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.add_argument("--version", action="version", version=f"subpilot {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -478,7 +483,7 @@ def cmd_bench(args) -> int:
 def add_bench_parser(subparsers, epilog: str) -> None:
     p = subparsers.add_parser(
         "bench", help="measure co-simulation, reference, libcosim and the master's overhead",
-        epilog=epilog, description=bench.__doc__.splitlines()[0])
+        epilog=epilog, description=_plain(bench.__doc__.splitlines()[0]))
     p.add_argument("--json", action="store_true", help="one JSON object instead of the table")
     p.add_argument("--quick", action="store_true",
                    help="short runs (checks the machinery; the figures mean little)")

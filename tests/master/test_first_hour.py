@@ -43,3 +43,27 @@ def test_results_and_reference_csv_write_exact_times(tmp_path, built_fmus):
         assert times == [_exact(k, "0.1") for k in range(201)], name
     res = run(load_scenario("linear_depth_change", ["stop_time_s=20"]))
     assert res.time[7] == 70 * 0.01 == 0.7000000000000001
+
+
+# -- c. help text without RST markup ---------------------------------------------------------
+def _sub_commands() -> list[str]:
+    import argparse
+    from master.cli import build_parser
+    action = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sorted(action.choices)
+
+
+def test_help_of_every_command_is_plain_text(capsys):
+    """``python -m master --help`` and ``python -m master <cmd> --help`` of every
+    sub-command: no RST double backticks."""
+    import subprocess
+    import sys
+    top = subprocess.run([sys.executable, "-m", "master", "--help"], capture_output=True, text=True, timeout=60)
+    assert top.returncode == 0 and "usage:" in top.stdout
+    assert "``" not in top.stdout, top.stdout
+    commands = _sub_commands()
+    assert {"run", "sweep", "report", "bench", "export-ssp"} <= set(commands)
+    for cmd in commands:
+        assert cli_main([cmd, "--help"]) == 0, cmd
+        text = capsys.readouterr().out
+        assert "usage:" in text and "``" not in text, f"{cmd} --help:\n{text}"
