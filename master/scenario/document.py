@@ -346,14 +346,7 @@ def build_system(scenario: Scenario) -> System:
                                                           if models else f"; build them: python build.py")
             problems.append(f"unit '{u.name}': {exc}{hint}")
             continue
-
-        def label(kind, name, value, unit=u.name):
-            key = f"{unit}.{name}"
-            if key in scenario.overrides:
-                return f"--set {key}={value!r}"
-            return f"[units.{unit}] {kind}.{name}"
-        problems += fmu_value_problems(u.name, info, u.parameters, u.start, label) \
-            or range_problems(u.name, info, u.parameters, u.start, label)
+        problems += unit_value_problems(scenario, u, info)
         problems += binary_problems(u.name, info)
     if problems:
         raise fail(problems)
@@ -361,6 +354,33 @@ def build_system(scenario: Scenario) -> System:
         return s.check()
     except SystemCheckError as exc:
         raise fail(exc.problems) from None
+
+
+def unit_value_problems(scenario: Scenario, u: UnitSpec, info) -> list[str]:
+    """The problems of one unit's parameter and start values against its model
+    description (``info``): type, choices, then the min/max it declares; each
+    names where the value came from (``--set`` or the file's table)."""
+    def label(kind, name, value, unit=u.name):
+        key = f"{unit}.{name}"
+        if key in scenario.overrides:
+            return f"--set {key}={value!r}"
+        return f"[units.{unit}] {kind}.{name}"
+    return fmu_value_problems(u.name, info, u.parameters, u.start, label) \
+        or range_problems(u.name, info, u.parameters, u.start, label)
+
+
+def value_problems(scenario: Scenario) -> list[str]:
+    """:func:`unit_value_problems` of every unit whose FMU is at hand (a unit
+    whose FMU is not is left to :func:`build_system`, or to the worker that has it)."""
+    problems: list[str] = []
+    for u in scenario.units.values():
+        try:
+            info = model_info(u.fmu) if Path(u.fmu).is_file() else None
+        except (ValueError, OSError):  # a corrupt FMU: build_system names it
+            info = None
+        if info is not None:
+            problems += unit_value_problems(scenario, u, info)
+    return problems
 
 
 def range_problems(unit: str, info, parameters: Mapping[str, Any], start: Mapping[str, Any], label) -> list[str]:

@@ -67,3 +67,38 @@ def test_help_of_every_command_is_plain_text(capsys):
         assert cli_main([cmd, "--help"]) == 0, cmd
         text = capsys.readouterr().out
         assert "usage:" in text and "``" not in text, f"{cmd} --help:\n{text}"
+
+
+# -- e. sweep values checked before anything runs ---------------------------------------------
+@pytest.mark.parametrize("vary,words", [
+    ("speed_kn=7:11", ("speed_kn=7:11", "start:stop:step", "'7:11'")),
+    ("speed_kn=7,30", ("speed_kn=30", "speed_kn = 30 is out of range", "above 0 and at most 20 kn")),
+    ("speed_kn=0:20:5", ("speed_kn=0", "above 0 and at most 20 kn")),
+    ("compensator.K2=15,-60", ("compensator.K2=-60", "outside the range its FMU declares", "[0, inf)")),
+    ("plant.command_speed_kn=9,25", ("command_speed_kn=25", "at most 20 kn")),
+    ("depth_change_ft=10,1500", ("depth_change_ft=1500", "within +-1000 ft")),
+])
+def test_sweep_rejects_bad_values_before_anything_runs(tmp_path, capsys, built_fmus, vary, words):
+    out = tmp_path / "sweep"
+    code = cli_main(["sweep", "linear_depth_change", "--vary", vary, "--out", str(out), "--workers", "1"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("error: --vary "), err
+    assert all(w in err for w in words), err
+    assert not out.exists()  # nothing ran, nothing written
+
+
+def test_sweep_rejects_a_monte_carlo_draw_outside_the_envelope(tmp_path, capsys, built_fmus):
+    code = cli_main(["sweep", "out_of_trim", "--samples", "20", "--seed", "1", "--random",
+                     "weight_error_lb=normal(0,30000)", "--out", str(tmp_path / "mc")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--random sample" in err and "within +-20000 lb" in err, err
+    assert not (tmp_path / "mc").exists()
+
+
+def test_sweep_values_inside_the_envelope_pass_the_check(built_fmus):
+    from master.scenario.loader import load_scenario
+    from master.studies.sweep import Design, check_values
+    design = Design("linear_depth_change", grid={"speed_kn": [3, 20], "compensator.K2": [0, 60]})
+    check_values(load_scenario("linear_depth_change"), design)   # raises nothing

@@ -125,23 +125,28 @@ def test_sweep_gives_exactly_the_metrics_of_separate_runs(built_fmus, tmp_path):
             assert cell(row[k]) == metrics[k], (s, k, row[k], metrics[k])
 
 
-def test_invalid_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_path):
+def test_failing_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_path):
+    """A point that passes every check before the run (a pole of 0 rad/s is within the
+    min its FMU declares, 0) but that the compensator refuses at initialization (a
+    pole must be > 0) is a failed row; the other runs complete.  (A value outside the
+    envelope or the FMU's min/max is refused before anything runs: test_first_hour.)"""
     out = tmp_path / "sweep"
-    r = cli("sweep", "linear_depth_change", "--vary", "speed_kn=9,25,11", "--set", "stop_time_s=10",
+    vary = "compensator.depth_pole_rad_s=4,0,5"
+    r = cli("sweep", "linear_depth_change", "--vary", vary, "--set", "stop_time_s=10",
             "--workers", "2", "--out", str(out), "--keep-runs", "--plot", "max_pitch_deg")
     assert r.returncode == 3, r.stderr  # the sweep completes; a failed run makes the exit code 3
     rows = read_rows(out / "sweep.csv")
-    assert [float(x["speed_kn"]) for x in rows] == [9.0, 25.0, 11.0]  # design order
+    assert [float(x["compensator.depth_pole_rad_s"]) for x in rows] == [4.0, 0.0, 5.0]  # design order
     assert [x["status"] for x in rows] == ["ok", "failed", "ok"]
-    assert "speed_kn" in rows[1]["message"] and "out of range" in rows[1]["message"]
+    assert "unit 'compensator'" in rows[1]["message"] and "depth_pole_rad_s" in rows[1]["message"]
     assert rows[1]["max_pitch_deg"] == "" and float(rows[0]["max_pitch_deg"]) > 0
     for x in (rows[0], rows[2]):  # --keep-runs: the run's own results.csv and metrics.json
         kept = json.loads((out / "runs" / x["run_id"] / "metrics.json").read_text())
         assert kept["max_pitch_deg"] == float(x["max_pitch_deg"])
         assert (out / "runs" / x["run_id"] / "results.csv").stat().st_size > 0
     assert (out / "sweep.png").stat().st_size > 0
-    assert "failed" in r.stdout and "25" in r.stdout
-    retry = cli("sweep", "linear_depth_change", "--vary", "speed_kn=9,25,11", "--set", "stop_time_s=10",
+    assert "failed" in r.stdout and "depth_pole_rad_s=0" in r.stdout
+    retry = cli("sweep", "linear_depth_change", "--vary", vary, "--set", "stop_time_s=10",
                 "--workers", "1", "--out", str(out), "--retry-failed", "--quiet")
     assert retry.returncode == 3 and "1 to do" in retry.stderr, retry.stderr  # only the failed run again
     assert [x["status"] for x in read_rows(out / "sweep.csv")] == ["ok", "failed", "ok"]

@@ -35,9 +35,16 @@ Nothing lost
     rewritten sorted (in design order, atomically) at the end, after Ctrl-C too.  A
     row is keyed by a run id, a hash of the scenario file and the run's full
     parameter set, so the same command run again does only the runs missing from
-    the journal.  A point that fails (rejected by validation, a simulation failure,
-    a worker that died) is a row with ``status = failed`` and its message; the
-    sweep goes on.  ``--retry-failed`` runs the failed rows again.
+    the journal.  A point that fails (a simulation failure, a unit that refuses its
+    parameters, a worker that died) is a row with ``status = failed`` and its
+    message; the sweep goes on.  ``--retry-failed`` runs the failed rows again.
+
+Checked before anything runs
+    Every value of the design (:func:`.design.check_values`), as ``run --set``
+    checks one: against the scenario's envelope (``speed_kn`` above 0 and at most
+    20 kn, ...) and the min/max the FMUs declare for every variable it ends up in;
+    a value outside is a usage error (exit code 2), one line naming the value and
+    what is allowed, and no worker starts.  So is a range without a step.
 
 Files in ``DIR``: ``sweep.csv`` (``run_id``, ``sample`` for Monte Carlo, the design
 keys, every metric of ``metrics.json``, ``status``, ``message``, ``wall_time_s``);
@@ -68,8 +75,8 @@ from master.outputs.files import write_json
 from master.scenario.loader import find_scenario, load_scenario
 from master.studies.sweep.cluster import (close_client, default_workers, open_client, run_point, ship_fmus,
                                           submit_and_record)
-from master.studies.sweep.design import (MAX_RUNS, Design, Distribution, Point, SweepError, check_keys, parse_random,
-                                         parse_range, parse_vary, scenario_digest)
+from master.studies.sweep.design import (MAX_RUNS, Design, Distribution, Point, SweepError, check_keys, check_values,
+                                         parse_random, parse_range, parse_vary, scenario_digest)
 from master.studies.sweep.plot import metric_names, parse_plot, plot_sweep, summary_lines
 from master.studies.sweep.progress import Progress
 from master.studies.sweep.store import (JOURNAL, MANIFEST, PLOT, TABLE, Journal, OutputFolder, SweepTable, csv_cell,
@@ -77,7 +84,7 @@ from master.studies.sweep.store import (JOURNAL, MANIFEST, PLOT, TABLE, Journal,
 
 __all__ = ["Design", "Distribution", "Point", "SweepError", "SweepOutcome", "run_sweep", "run_point", "parse_range",
            "parse_vary", "parse_random", "parse_plot", "plot_sweep", "summary_lines", "metric_names", "scenario_digest",
-           "check_keys", "open_client", "close_client", "ship_fmus", "default_workers", "row_of", "csv_cell",
+           "check_keys", "check_values", "open_client", "close_client", "ship_fmus", "default_workers", "row_of", "csv_cell",
            "Journal", "SweepTable", "OutputFolder", "Progress", "MAX_RUNS", "JOURNAL", "TABLE", "MANIFEST", "PLOT"]
 
 
@@ -102,6 +109,7 @@ def run_sweep(design: Design, out: str | os.PathLike, *, workers: int | None = N
     log = log or (lambda text: print(text, file=sys.stderr, flush=True))
     base = load_scenario(design.scenario, design.fixed)  # the scenario and --set must be valid
     check_keys(base, design.keys)
+    check_values(base, design)  # every value against the envelope and the FMUs' min/max, before any worker
     document, path = base.document, find_scenario(design.scenario).resolve()
     points = design.points(scenario_digest(document))
     folder = OutputFolder(Path(out))

@@ -10,9 +10,11 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
-from master.cosim.system import model_info
+from master.cosim.system import SystemCheckError, model_info
 from master.errors import nearest
+from master.scenario.document import from_document, value_problems
 from master.scenario.expressions import parse_value
+from master.scenario.schema import ScenarioError
 
 
 MAX_RUNS = 1_000_000
@@ -58,7 +60,9 @@ def parse_vary(text: str) -> tuple[str, list[Any]]:
     key, where = key.strip(), f"--vary {text}"
     if not sep or not key or not spec.strip():
         raise SweepError(f"{where}: expected KEY=V1,V2,... or KEY=start:stop:step")
-    if spec.count(":") == 2 and "," not in spec:
+    if ":" in spec:
+        if spec.count(":") != 2 or "," in spec:
+            raise SweepError(f"{where}: a range is start:stop:step with a step (e.g. 7:11:1), got {spec.strip()!r}")
         values = parse_range(spec, where)
     else:
         values = [parse_value(v) for v in spec.split(",")]
@@ -216,3 +220,47 @@ def check_keys(scenario, keys: Iterable[str]) -> None:
             variables = model_info(fmu).variables
             if var not in variables:
                 raise SweepError(f"{key}: {fmu.stem} has no variable {var!r}" + nearest(var, variables))
+
+
+def check_values(scenario, design: Design) -> None:
+    """Every value of the design, before anything runs, as ``run --set`` checks it:
+    against the scenario's envelope (:mod:`master.scenario.schema`: ``speed_kn`` above
+    0 and at most 20 kn, ...) and against the min/max the FMU declares for every
+    variable the value ends up in (directly, ``compensator.K2``, or through an
+    expression, ``command_speed_kn = "= speed_kn"``).  Each value of a ``--vary`` key
+    is checked with the other keys at their first values, each Monte Carlo draw whole;
+    raises :class:`SweepError`, one line naming the value and what is allowed."""
+    draws = design.draws() if design.random else []
+    base = {**design.fixed, **{k: v[0] for k, v in design.grid.items()}, **(draws[0] if draws else {})}
+    seen: set[str] = set()
+    for key, values in design.grid.items():
+        for v in values:
+            _check_point(scenario, {**base, key: v}, f"--vary {key}={v!r}", seen)
+    for s, draw in enumerate(draws):
+        text = ", ".join(f"{k}={v!r}" for k, v in draw.items())
+        _check_point(scenario, {**base, **draw}, f"--random sample {s} ({text})", seen)
+
+
+def _check_point(scenario, overrides: dict[str, Any], where: str, seen: set[str]) -> None:
+    identity = json.dumps({k: canonical_value(v) for k, v in overrides.items()}, sort_keys=True, default=str)
+    if identity in seen:
+        return
+    seen.add(identity)
+    try:
+        point = from_document(scenario.document, scenario.path, overrides)
+    except ScenarioError as exc:
+        raise SweepError(f"{where}: {_plain_problem(str(exc), scenario)}") from None
+    problems = value_problems(point)
+    if problems:
+        raise SweepError(f"{where}: {_plain_problem(problems[0], scenario)}")
+
+
+def _plain_problem(text: str, scenario) -> str:
+    """A scenario's message without the file name and ``--set K`` prefixes that the
+    ``--vary`` or ``--random`` label replaces."""
+    where = str(scenario.path) if scenario.path else "scenario"
+    if text.startswith(where + ": "):
+        text = text[len(where) + 2:]
+    if text.startswith("--set "):
+        text = text.partition(": ")[2] or text
+    return text
