@@ -130,7 +130,7 @@ def cmd_run(args) -> int:
             print(file=sys.stderr)
         if args.debug and res.error is not None:
             traceback.print_exception(res.error)
-        for text in measured.warnings:
+        for text in scenario.warnings + measured.warnings:
             print(f"warning: {text}", file=sys.stderr)
         interrupted.escalate = False  # the results are written whatever the user presses now
         write_csv(staging / "results.csv", res)

@@ -59,11 +59,11 @@ from typing import Any, Iterable, Mapping
 from master.cosim.signals import Signal, SignalError, make_signal
 from master.cosim.system import System, SystemCheckError, model_info, range_problem, range_text
 from master.errors import nearest
-from master.scenario.expressions import parse_overrides, resolve
+from master.scenario.expressions import misspelt_definition, names_in, parse_overrides, references, resolve
 from master.scenario.schema import (
     ALGORITHMS, COUPLINGS, METRIC_KEYS, SCENARIO_KINDS, SIMULATION_KEYS, TOP_KEYS, UNIT_KEYS, ScenarioError, binary_problems,
     check_choice, check_envelope, check_metrics, check_name, check_number, check_parameter, check_recording, check_sampling,
-    check_timing, check_variable_value, fmu_value_problems, unknown_keys)
+    check_timing, check_variable_value, fmu_value_problems, unknown_keys, PARAMETER_CHOICES, PARAMETER_RANGES)
 
 ROOT = Path(__file__).resolve().parent.parent.parent  #: the checkout (scenarios/, build/fmus/)
 
@@ -107,6 +107,8 @@ class Scenario:
     metrics: dict[str, Any]
     document: dict[str, Any] = field(repr=False, default_factory=dict)
     overrides: dict[str, Any] = field(default_factory=dict)
+    #: one line each, for the user: a parameter no expression uses
+    warnings: list[str] = field(default_factory=list)
 
     def override(self, items: Iterable[str] | Mapping[str, Any] | None = None, **kwargs: Any) -> "Scenario":
         """A new scenario with more overrides (``--set`` strings or keywords)."""
@@ -170,7 +172,8 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
         raise ScenarioError(f"{where}: kind = {doc['kind']!r}; allowed: {', '.join(SCENARIO_KINDS)}"
                             + nearest(str(doc["kind"]), SCENARIO_KINDS))
 
-    params = _parameters(doc, overrides, where)
+    refs = _references(doc, overrides)
+    params = _parameters(doc, overrides, where, refs)
     start_t, rec, algorithm, coupling, order = _simulation(doc, params, where)
     stop, step = params["stop_time_s"], params["step_s"]
     units = _units(doc, path, params, where)
@@ -191,10 +194,52 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
                     parameters=params, units=units, connections=connections, signals=signals,
                     signal_specs=specs, stop_time_s=float(stop), step_s=float(step),
                     start_time_s=float(start_t), algorithm=algorithm, record_interval_s=float(rec), coupling=coupling,
-                    order=order, metrics=metrics, document=copy.deepcopy(dict(doc)), overrides=overrides)
+                    order=order, metrics=metrics, document=copy.deepcopy(dict(doc)), overrides=overrides,
+                    warnings=[f"{where}: [parameters] {k} is defined but no expression uses it (a --set {k} "
+                              "changes nothing)" for k in _table(doc, "parameters", where)
+                              if k not in refs and k not in READ_BY_THE_MASTER])
 
 
-def _parameters(doc: Mapping[str, Any], overrides: Mapping[str, Any], where: str) -> dict[str, Any]:
+#: parameters the master reads itself (used without an expression)
+READ_BY_THE_MASTER = ("stop_time_s", "step_s")
+#: the tables whose "= expr" values refer to parameters
+EXPRESSION_TABLES = ("parameters", "simulation", "units", "signals", "metrics")
+
+
+def _references(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, list[str]]:
+    """name -> where an expression of the file (or of a ``--set`` value) refers to it."""
+    refs = references({k: doc[k] for k in EXPRESSION_TABLES if isinstance(doc.get(k), Mapping)})
+    for k, v in overrides.items():
+        if isinstance(v, str) and v.startswith("="):
+            for name in sorted(names_in(v[1:])):
+                refs.setdefault(name, []).append(f"--set {k}")
+    return refs
+
+
+def _misspelt(name: str, raw_params: Mapping[str, Any], refs: Mapping[str, list[str]]) -> str | None:
+    """The parameter of the file that is probably a misspelling of ``name``
+    (:func:`master.scenario.expressions.misspelt_definition`)."""
+    return misspelt_definition(name, raw_params, set(refs) | set(READ_BY_THE_MASTER),
+                               set(PARAMETER_RANGES) | set(PARAMETER_CHOICES))
+
+
+def _check_references(raw_params: Mapping[str, Any], refs: Mapping[str, list[str]], where: str) -> None:
+    """A name the expressions refer to that is not defined, when a parameter that no
+    expression uses is its likely misspelling: the hint names that parameter and
+    points to the name the expressions use (the other way round, an expression's
+    misspelt name, :func:`master.scenario.expressions.evaluate` reports)."""
+    for name, places in refs.items():
+        if name in raw_params:
+            continue
+        wrong = _misspelt(name, raw_params, refs)
+        if wrong is not None:
+            more = f" and {len(places) - 1} more refer" if len(places) > 1 else " refers"
+            raise ScenarioError(f"{where}: [parameters] {wrong!r} is defined but no expression uses it (did you "
+                                f"mean {name!r}?); {places[0]}{more} to {name!r}, which is not defined")
+
+
+def _parameters(doc: Mapping[str, Any], overrides: Mapping[str, Any], where: str,
+                refs: Mapping[str, list[str]]) -> dict[str, Any]:
     """[parameters], in file order, each may use the ones above; overrides replace."""
     raw_params = dict(doc.get("parameters", {}))
     raw_params.setdefault("stop_time_s", 400.0)
@@ -202,9 +247,14 @@ def _parameters(doc: Mapping[str, Any], overrides: Mapping[str, Any], where: str
     for k, v in overrides.items():
         if not isinstance(k, str) or not k:
             raise ScenarioError(f"--set {k!r}: expected NAME=VALUE or instance.variable=VALUE")
+    _check_references(raw_params, refs, where)
     param_over = {k: v for k, v in overrides.items() if "." not in k}
     for k, v in param_over.items():
         if k not in raw_params:
+            wrong = _misspelt(k, raw_params, refs)
+            if wrong is not None:
+                raise ScenarioError(f"{where}: --set {k}: no such parameter; [parameters] {wrong!r} is defined but "
+                                    f"no expression uses it (did you mean {k!r}?)")
             raise ScenarioError(f"{where}: --set {k}: no such parameter" + nearest(k, raw_params)
                                 + f"; parameters: {', '.join(raw_params)}")
         default = raw_params[k]

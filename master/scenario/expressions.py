@@ -105,6 +105,61 @@ def resolve(value: Any, names: Mapping[str, Any], where: str) -> Any:
     return value
 
 
+def names_in(expr: str) -> set[str]:
+    """The parameter names an expression refers to (not its functions, not
+    true/false); none if it does not parse (:func:`evaluate` says why)."""
+    try:
+        tree = ast.parse(expr.strip(), mode="eval")
+    except (SyntaxError, RecursionError, MemoryError, ValueError):
+        return set()
+    called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
+    return {n.id for n in ast.walk(tree) if isinstance(n, ast.Name) and id(n) not in called
+            and n.id not in ("true", "True", "false", "False")}
+
+
+def references(tables: Mapping[str, Any]) -> dict[str, list[str]]:
+    """name -> where each ``"= expr"`` of ``tables`` refers to it, in file order:
+    ``[units.plant.parameters] command_speed_kn``."""
+    found: dict[str, list[str]] = {}
+
+    def key(k) -> str:
+        k = str(k)
+        return k if k.replace("_", "").replace("-", "").isalnum() else f'"{k}"'
+
+    def walk(value, path):
+        if isinstance(value, str) and value.startswith("="):
+            label = f"[{'.'.join(path[:-1])}] {path[-1]}" if len(path) > 1 else f"[{path[0]}]"
+            for name in sorted(names_in(value[1:])):
+                found.setdefault(name, []).append(label)
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                walk(v, path[:-1] + [f"{path[-1]}[{i}]"])
+        elif isinstance(value, Mapping):
+            for k, v in value.items():
+                walk(v, path + [key(k)])
+
+    for name, table in tables.items():
+        walk(table, [name])
+    return found
+
+
+def misspelt_definition(name: str, defined: Iterable[str], used: Iterable[str],
+                        known: Iterable[str] = ()) -> str | None:
+    """For ``name``, referred to (or given to ``--set``) but not defined: the
+    defined name that is probably its misspelling, so that the hint points from
+    that one to ``name``: the closest defined name (as :func:`nearest` finds it)
+    when no expression uses it, unless it is a ``known`` name (of the envelope)
+    and ``name`` is not.  None: ``name`` itself is the wrong one."""
+    import difflib
+    match = difflib.get_close_matches(str(name), [str(d) for d in defined], n=1, cutoff=0.5)
+    if not match or match[0] in set(used):
+        return None
+    known = set(known)
+    if match[0] in known and name not in known:
+        return None
+    return match[0]
+
+
 def parse_value(text: str) -> Any:
     """A ``--set`` value: a TOML value (1.5, true, "x", [1, 2]) or a bare word."""
     text = text.strip()

@@ -102,3 +102,48 @@ def test_sweep_values_inside_the_envelope_pass_the_check(built_fmus):
     from master.studies.sweep import Design, check_values
     design = Design("linear_depth_change", grid={"speed_kn": [3, 20], "compensator.K2": [0, 60]})
     check_values(load_scenario("linear_depth_change"), design)   # raises nothing
+
+
+# -- d. typo hints point from the wrong name to the valid one ---------------------------------
+def _scenario_copy(tmp_path, old: str, new: str, count: int = 1):
+    from master.scenario.loader import SCENARIO_DIR
+    text = (SCENARIO_DIR / "depth_change.toml").read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / "depth_change.toml"
+    path.write_text(text.replace(old, new, count), encoding="utf-8")
+    return path
+
+
+def _usage_error(capsys, *args) -> str:
+    assert cli_main(["run", *args, "--no-plots", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    return err
+
+
+def test_renamed_parameter_is_named_and_the_used_name_suggested(tmp_path, capsys):
+    """speed_kn renamed sped_kn in [parameters]: the expressions still use speed_kn,
+    so sped_kn is the wrong one and speed_kn the suggestion (it used to be the
+    other way round: unknown name 'speed_kn' (did you mean 'sped_kn'?))."""
+    path = _scenario_copy(tmp_path, "\nspeed_kn = 11.0", "\nsped_kn = 11.0")
+    for extra in ([], ["--set", "speed_kn=9"]):
+        err = _usage_error(capsys, str(path), "--out", str(tmp_path / "o"), *extra)
+        assert "[parameters] 'sped_kn'" in err and "did you mean 'speed_kn'?" in err, err
+        assert "did you mean 'sped_kn'" not in err and "command_speed_kn" in err, err
+
+
+def test_misspelt_reference_and_set_get_the_defined_name(tmp_path, capsys):
+    path = _scenario_copy(tmp_path, 'command_speed_kn = "= speed_kn"', 'command_speed_kn = "= sped_kn"')
+    err = _usage_error(capsys, str(path), "--out", str(tmp_path / "o"))
+    assert "unknown name 'sped_kn'" in err and "did you mean 'speed_kn'?" in err, err
+    err = _usage_error(capsys, "depth_change", "--set", "sped_kn=9", "--out", str(tmp_path / "o"))
+    assert "--set sped_kn: no such parameter" in err and "did you mean 'speed_kn'?" in err, err
+
+
+def test_unused_parameter_is_a_warning_only(tmp_path):
+    from master.scenario.loader import SCENARIO_DIR, load_scenario
+    path = _scenario_copy(tmp_path, "\nspeed_kn = 11.0", "\nspeed_kn = 11.0\nextra_gain = 2.0")
+    sc = load_scenario(str(path))
+    assert sc.warnings == [f"{path}: [parameters] extra_gain is defined but no expression uses it "
+                           "(a --set extra_gain changes nothing)"]
+    assert all(not load_scenario(p.stem).warnings for p in SCENARIO_DIR.glob("*.toml"))
