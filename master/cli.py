@@ -30,6 +30,7 @@ from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
 from master.studies import bench, report, sweep
 from master.studies.runner import run_and_measure
+from master.studies.sweep.progress import duration_text
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
 
@@ -104,8 +105,23 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _progress(t, t_end):
-    print(f"\r  t = {t:8.1f} / {t_end:g} s", end="", file=sys.stderr, flush=True)
+class _Progress:
+    """The progress line of ``run`` on a terminal: simulated time, per cent done and
+    the wall time left, estimated from the wall time so far (redrawn in place)."""
+
+    def __init__(self, start_time_s: float):
+        import time
+        self.clock = time.perf_counter
+        self.start_time_s, self.wall0 = start_time_s, self.clock()
+
+    def __call__(self, t: float, t_end: float) -> None:
+        span = t_end - self.start_time_s
+        done = min(1.0, max(0.0, (t - self.start_time_s) / span)) if span > 0 else 1.0
+        text = f"\r  t = {t:8.1f} / {t_end:g} s  {100 * done:3.0f} %"
+        if done > 0:
+            left = (self.clock() - self.wall0) * (1 - done) / done
+            text += f"  about {duration_text(left)} left"
+        print(text.ljust(60), end="", file=sys.stderr, flush=True)
 
 
 def cmd_run(args) -> int:
@@ -123,7 +139,7 @@ def cmd_run(args) -> int:
     with deferred_sigint() as interrupted, folder as staging:
         measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
                                    coupling=args.coupling, exchange=args.exchange,
-                                   progress=_progress if show else None, system=system,
+                                   progress=_Progress(scenario.start_time_s) if show else None, system=system,
                                    reference=args.reference, debug=args.debug)
         res, metrics, status, message = measured.results, measured.metrics, measured.status, measured.message
         if show:

@@ -147,3 +147,81 @@ def test_unused_parameter_is_a_warning_only(tmp_path):
     assert sc.warnings == [f"{path}: [parameters] extra_gain is defined but no expression uses it "
                            "(a --set extra_gain changes nothing)"]
     assert all(not load_scenario(p.stem).warnings for p in SCENARIO_DIR.glob("*.toml"))
+
+
+# -- b. progress with per cent and time left, on a terminal only ------------------------------
+def _on_a_terminal(args: list[str], timeout: float = 120) -> tuple[int, str]:
+    """Run ``python -m master ARGS`` with stderr on a pseudo-terminal; its stderr."""
+    import os
+    import pty
+    import select
+    import subprocess
+    import sys
+    import time
+    master_fd, slave_fd = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-m", "master", *args], stdout=subprocess.DEVNULL, stderr=slave_fd)
+    os.close(slave_fd)
+    seen, deadline = b"", time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([master_fd], [], [], 0.2)
+            if ready:
+                try:
+                    chunk = os.read(master_fd, 4096)
+                except OSError:  # the child closed its end
+                    chunk = b""
+                seen += chunk
+                if not chunk and p.poll() is not None:
+                    break
+            elif p.poll() is not None:
+                break
+    finally:
+        os.close(master_fd)
+    return p.wait(timeout=30), seen.decode(errors="replace")
+
+
+def test_run_progress_shows_per_cent_and_time_left_on_a_terminal_only(tmp_path, built_fmus):
+    import re
+    import subprocess
+    import sys
+    args = ["run", "linear_depth_change", "--set", "stop_time_s=200", "--no-plots", "--force"]
+    code, err = _on_a_terminal(args + ["--out", str(tmp_path / "tty")])
+    assert code == 0, err
+    lines = re.findall(r"t = +([\d.]+) / 200 s +(\d+) %  about (\d+):(\d\d):(\d\d) left", err)
+    assert len(lines) >= 50, err
+    t, pct = float(lines[-1][0]), int(lines[-1][1])
+    assert t == pytest.approx(200.0, abs=2.1) and pct == pytest.approx(100 * t / 200, abs=1)
+    assert int(lines[-1][2]) == 0 and int(lines[-1][3]) == 0   # a 200 s linear run takes seconds
+    plain = subprocess.run([sys.executable, "-m", "master", *args, "--out", str(tmp_path / "pipe")],
+                           capture_output=True, text=True, timeout=120)
+    assert plain.returncode == 0 and plain.stderr == "", plain.stderr
+
+
+class _Stream:
+    def __init__(self, tty: bool):
+        self.tty, self.text = tty, ""
+
+    def isatty(self) -> bool:
+        return self.tty
+
+    def write(self, text: str) -> None:
+        self.text += text
+
+    def flush(self) -> None:
+        pass
+
+
+def test_sweep_progress_shows_per_cent_and_time_left_on_a_terminal_only():
+    from master.studies.sweep import Progress
+    for tty in (True, False):
+        stream = _Stream(tty)
+        bar = Progress(8, 2, 0, stream=stream)
+        bar.t0 -= 4.0                   # 2 runs in 4 s: 0.5 runs/s, 4 to go: 8 s
+        bar.update(failed=False)
+        bar.update(failed=True)
+        bar.show(final=True)
+        if tty:
+            last = stream.text.split("\r")[-1]
+            assert last.startswith("sweep: 4/8 runs done (50 %), 1 failed, 0.50 runs/s, about 0:00:08 left"), last
+        else:
+            assert stream.text == ""
