@@ -225,3 +225,37 @@ def test_sweep_progress_shows_per_cent_and_time_left_on_a_terminal_only():
             assert last.startswith("sweep: 4/8 runs done (50 %), 1 failed, 0.50 runs/s, about 0:00:08 left"), last
         else:
             assert stream.text == ""
+
+
+# -- f. the README's sweep example runs as a script, as written -------------------------------
+def _readme_block(marker: str) -> str:
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    blocks = text.split("```python\n")[1:]
+    found = [b.split("```", 1)[0] for b in blocks if b.startswith(marker)]
+    assert len(found) == 1, f"README.md: one ```python block starting with {marker!r}"
+    return found[0]
+
+
+def test_readme_sweep_example_runs_as_a_script(tmp_path, built_fmus):
+    """The README's sweep_speeds.py, written to a file and run as ``python
+    sweep_speeds.py``: its top-level run_sweep (no ``if __name__ == "__main__":``)
+    starts its worker processes without their importing the script again."""
+    import re
+    import subprocess
+    import sys
+    code = _readme_block("# sweep_speeds.py")
+    assert "__main__" not in code
+    (tmp_path / "sweep_speeds.py").write_text(code, encoding="utf-8")
+    proc = subprocess.run([sys.executable, "sweep_speeds.py"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600)
+    # (not asserted: no stderr; Dask's workers now and then log a heartbeat that found the scheduler
+    # closed at the cluster's shutdown, before this change too)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.splitlines()
+    assert lines[0] == "3 of 3 runs ok; table in runs/speeds/sweep.csv", proc.stdout
+    rows = [re.fullmatch(r" *(\d+) kn: depth reached at +([\d.]+) s, overshoot ([\d.]+) ft", x) for x in lines[1:]]
+    assert all(rows) and [int(r.group(1)) for r in rows] == [7, 9, 11], proc.stdout
+    reached = [float(r.group(2)) for r in rows]
+    assert reached[0] > reached[1] > reached[2] > 0   # faster boats reach the ordered depth sooner
+    assert (tmp_path / "runs" / "speeds" / "sweep.csv").read_text().count("\n") == 4

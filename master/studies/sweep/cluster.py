@@ -63,6 +63,7 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
     main = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     snapshot = snapshot_fmus("subpilot-sweep-fmus-")
+    script = _hide_main()
     try:
         import warnings
         with warnings.catch_warnings():  # its HTTP (health) port taken by another cluster: another is chosen
@@ -72,12 +73,37 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
                                    env={FMU_DIR_ENV: str(snapshot)} if snapshot else {})
     except BaseException:
         remove_snapshot(snapshot)
+        _restore_main(script)
         raise
     finally:
         if main:
             signal.signal(signal.SIGINT, previous)
-    cluster.subpilot_fmu_snapshot = snapshot
+    cluster.subpilot_fmu_snapshot, cluster.subpilot_main = snapshot, script
     return Client(cluster), cluster
+
+
+def _hide_main():
+    """While a local cluster lives, ``sys.modules["__main__"]`` is a bare module, as
+    in an interactive session, so that the worker processes it starts (with
+    multiprocessing's spawn, also when a worker is restarted) do not import the
+    caller's script again: a script calls :func:`run_sweep` at its top level,
+    without ``if __name__ == "__main__":``.  The runs need nothing of the script
+    (they run :func:`run_point`).  Returns the script's module, for :func:`_restore_main`."""
+    import sys
+    import types
+    script = sys.modules.get("__main__")
+    if script is None or not (getattr(script, "__file__", None) or getattr(script, "__spec__", None)):
+        return None  # interactive, a notebook: nothing would be imported
+    bare = types.ModuleType("__main__", "stands for the caller's script while a local sweep cluster runs")
+    bare.__builtins__ = __builtins__
+    sys.modules["__main__"] = bare
+    return script
+
+
+def _restore_main(script) -> None:
+    import sys
+    if script is not None:
+        sys.modules["__main__"] = script
 
 
 def ship_fmus(client, directory: Path | None = None) -> list[str]:
@@ -197,3 +223,4 @@ def close_client(client, cluster) -> None:
         except Exception:
             pass
         remove_snapshot(getattr(cluster, "subpilot_fmu_snapshot", None))
+        _restore_main(getattr(cluster, "subpilot_main", None))
