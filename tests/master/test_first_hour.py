@@ -259,3 +259,12 @@ def test_readme_sweep_example_runs_as_a_script(tmp_path, built_fmus):
     reached = [float(r.group(2)) for r in rows]
     assert reached[0] > reached[1] > reached[2] > 0   # faster boats reach the ordered depth sooner
     assert (tmp_path / "runs" / "speeds" / "sweep.csv").read_text().count("\n") == 4
+
+
+def test_sweep_checks_its_set_values_against_the_fmus_before_anything_runs(tmp_path, capsys, built_fmus):
+    out = tmp_path / "sweep"
+    code = cli_main(["sweep", "linear_depth_change", "--set", "compensator.K2=-60", "--vary", "speed_kn=7,9",
+                     "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("error: --set compensator.K2=-60: ") and "[0, inf)" in err, err
+    assert not out.exists()

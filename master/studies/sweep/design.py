@@ -233,6 +233,7 @@ def check_values(scenario, design: Design) -> None:
     draws = design.draws() if design.random else []
     base = {**design.fixed, **{k: v[0] for k, v in design.grid.items()}, **(draws[0] if draws else {})}
     seen: set[str] = set()
+    _check_point(scenario, dict(design.fixed), None, seen)  # --set alone (its message names it)
     for key, values in design.grid.items():
         for v in values:
             _check_point(scenario, {**base, key: v}, f"--vary {key}={v!r}", seen)
@@ -241,16 +242,19 @@ def check_values(scenario, design: Design) -> None:
         _check_point(scenario, {**base, **draw}, f"--random sample {s} ({text})", seen)
 
 
-def _check_point(scenario, overrides: dict[str, Any], where: str, seen: set[str]) -> None:
+def _check_point(scenario, overrides: dict[str, Any], where: str | None, seen: set[str]) -> None:
+    """One run's values; ``where`` labels the message (None: the scenario's own)."""
     identity = json.dumps({k: canonical_value(v) for k, v in overrides.items()}, sort_keys=True, default=str)
     if identity in seen:
         return
     seen.add(identity)
     try:
         point = from_document(scenario.document, scenario.path, overrides)
+        problems = value_problems(point)
     except ScenarioError as exc:
-        raise SweepError(f"{where}: {_plain_problem(str(exc), scenario)}") from None
-    problems = value_problems(point)
+        problems = [str(exc)]
+    if problems and where is None:
+        raise SweepError(problems[0])
     if problems:
         raise SweepError(f"{where}: {_plain_problem(problems[0], scenario)}")
 
