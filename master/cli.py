@@ -29,6 +29,7 @@ from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
 from master.studies import bench, report, sweep
+from master.studies.report.bands import spec_guides
 from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
@@ -96,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub, EPILOG)
     add_export_ssp_parser(sub, EPILOG)
     add_bench_parser(sub, EPILOG)
+    add_compare_parser(sub, EPILOG)
     return p
 
 
@@ -137,11 +139,22 @@ def cmd_run(args) -> int:
                 (staging / name).write_text(text, encoding="utf-8")
         if not args.no_plots and res.time.size > 1 and not interrupted.requested:
             interrupted.escalate = True
-            _plots(res, staging, args.debug)
+            _plots(res, staging, args.debug, measured.reference)
             interrupted.escalate = False
         out = folder.commit()
     _summary(scenario, res, metrics, status, message, out)
+    if "reference" in metrics:
+        print("  " + reference_line(metrics["reference"]["max_abs_difference"]))
     return EXIT_OF_STATUS[status]
+
+
+def reference_line(differences: dict) -> str:
+    """One line: the largest |co-simulation - reference| of depth (ft) and pitch (deg)."""
+    parts = [f"max |{what} difference| {differences[name]:.2g} {unit}"
+             for what, name, unit in (("depth", "plant.depth_ft", "ft"), ("pitch", "plant.pitch_deg", "deg"))
+             if name in differences]
+    return "reference: " + (", ".join(parts) or "no common depth or pitch signal") + \
+        " (co-simulation - monolithic reference; reference.csv)"
 
 
 #: what the console summary shows, by the scenario's kind (the rest is in metrics.json)
@@ -174,13 +187,14 @@ def _summary(scenario, res, metrics, status, message, out) -> None:
     print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
 
 
-def _plots(res, staging: Path, debug: bool) -> None:
-    """PNG plots, drawn in a sub-folder and moved up only when all are done (an
-    interrupted plot leaves no half-written PNG)."""
+def _plots(res, staging: Path, debug: bool, reference=None) -> None:
+    """PNG plots (with the specification bands, and the reference if it ran), drawn
+    in a sub-folder and moved up only when all are done (an interrupted plot leaves
+    no half-written PNG)."""
     tmp = staging / ".plots"
     try:
         tmp.mkdir()
-        plot_results(res, tmp)
+        plot_results(res, tmp, reference=reference, guides=spec_guides(res))
         for f in tmp.iterdir():
             os.replace(f, staging / f.name)
     except KeyboardInterrupt:
@@ -359,6 +373,33 @@ def cmd_report(args) -> int:
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}")
     return EXIT_FAILED if failed else EXIT_OK
+
+
+# -- compare -----------------------------------------------------------------------------
+def add_compare_parser(subparsers, epilog: str) -> None:
+    """``compare``: several run folders on one figure (:mod:`master.outputs.compare`)."""
+    p = subparsers.add_parser(
+        "compare", help="overlay several runs (run folders) on one figure, a PNG", epilog=epilog,
+        description="Draw the runs of several run folders (written by python -m master run) on one figure: "
+                    "one axes per signal against time, a legend entry per run (its scenario and the "
+                    "parameters in which the runs differ).")
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders (each with results.csv)")
+    p.add_argument("--out", default="compare.png", help="the PNG to write (default compare.png)")
+    p.add_argument("--signal", action="append", default=[], metavar="NAME",
+                   help="a recorded signal to draw, e.g. plant.depth_ft (repeatable; default depth, pitch, "
+                        "bow and stern plane)")
+    p.add_argument("--title", help="the figure's title (default: the scenarios' names)")
+    p.set_defaults(handler=cmd_compare)
+
+
+def cmd_compare(args) -> int:
+    from master.outputs.compare import labels, load_run, plot_compare
+    runs = [load_run(d) for d in args.runs]
+    out = plot_compare(runs, args.out, args.signal or None, args.title)
+    for label, r in zip(labels(runs), runs):
+        print(f"  {label}: {r.path}")
+    print(f"compare: {len(runs)} runs; {out}")
+    return EXIT_OK
 
 
 # -- sweep -------------------------------------------------------------------------------

@@ -23,8 +23,11 @@ from master.outputs.manoeuvres import plot_manoeuvre
 from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S, manoeuvre_metrics, signal_of_role
 
 
-#: dots per inch of the PNGs (small files, quick to write, readable on screen)
-DPI = 90
+#: dots per inch of the PNGs of a run (``run``, ``compare``): sharp on screen and in print
+DPI = 150
+#: dots per inch of the report's overview sheets (136 of them, embedded in report.html:
+#: 10 in wide, 900 px; at 150 dpi a sheet takes about twice as long to write)
+SHEET_DPI = 90
 #: zlib level of the overview sheets: level 1 writes them in about two thirds of
 #: the time of PIL's default 6, for files about 7 % larger
 PNG_COMPRESS_LEVEL = 1
@@ -41,6 +44,21 @@ class Series:
     label: str
     style: str = "-"
     color: str = "k"
+    #: (x, y) to draw instead of the run's own signal (the monolithic reference's)
+    data: tuple | None = None
+
+
+@dataclass
+class Guide:
+    """A specification drawn on a panel (:mod:`master.studies.report.bands` makes
+    them from section III): a shaded band between ``lower`` and ``upper``, or
+    (``dashed``) the two bounds as dashed lines; values in the panel's unit."""
+    panel: str                     #: the key of the panel it goes on (depth, pitch, planes)
+    label: str                     #: its legend entry
+    time: np.ndarray               #: s
+    lower: np.ndarray
+    upper: np.ndarray
+    dashed: bool = False
 
 
 @dataclass
@@ -55,6 +73,30 @@ class Panel:
     equal: bool = False            #: equal axis scales (the track)
     ylim: tuple[float, float] | None = None
     notes: list[str] = field(default_factory=list)  #: written in the corner
+    guides: list[Guide] = field(default_factory=list)  #: specification bands
+
+
+def with_guides(ps: list[Panel], guides: Sequence[Guide] | None) -> list[Panel]:
+    """``ps`` with each guide on the panel its key names (guides of absent panels dropped)."""
+    for g in guides or ():
+        for p in ps:
+            if p.key == g.panel and p.x is None:
+                p.guides.append(g)
+    return ps
+
+
+def with_reference(ps: list[Panel], reference) -> list[Panel]:
+    """``ps`` with the monolithic reference's run of each time series it recorded
+    beside the co-simulation's (dotted, orange)."""
+    if reference is None:
+        return ps
+    for p in ps:
+        if p.x is not None:
+            continue
+        p.series += [Series(s.name, f"{s.label} (REFERENCE)", ":", "tab:orange", (reference.time, reference[s.name]))
+                     for s in list(p.series) if s.data is None and s.name in reference
+                     and not s.name.endswith(("ordered_depth_ft", "ordered_pitch_deg"))]
+    return ps
 
 
 def _pyplot():
@@ -191,12 +233,28 @@ def _style(ax) -> None:
     ax.grid(True, lw=0.4, color="0.8")
 
 
-def _draw(ax, results, panel: Panel, styled: bool = False) -> None:
+#: the colour of the specification bands and lines
+GUIDE_COLOR = "tab:green"
+
+
+def _draw_guides(ax, panel: Panel) -> None:
+    for g in panel.guides:
+        if g.dashed:
+            ax.plot(g.time, g.upper, "--", color=GUIDE_COLOR, lw=0.9, label=g.label)
+            ax.plot(g.time, g.lower, "--", color=GUIDE_COLOR, lw=0.9, label="_nolegend_")
+        else:
+            ax.fill_between(g.time, g.lower, g.upper, color=GUIDE_COLOR, alpha=0.15, lw=0, label=g.label)
+
+
+def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False) -> None:
     """Draw ``panel`` on ``ax``: a fresh axes, or one :func:`_reset` left empty
-    (``styled``: :func:`_style` already applied)."""
+    (``styled``: :func:`_style` already applied); the legend right of the axes
+    (``outside``) or where it covers the fewest lines."""
     x = results.time if panel.x is None else results[panel.x]
+    _draw_guides(ax, panel)
     for s in panel.series:
-        ax.plot(x, results[s.name], s.style, color=s.color, lw=1.2, label=s.label)
+        xs, ys = s.data if s.data is not None else (x, results[s.name])
+        ax.plot(xs, ys, s.style, color=s.color, lw=1.2, label=s.label)
     ax.set_xlabel(panel.xlabel, fontsize=8)
     ax.set_ylabel(panel.ylabel, fontsize=8)
     if not styled:
@@ -211,22 +269,28 @@ def _draw(ax, results, panel: Panel, styled: bool = False) -> None:
         ax.text(0.99, 0.03 + 0.08 * k, note, transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
     if panel.equal:
         ax.set_aspect("equal", adjustable="datalim")
-    if len(panel.series) > 1:
-        ax.legend(fontsize=7, loc="best", frameon=False)
+    if len(panel.series) + len(panel.guides) > 1:
+        if outside:
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
+        else:
+            ax.legend(fontsize=7, loc="best", frameon=True, framealpha=0.85, edgecolor="0.8")
 
 
-def plot_results(results, out_dir, title: str | None = None) -> list[Path]:
+def plot_results(results, out_dir, title: str | None = None, *, reference=None,
+                 guides: Sequence[Guide] | None = None) -> list[Path]:
     """Write one PNG per quantity of ``results`` into ``out_dir`` (``depth.png``,
     ``pitch.png``, ``planes.png``, ``speed.png``, ``track.png`` for turns; for the
-    open-loop runs both plants on each); returns the paths."""
+    open-loop runs both plants on each), at :data:`DPI`, the legend right of the
+    axes; with ``reference`` (the monolithic reference's results) its signals
+    overlaid, with ``guides`` the specification bands; returns the paths."""
     plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     title = title or title_of(results)
     paths = []
-    for panel in panels(results):
-        fig, ax = plt.subplots(figsize=(7.0, 4.2) if not panel.equal else (6.0, 6.0))
-        _draw(ax, results, panel)
+    for panel in with_reference(with_guides(panels(results), guides), reference):
+        fig, ax = plt.subplots(figsize=(8.4, 4.2) if not panel.equal else (7.4, 6.0))
+        _draw(ax, results, panel, outside=True)
         ax.set_title(title, fontsize=9)
         fig.tight_layout()
         path = out / f"{panel.key}.png"
@@ -278,7 +342,7 @@ def _sheet(rows: int, cols: int) -> _Sheet:
     if sheet is None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        fig = Figure(figsize=(SHEET_WIDTH_IN, ROW_HEIGHT_IN * rows + TITLE_HEIGHT_IN), dpi=DPI)
+        fig = Figure(figsize=(SHEET_WIDTH_IN, ROW_HEIGHT_IN * rows + TITLE_HEIGHT_IN), dpi=SHEET_DPI)
         FigureCanvasAgg(fig)
         axes = fig.subplots(rows, cols, squeeze=False)
         for ax in axes.flat:
@@ -299,7 +363,7 @@ def _layout(fig, rows: int, cols: int, title_lines: int) -> None:
 
 def _reset(ax) -> None:
     """Empty a reused axes back to a fresh one's state (its ticks and style kept)."""
-    for artist in [*ax.lines, *ax.texts]:
+    for artist in [*ax.lines, *ax.texts, *ax.collections]:
         artist.remove()
     if ax.get_legend() is not None:
         ax.get_legend().remove()
@@ -378,10 +442,10 @@ def _fits(fig, used: dict, title) -> bool:
     return extent(title).y1 <= height + tol
 
 
-def _overview(results, path, title: str | None = None):
+def _overview(results, path, title: str | None = None, guides: Sequence[Guide] | None = None):
     """:func:`plot_overview`, also returning the sheet's Figure (reused: valid
     until the next call)."""
-    ps = panels(results)
+    ps = with_guides(panels(results), guides)
     n = len(ps)
     cols = 2 if n > 1 else 1
     rows = (n + cols - 1) // cols
@@ -404,17 +468,19 @@ def _overview(results, path, title: str | None = None):
         _place_axis_labels(ax, renderer, sheet.extents)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+    fig.savefig(path, dpi=SHEET_DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     if not _fits(fig, used, sheet.title):
         fig.tight_layout()
-        fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
+        fig.savefig(path, dpi=SHEET_DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path, fig
 
 
-def plot_overview(results, path, title: str | None = None) -> Path:
-    """All panels of a run on one sheet (one PNG per run, for the report).  The
-    sheet's figure is kept for the next call of the same grid shape (see above)."""
-    return _overview(results, path, title)[0]
+def plot_overview(results, path, title: str | None = None, guides: Sequence[Guide] | None = None) -> Path:
+    """All panels of a run on one sheet (one PNG per run, for the report), with
+    ``guides`` (specification bands) on their panels.  The sheet's figure is kept
+    for the next call of the same grid shape (see above)."""
+    return _overview(results, path, title, guides)[0]
 
 
-__all__: Sequence[str] = ("plot_results", "plot_overview", "panels", "title_of")
+__all__: Sequence[str] = ("plot_results", "plot_overview", "panels", "title_of", "Guide", "Series", "Panel",
+                          "with_guides", "with_reference", "DPI", "SHEET_DPI")

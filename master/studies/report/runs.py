@@ -13,6 +13,7 @@ from typing import Any, Sequence
 
 from master.outputs.plots import plot_overview
 from master.scenario.loader import load_scenario
+from master.studies.report.bands import spec_guides
 from master.studies.runner import remove_snapshot, run_in_worker, snapshot_fmus
 from master.studies.report.suite import KEPT_SIGNALS, RunSpec
 
@@ -49,7 +50,7 @@ def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None =
                 out["signals"] = {"time": res.time, **{n: res[n] for n in KEPT_SIGNALS if n in res}}
             if figure_dir is not None and res.time.size:
                 t0 = time.perf_counter()
-                path = plot_overview(res, Path(figure_dir) / f"{spec.key}.png")
+                path = plot_overview(res, Path(figure_dir) / f"{spec.key}.png", guides=spec_guides(res))
                 out["figure"] = path.name
                 out["plot_wall_s"] = time.perf_counter() - t0
         except Exception as exc:  # reported in the table, the other runs go on

@@ -8,8 +8,27 @@ from typing import Any, Mapping, Sequence
 
 from master.errors import nearest
 from master.outputs.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS
+from master.outputs.plots import DPI
 from master.studies.sweep.design import Design, SweepError, canonical_value
 from master.studies.sweep.store import csv_cell
+
+
+#: the unit of a metric or parameter by the end of its name (the project's naming rule)
+UNIT_SUFFIXES = (("_ft_s", "ft s"), ("_deg_s", "deg/s"), ("_rad_s", "rad/s"), ("_fps", "ft/s"), ("_ft", "ft"),
+                 ("_deg", "deg"), ("_kn", "kn"), ("_lb", "lb"), ("_pct", "%"), ("_s", "s"))
+
+
+def axis_label(name: str) -> str:
+    """An axis label of a metric or parameter: its name and, from the end of the
+    name, its unit (``overshoot_ft`` -> ``overshoot_ft (ft)``)."""
+    leaf = name.rsplit(".", 1)[-1]
+    unit = next((u for suffix, u in UNIT_SUFFIXES if leaf.endswith(suffix)), None)
+    return f"{name} ({unit})" if unit else name
+
+
+def _legend(ax) -> None:
+    """The legend right of the axes, off the data."""
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
 
 
 def _is_number(v: Any) -> bool:
@@ -20,13 +39,24 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Seque
                path: str | os.PathLike, title: str = "") -> Path:
     """``sweep.png``: each metric against the first varied key, one line per
     combination of the other varied keys; with Monte Carlo, a histogram of each
-    metric (one per grid point).  Failed runs leave gaps."""
+    metric (one per grid point).  Failed runs leave gaps.  Axes labelled by
+    :func:`axis_label` (name and unit), counts in whole runs, legends right of the axes."""
+    import matplotlib.pyplot as plt
+    fig = sweep_figure(rows, design, metrics, title)
+    path = Path(path)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def sweep_figure(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Sequence[str], title: str = ""):
+    """The figure :func:`plot_sweep` writes (a pyplot figure: close it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    path = Path(path)
+    from matplotlib.ticker import MaxNLocator
     ok = [r for r in rows if r.get("status") == "ok"]
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(7.5, 3.0 * len(metrics)), squeeze=False)
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(9.0, 3.0 * len(metrics)), squeeze=False)
     grid_keys = list(design.grid)
 
     def group_label(r, keys):
@@ -43,11 +73,12 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Seque
                     ax.hist(vals, bins=min(30, max(5, int(math.sqrt(len(vals))) + 1)), alpha=0.6 if len(groups) > 1
                             else 0.9, label=f"{label} ({len(vals)} runs)" if label else f"{len(vals)} runs")
             if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=7)
+                _legend(ax)
             else:
                 ax.text(0.5, 0.5, f"no values of {m}", transform=ax.transAxes, ha="center", va="center")
-            ax.set_xlabel(m)
-            ax.set_ylabel("runs")
+            ax.set_xlabel(axis_label(m))
+            ax.set_ylabel("runs (count)")
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
             ax.grid(alpha=0.3)
         fig.suptitle(title or f"{design.scenario}: {design.samples} random samples (seed {design.seed})\n"
                      + ", ".join(f"{k} ~ {d}" for k, d in design.random.items()), fontsize=9)
@@ -70,16 +101,14 @@ def plot_sweep(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Seque
                 ax.text(0.5, 0.5, f"no values of {m}", transform=ax.transAxes, ha="center", va="center")
             if not numeric:
                 ax.set_xticks(range(len(x_values)), [str(v) for v in x_values])
-            ax.set_xlabel(x_key)
-            ax.set_ylabel(m)
+            ax.set_xlabel(axis_label(x_key))
+            ax.set_ylabel(axis_label(m))
             if others:
-                ax.legend(fontsize=7)
+                _legend(ax)
             ax.grid(alpha=0.3)
         fig.suptitle(title or f"{design.scenario}: {', '.join(grid_keys)}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def metric_names() -> tuple[str, ...]:
