@@ -371,7 +371,8 @@ def cmd_report(args) -> int:
     results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
                                         figures=not args.no_figures, progress=not args.quiet)
     failed = [k for k, r in results.items() if r["status"] != "ok"]
-    print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}")
+    print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}, "
+          f"{out / 'report.html'}")
     return EXIT_FAILED if failed else EXIT_OK
 
 

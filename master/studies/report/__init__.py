@@ -14,10 +14,13 @@ process in one interpreter and refuses a second build of ``subpilot``, so each
 worker loads its own FMUs, and this process, which imports ``subpilot`` from the
 source tree for the root tables and the plane schedule, loads none.
 
-``DIR/report.md`` holds the tables beside the thesis's printed ones
+``DIR/report.md`` opens with the verdict (how many printed values we reproduce,
+how many closed-loop runs meet the specifications), then holds the tables beside the thesis's printed ones
 (:mod:`master.studies.thesis_tables`, misprints flagged), the check of every closed-loop
 run against the design specifications of section III, the clamp-effect table and
-links to one figure per run (``DIR/figures/``); ``DIR/report.json`` all numbers.
+links to one figure per run (``DIR/figures/``, with the specification bands of
+:mod:`.bands`); ``DIR/report.html`` is the same text as one self-contained page
+with the figures embedded (:mod:`.html`); ``DIR/report.json`` all numbers.
 
 Modules: :mod:`.suite` (the runs: which scenario, which overrides), :mod:`.runs`
 (the worker processes), :mod:`.checks` (section III, the statements, Tables
@@ -36,20 +39,22 @@ from typing import Any, Sequence
 import numpy as np
 
 from master.studies.report.checks import compare_roots, compare_runs, spec_check, total_decoupling_figures
-from master.studies.report.markdown import build_report
+from master.studies.report.html import markdown_to_html, write_html
+from master.studies.report.markdown import build_report, verdict
 from master.studies.report.runs import execute, run_suite
 from master.studies.report.suite import CLOSED_LOOP_GROUPS, GROUPS, QUICK_STEP_S, RunSpec, thesis_suite
 
 __all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
-           "compare_runs", "compare_roots", "build_report", "write_report", "GROUPS", "CLOSED_LOOP_GROUPS",
+           "compare_runs", "compare_roots", "build_report", "write_report", "write_html", "markdown_to_html", "verdict", "GROUPS", "CLOSED_LOOP_GROUPS",
            "QUICK_STEP_S"]
 
 
 def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,
                  workers: int | None = None, figures: bool = True, progress: bool = False
                  ) -> tuple[dict[str, dict[str, Any]], float]:
-    """Run ``specs`` and write ``out/report.md``, ``out/report.json`` and, with
-    ``figures``, ``out/figures/``; returns each run's result and the wall time."""
+    """Run ``specs`` and write ``out/report.md``, ``out/report.html`` (the same,
+    self-contained: figures embedded), ``out/report.json`` and, with ``figures``,
+    ``out/figures/``; returns each run's result and the wall time."""
     figure_dir = out / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
     step_s = QUICK_STEP_S if quick else None
@@ -64,6 +69,7 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
     text, doc = build_report(specs, results, step_s=step_s, quick=quick, wall_s=wall, workers=workers,
                              groups=groups, load_average=(load0, _load_average()))
     (out / "report.md").write_text(text, encoding="utf-8")
+    write_html(text, out / "report.html", title="The thesis suite by co-simulation")
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")
     return results, wall
 

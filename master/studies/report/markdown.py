@@ -13,23 +13,76 @@ from master.studies.report.checks import (PLANE_LIMIT_TOLERANCE_DEG, ROOTS_REL, 
 from master.studies.report.suite import GROUPS, QUICK_STEP_S, RunSpec
 
 
+#: below this magnitude a computed value is float noise (a margin of 7e-15 deg): shown as 0
+NOISE = 1e-9
+
+
+def _number(x) -> float | None:
+    """``x`` as a finite float, None for a missing or non-finite value."""
+    if x is None or isinstance(x, bool):
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _zero(text: str) -> str:
+    """``-0.0``, ``0.00`` ... as ``0``."""
+    try:
+        return "0" if float(text) == 0.0 else text
+    except ValueError:
+        return text
+
+
+def _fixed(x, decimals: int) -> str:
+    """``x`` to ``decimals`` places (the printed precision: 0.1 ft, 0.1 deg, 0.1 s), ``-``
+    if missing, ``0`` for a value that rounds to zero."""
+    v = _number(x)
+    return "-" if v is None else _zero(f"{v:.{decimals}f}")
+
+
 def _fmt(x, digits: int = 3) -> str:
-    if x is None:
-        return "-"
+    """``x`` to ``digits`` significant digits (the roots: 4, as printed), never in
+    exponent form for values from 0.001 to 10**digits, ``0`` for float noise."""
     if isinstance(x, bool):
         return "yes" if x else "no"
     if isinstance(x, (int, np.integer)):
         return str(x)
-    x = float(x)
-    if not math.isfinite(x):
+    v = _number(x)
+    if v is None:
         return "-"
-    if x != 0 and (abs(x) < 1e-2 or abs(x) >= 1e5):
-        return f"{x:.{digits}e}"
-    return f"{x:.{digits}g}" if abs(x) < 1 else f"{x:.{max(digits, len(str(int(abs(x)))) + 1)}g}"
+    if abs(v) < NOISE:
+        return "0"
+    if abs(v) >= 10 ** (digits - 1):
+        return _zero(f"{v:.0f}")
+    if abs(v) < 1e-3:
+        return f"{v:.{max(1, digits - 1)}e}"
+    return _zero(f"{v:.{digits}g}")
+
+
+def _decimals_of(printed) -> int:
+    """The decimals a printed value was given with (``0.361`` -> 3, ``54.0`` -> 1)."""
+    text = repr(float(printed))
+    return 0 if "e" in text or "." not in text else len(text.split(".")[1])
+
+
+#: the decimals our values are shown with, by the end of their name (the thesis prints
+#: depths to 0.1 ft, angles to 0.1 deg, times to 0.1 s; overshoots to 0.01 ft, pitch to 0.01 deg)
+DECIMALS = (("overshoot_ft", 2), ("max_pitch_deg", 2), ("_ft", 1), ("_deg", 1), ("_s", 1), ("_kn", 2), ("_fps", 2), ("_pct", 1),
+            ("_lb", 0))
+
+
+def _metric(key: str, x) -> str:
+    """One of our metrics at its precision (:data:`DECIMALS`); differences between
+    two models, withheld from the thesis, to two significant digits."""
+    if "difference" in key:
+        return _fmt(x, 2)
+    decimals = next((d for suffix, d in DECIMALS if key.endswith(suffix)), None)
+    return _fmt(x) if decimals is None else _fixed(x, decimals)
 
 
 def _pct(x) -> str:
-    return "-" if x is None else f"{100.0 * x:+.1f} %"
+    """A relative deviation as a percentage, one decimal (``0 %`` when it rounds to zero)."""
+    return "-" if _number(x) is None else _zero(f"{100.0 * x:+.1f}") + " %"
 
 
 def _pf(ok) -> str:
@@ -63,10 +116,10 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
         md += [f"> **QUICK RUN: communication step {QUICK_STEP_S:g} s instead of 0.01 s.** The numbers are "
                "coarser than the default's (the coupling error grows with the step); do not quote them.", ""]
     cpu = sum(r.get("total_wall_s", 0.0) for r in results.values())
+    md += _verdict_section(specs, roots, run_rows, checks)
     md += [f"{len(results)} runs ({len(failed)} failed) from the shipped scenario files with overrides, "
            f"communication step {step_text}, {workers} worker processes; wall time **{wall_s:.1f} s** "
-           f"(sum of the runs' own times {cpu:.1f} s).", ""]
-    md += _timing_section(specs, results, wall_s, workers, load_average)
+           f"(sum of the runs' own times {cpu:.1f} s; where it goes: the last section).", ""]
     if failed:
         md += ["## Failed runs", ""] + _table(["run", "message"], [(k, results[k]["message"]) for k in failed])
     if roots:
@@ -88,6 +141,7 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
             md.append(f"- [{s.key}](figures/{r['figure']}): {s.group}, {s.label}"
                       + (", planes limited" if s.limited else ""))
     md.append("")
+    md += _timing_section(specs, results, wall_s, workers, load_average)
     doc = {
         "quick": quick, "step_s": step_s, "workers": workers, "wall_time_s": wall_s, "groups": list(groups),
         "cpu_count": os.cpu_count(), "load_average_start_end": list(load_average),
@@ -98,10 +152,46 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
                          "figure": results[s.key]["figure"], "design_specifications": checks.get(s.key),
                          "total_decoupling": td.get(s.key)}
                  for s in specs if s.key in results},
+        "verdict": verdict(specs, roots, run_rows, checks),
         "tables_11_13": run_rows, "tables_06_10": roots,
         "total_decoupling_statements": thesis.TOTAL_DECOUPLING_STATEMENTS,
     }
     return "\n".join(md), doc
+
+
+def verdict(specs, roots, run_rows, checks) -> dict[str, Any]:
+    """The counts the report opens with: printed values reproduced (Tables 06-10 and
+    11-13, a misprint judged against its corrected value) and closed-loop runs that
+    meet the specifications of section III (in the thesis's configuration and with
+    the planes limited)."""
+    limited = {s.key: s.limited for s in specs}
+    out = {"roots": (sum(1 for r in roots if r["pass"]), len(roots)),
+           "runs": (sum(1 for r in run_rows if r["pass"]), len(run_rows)),
+           "specifications": (sum(1 for c in checks.values() if c["pass"]), len(checks))}
+    for name, want in (("specifications_thesis", False), ("specifications_limited", True)):
+        cs = [c for k, c in checks.items() if limited.get(k) == want]
+        out[name] = (sum(1 for c in cs if c["pass"]), len(cs))
+    out["printed"] = (out["roots"][0] + out["runs"][0], out["roots"][1] + out["runs"][1])
+    return out
+
+
+def _verdict_section(specs, roots, run_rows, checks) -> list[str]:
+    v = verdict(specs, roots, run_rows, checks)
+    md = ["## Verdict", ""]
+    if v["printed"][1]:
+        parts = [f"Tables 06-10, the linear model's roots, zeros and gains: {v['roots'][0]} of {v['roots'][1]} "
+                 f"within {100 * ROOTS_REL:g} %"] if v["roots"][1] else []
+        if v["runs"][1]:
+            parts.append(f"Tables 11-13, the compensated linear model's runs: {v['runs'][0]} of {v['runs'][1]} "
+                         "within their tolerances")
+        md.append(f"- **We reproduce {v['printed'][0]} of {v['printed'][1]} printed values** ("
+                  + "; ".join(parts) + "; a known misprint judged against its corrected value).")
+    if v["specifications"][1]:
+        md.append(f"- **{v['specifications'][0]} of {v['specifications'][1]} closed-loop runs meet the design "
+                  f"specifications of section III** (thesis configuration {v['specifications_thesis'][0]} of "
+                  f"{v['specifications_thesis'][1]}, planes limited {v['specifications_limited'][0]} of "
+                  f"{v['specifications_limited'][1]}).")
+    return md + [""] if len(md) > 2 else []
 
 
 def _timing_section(specs, results, wall_s, workers, load_average=(None, None)) -> list[str]:
@@ -183,12 +273,18 @@ def _runs_section(rows, results, checks) -> list[str]:
         by_row: dict[Any, list] = {}
         for r in trows:
             by_row.setdefault(r["row"], []).append(r)
+        # a column's printed precision: the most decimals of its printed values (0.09 and 0.50 ft:
+        # two; the table's 0.50 is stored as 0.5)
+        places = {c: max((_decimals_of(r["printed"]) for r in trows if r["column"] == c
+                          and _number(r["printed"]) is not None), default=2) for c in thesis.RUN_COLUMNS}
         out = []
         for row, cells in by_row.items():
             line: list[Any] = [row]
             for c in cells:
-                mark = f"{_fmt(c['printed'])}\\*" if c["misprint"] else _fmt(c["printed"])
-                line += [mark, _fmt(c["ours"]), _pct(c["deviation"])]
+                d = places[c["column"]]
+                printed = _fixed(c["printed"], d)
+                mark = f"{printed}\\*" if c["misprint"] else printed
+                line += [mark, _fixed(c["ours"], d), _pct(c["deviation"])]
             line.append(_pf(all(c["pass"] for c in cells)))
             line.append(_pf(checks.get(cells[0]["key"], {}).get("pass")))
             out.append(line)
@@ -197,7 +293,8 @@ def _runs_section(rows, results, checks) -> list[str]:
         for r in notes:
             md.append(f"\\* {'run' if table == '11' else ''} {r['row']}{'' if table == '11' else ' kn'}, "
                       f"{COLUMN_TITLES[r['column']]}: known misprint ({r['misprint']}); corrected "
-                      f"{_fmt(r['corrected'])}, ours {_fmt(r['ours'])} ({_pct(r['deviation_from_corrected'])}).")
+                      f"{_fixed(r['corrected'], places[r['column']])}, ours {_fixed(r['ours'], places[r['column']])} "
+                      f"({_pct(r['deviation_from_corrected'])}).")
         md.append("")
     return md
 
@@ -209,10 +306,10 @@ def _td_section(specs, results, td) -> list[str]:
           "lag 0.667 s, limiter off. Times are after the order.", ""]
     md += _table(["run", "99 % at (s)", "max dev. from (0.2/(s+0.2))^2 (ft)", "overshoot (%)", "max pitch (deg)",
                   "peak bow (deg)", "bow > 30 deg (s)", "peak stern (deg)"],
-                 [(specs_label(specs, k), _fmt(v.get("t99_after_order_s")),
-                   _fmt(v.get("max_deviation_from_designed_ft")), _fmt(v.get("overshoot_pct")),
-                   _fmt(v.get("max_pitch_deg")), _fmt(v.get("peak_bow_plane_deg")),
-                   _fmt(v.get("bow_above_30_deg_s")), _fmt(v.get("peak_stern_plane_deg")))
+                 [(specs_label(specs, k), _fixed(v.get("t99_after_order_s"), 1),
+                   _fmt(v.get("max_deviation_from_designed_ft"), 2), _fixed(v.get("overshoot_pct"), 1),
+                   _fmt(v.get("max_pitch_deg"), 2), _fixed(v.get("peak_bow_plane_deg"), 1),
+                   _fixed(v.get("bow_above_30_deg_s"), 1), _fixed(v.get("peak_stern_plane_deg"), 1))
                   for k, v in td.items()])
     u = td.get("td_10ft_9kn_unconstrained", {})
     s7, s11 = td.get("td_10ft_7kn_unconstrained", {}), td.get("td_10ft_11kn_unconstrained", {})
@@ -254,6 +351,12 @@ def specs_label(specs, key) -> str:
     return key
 
 
+OPEN_LOOP_COLUMNS = ("max_pitch_difference_deg", "max_z_dot_difference_fps", "max_depth_difference_ft",
+                     "max_speed_difference_kn")
+#: the metric each specification's value is (its precision)
+SPEC_METRIC = {"time": "depth_reached_s", "overshoot": "overshoot_ft", "pitch": "max_pitch_deg"}
+
+
 def _open_loop_section(specs, results) -> list[str]:
     md: list[str] = []
     for group, title in (("initial_pitch", "Tables 01-02: initial pitch, open loop"),
@@ -266,11 +369,8 @@ def _open_loop_section(specs, results) -> list[str]:
                "withheld from this copy: our values only.", ""]
         md += _table(["run", "max pitch diff. (deg)", "max z_dot diff. (ft/s)", "max depth diff. (ft)",
                       "max speed diff. (kn)", "status"],
-                     [(s.label, _fmt(results[s.key]["metrics"].get("max_pitch_difference_deg")),
-                       _fmt(results[s.key]["metrics"].get("max_z_dot_difference_fps")),
-                       _fmt(results[s.key]["metrics"].get("max_depth_difference_ft")),
-                       _fmt(results[s.key]["metrics"].get("max_speed_difference_kn")), results[s.key]["status"])
-                      for s in ss])
+                     [(s.label, *(_metric(k, results[s.key]["metrics"].get(k)) for k in OPEN_LOOP_COLUMNS),
+                       results[s.key]["status"]) for s in ss])
     return md
 
 
@@ -293,7 +393,7 @@ def _nonlinear_section(specs, results) -> list[str]:
           "order; the depth deviation over the run includes the ordered change itself.", ""]
     md += _table(["group", "run", "planes"] + [t for _, t in NONLINEAR_COLUMNS],
                  [(s.group, s.label, "limited" if s.limited else "thesis")
-                  + tuple(_fmt(results[s.key]["metrics"].get(k)) for k, _ in NONLINEAR_COLUMNS) for s in ss])
+                  + tuple(_metric(k, results[s.key]["metrics"].get(k)) for k, _ in NONLINEAR_COLUMNS) for s in ss])
     return md
 
 
@@ -313,13 +413,14 @@ def _spec_section(specs, results, checks) -> list[str]:
         c = checks.get(s.key)
         if c is None:
             continue
-        cell = lambda k, v: "-" if k not in c else f"{_fmt(c[k][v])} {_pf(c[k]['pass'])}"
+        cell = lambda k, v: "-" if k not in c else f"{_metric(SPEC_METRIC[k], c[k][v])} {_pf(c[k]['pass'])}"
         rows.append((s.group, s.label, "limited" if s.limited else "thesis",
                      cell("time", "value_s") if "time" in c else "n/a",
                      cell("overshoot", "value_ft") if "overshoot" in c else "n/a",
                      cell("pitch", "value_deg"),
-                     "-" if "planes" not in c else f"{_fmt(-c['planes']['largest_excess_deg'])} {_pf(c['planes']['pass'])}",
-                     "-" if "mechanical" not in c else f"{_fmt(c['mechanical']['peak_deg'])} "
+                     "-" if "planes" not in c else f"{_fixed(-c['planes']['largest_excess_deg'], 1)} "
+                                                   f"{_pf(c['planes']['pass'])}",
+                     "-" if "mechanical" not in c else f"{_fixed(c['mechanical']['peak_deg'], 1)} "
                                                        f"{'ok' if c['mechanical']['pass'] else 'exceeded'}",
                      _pf(c["pass"])))
     md += ["The thesis drops Table 11 runs 4 and 5 because their fairwater planes \"exceed the design "
@@ -352,6 +453,7 @@ def _clamp_section(specs, results) -> list[str]:
     rows = []
     for a, b in pairs:
         ma, mb = results[a.key]["metrics"], results[b.key]["metrics"]
-        rows.append((a.group, a.label) + tuple(f"{_fmt(ma.get(k))} / {_fmt(mb.get(k))}" for k, _ in CLAMP_COLUMNS))
+        rows.append((a.group, a.label) + tuple(f"{_metric(k, ma.get(k))} / {_metric(k, mb.get(k))}"
+                                               for k, _ in CLAMP_COLUMNS))
     md += _table(["group", "run"] + [t for _, t in CLAMP_COLUMNS], rows)
     return md
