@@ -28,7 +28,7 @@ from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
-from master.studies import bench, report, sweep
+from master.studies import bench, report, specs, sweep
 from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub, EPILOG)
     add_export_ssp_parser(sub, EPILOG)
     add_bench_parser(sub, EPILOG)
+    add_specs_parser(sub, EPILOG)
     return p
 
 
@@ -485,6 +486,62 @@ def add_bench_parser(subparsers, epilog: str) -> None:
     p.add_argument("--repeat", type=int, default=None,
                    help="warm repetitions per figure, the best is kept (default 2; 1 with --quick)")
     p.set_defaults(handler=cmd_bench)
+
+
+# -- specs -------------------------------------------------------------------------------
+def add_specs_parser(subparsers, epilog: str) -> None:
+    """``specs``: the specification suite (:mod:`master.studies.specs`)."""
+    p = subparsers.add_parser(
+        "specs", help="judge compensators against the design specifications of section III (31 runs)",
+        epilog="exit codes: 0 every run passes, 1 a run fails a criterion, 2 usage or scenario error, "
+               "3 a run fails to simulate (3 wins over 1)",
+        description="Run the specification suite (non-linear plant: 10 and 100 ft at 3-15 kn, 300 ft at 7, 11, "
+                    "15 kn, turns at 11 kn with depth keeping and during a 100 ft change, the eight out-of-trim "
+                    "cases) with each compensator and judge every run against section III: time to depth, "
+                    "overshoot, pitch within 2 deg, the plane commands within the speed schedule and 35 deg.")
+    p.add_argument("--compensator", action="append", default=[], metavar="NAME",
+                   help="steady_state (default), total_decoupling, designed, or a path to an FMU with the inputs "
+                        "and outputs of SteadyStateDecoupling; repeatable: a table side by side")
+    p.add_argument("--planes", choices=specs.PLANES, default="limited",
+                   help="limited (default): the physical boat, planes clamped by the speed schedule; thesis: "
+                        "actuator lag only (the <name>_thesis scenarios)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: os.cpu_count())")
+    p.add_argument("--json", action="store_true", help="print the results as JSON instead of the table")
+    p.add_argument("--out", metavar="DIR", help="keep each run's folder in DIR/<compensator>/<run>/, and "
+                                                "DIR/specs.json, DIR/specs.md")
+    p.add_argument("--force", action="store_true", help="write into a --out folder that is not empty")
+    p.add_argument("--only", action="append", default=[], metavar="PATTERN",
+                   help="run only the runs whose name matches (shell wildcards, repeatable or comma-separated; "
+                        "e.g. 'depth_change_10ft_*')")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
+                   help="override a scenario parameter or FMU variable in every run, after the run's own")
+    p.add_argument("--quiet", action="store_true", help="no progress")
+    p.set_defaults(handler=cmd_specs)
+
+
+def cmd_specs(args) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"--out {out}: exists and is not a folder")
+        if out.is_dir() and any(out.iterdir()) and not args.force:
+            raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
+                           overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
+                           progress=not args.quiet and not args.json)
+    if out is not None:
+        specs.table.write_outputs(out, docs)
+    print(specs.table.dumps(docs) if args.json else specs.table.console_table(docs))
+    if not args.json:
+        print(f"specs: {docs[0]['runs']} runs per compensator, wall time {docs[0]['wall_time_s']:.1f} s"
+              + (f"; {out / 'specs.md'}" if out is not None else ""))
+    for d in docs:
+        for r in d["results"]:
+            if r["status"] != "ok":
+                print(f"error: {d['compensator']} {r['run']} {r['status']}: {r['message']}", file=sys.stderr)
+    return specs.exit_code(docs)
 
 
 def main(argv=None) -> int:

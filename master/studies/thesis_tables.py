@@ -136,25 +136,4 @@ PITCH_DEVIATION_LIMIT_DEG = 2.0
 #: "plane angle limits according to diagram": 0.015 rad/ft x LIM(U), at most 35 deg
 PLANE_SCHEDULE_RAD_PER_FT = 0.015
 
-
-def time_requirement_s(speed_kn: float, depth_change_ft: float) -> float | None:
-    """Section III time requirement for a depth change at ``speed_kn``: below 9 kn
-    10 ft in 120 s and 100 ft in 240 s, from 9 kn on 10 ft in 60 s and 100 ft in
-    100 s (at exactly 9 kn the stricter, as the thesis's Table 12 judges 9 kn by
-    60 s).  Other changes: by the nearer of 10 and 100 ft.  None without a change."""
-    change = abs(depth_change_ft)
-    if change < 1e-9:
-        return None
-    small = change <= 31.6  # geometric mean of 10 and 100 ft
-    if speed_kn < 9.0:
-        return 120.0 if small else 240.0
-    return 60.0 if small else 100.0
-
-
-def overshoot_requirement_ft(depth_change_ft: float) -> float | None:
-    """Section III overshoot requirement: at most 5 % for changes up to 100 ft,
-    at most 5 ft for larger ones.  None without a change."""
-    change = abs(depth_change_ft)
-    if change < 1e-9:
-        return None
-    return 0.05 * change if change <= 100.0 else 5.0
+# the time and overshoot requirements, and the judgement of a run: master.studies.criteria

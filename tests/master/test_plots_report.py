@@ -118,7 +118,9 @@ def test_report_quick_table11_writes_table_with_verdicts(built_fmus, tmp_path):
     doc = json.loads((out / "report.json").read_text())
     assert doc["quick"] is True and doc["step_s"] == 0.05
     assert len(doc["runs"]) == 12                  # six gain pairs, each also _limited
-    assert doc["runs"]["table11_run6"]["design_specifications"]["pass"] is True
+    run6 = doc["runs"]["table11_run6"]["design_specifications"]    # the thesis's chosen gains
+    assert run6["pass"] is False and run6["failed"] == ["plane_limit"]    # its bow command: 859 deg at the order
+    assert run6["mechanical"]["peak_deg"] > 800.0 and run6["planes"]["pass"] is True
     for key, r in doc["runs"].items():
         assert r["status"] == "ok", (key, r["message"])
         assert (out / "figures" / r["figure"]).read_bytes().startswith(PNG_SIGNATURE)

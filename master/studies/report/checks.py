@@ -1,6 +1,6 @@
 """Checks and derived numbers of a finished suite (in the report's process): the
-design specifications of section III, the total-decoupling statements, Tables
-06-13 beside the printed values."""
+design specifications of section III (by :mod:`master.studies.criteria`), the
+total-decoupling statements, Tables 06-13 beside the printed values."""
 from __future__ import annotations
 
 import math
@@ -8,8 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from master.outputs.metrics import PLANE_SETTLE_S
-from master.studies import thesis_tables as thesis
+from master.studies import criteria, thesis_tables as thesis
 from master.studies.report.suite import RunSpec
 
 
@@ -20,55 +19,36 @@ REACHED_REL, OVERSHOOT_ABS_FT, OVERSHOOT_REL, ANGLE_REL = 0.03, 0.2, 0.10, 0.05
 ROOTS_REL = 0.01
 #: Table 09, 4 kn: the small zero is a near-cancellation; its magnitude agrees to 3 %
 ROOTS_REL_EXCEPTIONS = {("09", 4, "zero 2"): 0.03}
-#: angles are printed to 0.1 deg: a plateau on the schedule passes within this
-PLANE_LIMIT_TOLERANCE_DEG = 0.05
-
-
-def plane_schedule_deg(u_fps: np.ndarray) -> np.ndarray:
-    """The speed-dependent plane limit of section III: 0.015 rad/ft x LIM(u), at most 35 deg."""
-    from subpilot.compensators import error_limit_ft
-    lim = np.array([error_limit_ft(float(u)) for u in np.atleast_1d(u_fps)])
-    return np.minimum(thesis.MECHANICAL_PLANE_LIMIT_DEG, np.degrees(thesis.PLANE_SCHEDULE_RAD_PER_FT * lim))
+#: the plane tolerance of section III's check (:mod:`master.studies.criteria`)
+PLANE_LIMIT_TOLERANCE_DEG = criteria.PLANE_LIMIT_TOLERANCE_DEG
 
 
 def spec_check(spec: RunSpec, result: dict[str, Any]) -> dict[str, Any]:
-    """A closed-loop run against section III: time and overshoot of the depth
-    change, pitch within 2 deg, planes within the speed schedule at the measured
-    speed from 5 s after the order on (the thesis's plane metric), and, shown
-    apart, the whole run against the 35 deg mechanical limit."""
+    """A closed-loop run against section III by :func:`master.studies.criteria.judge`
+    (the one judgement ``python -m master specs`` makes too): time and overshoot of
+    the depth change, pitch within 2 deg, the compensator's plane commands within
+    the speed schedule at the measured speed from 5 s after the order and within
+    35 deg over the whole run.  The judgement is under ``criteria`` and ``failed``;
+    ``time``, ``overshoot``, ``pitch``, ``planes`` and ``mechanical`` give the
+    numbers of the table."""
     from subpilot.conversions import kn_to_fps
     m, sig, par = result["metrics"], result["signals"], result.get("parameters", {})
-    change = float(par.get("depth_change_ft", 0.0) or 0.0)
     kn = float(par.get("speed_kn", math.nan))
-    out: dict[str, Any] = {}
-    req_t = thesis.time_requirement_s(kn, change)
-    if req_t is not None:
-        got = m.get("depth_reached_s")
-        out["time"] = {"required_s": req_t, "value_s": got, "pass": got is not None and got <= req_t}
-    req_o = thesis.overshoot_requirement_ft(change)
-    if req_o is not None:
-        got = m.get("overshoot_ft")
-        out["overshoot"] = {"required_ft": req_o, "value_ft": got, "pass": got is not None and got <= req_o}
-    got = m.get("max_pitch_deg")
-    out["pitch"] = {"required_deg": thesis.PITCH_DEVIATION_LIMIT_DEG, "value_deg": got,
-                    "pass": got is not None and got < thesis.PITCH_DEVIATION_LIMIT_DEG}
-    if sig and "plant.u_fps" in sig:
-        t = sig["time"]
-        order_time = float(par.get("order_time_s", 0.0) or 0.0)
-        settled = t >= order_time + PLANE_SETTLE_S - 1e-9
-        limit = plane_schedule_deg(sig["plant.u_fps"])
-        excess, peak = -math.inf, 0.0
-        for name in ("actuators.bow_plane_deg", "actuators.stern_plane_deg"):
-            if name in sig:
-                a = np.abs(sig[name])
-                excess = max(excess, float(np.max(a[settled] - limit[settled])))
-                peak = max(peak, float(np.max(a)))
-        out["planes"] = {"largest_excess_deg": excess, "pass": excess <= PLANE_LIMIT_TOLERANCE_DEG,
-                         "limit_at_command_speed_deg": float(plane_schedule_deg(np.array([kn_to_fps(kn)]))[0])}
-        out["mechanical"] = {"peak_deg": peak, "pass": peak <= thesis.MECHANICAL_PLANE_LIMIT_DEG
-                             + PLANE_LIMIT_TOLERANCE_DEG}
-    verdict_keys = [k for k in ("time", "overshoot", "pitch", "planes") if k in out]
-    out["pass"] = bool(verdict_keys) and result["status"] == "ok" and all(out[k]["pass"] for k in verdict_keys)
+    order_time = float(par.get("order_time_s", 0.0) or 0.0)
+    figures = {**m, **criteria.command_figures_of(sig, order_time)}
+    verdict = criteria.judge(figures, speed_kn=kn, depth_change_ft=float(par.get("depth_change_ft", 0.0) or 0.0),
+                             kind=result.get("kind") or "depth_change", status=result["status"])
+    c = verdict["criteria"]
+    out: dict[str, Any] = {"criteria": c, "failed": verdict["failed"], "not_judged": verdict["not_judged"]}
+    for name, unit in (("time", "s"), ("overshoot", "ft"), ("pitch", "deg")):
+        if name in c:
+            out[name] = {f"required_{unit}": c[name]["required"], f"value_{unit}": c[name]["value"],
+                         "pass": c[name]["pass"]}
+    if c["plane_schedule"]["value"] is not None:
+        out["planes"] = {"largest_excess_deg": c["plane_schedule"]["value"], "pass": c["plane_schedule"]["pass"],
+                         "limit_at_command_speed_deg": float(criteria.plane_schedule_deg([kn_to_fps(kn)])[0])}
+        out["mechanical"] = {"peak_deg": c["plane_limit"]["value"], "pass": c["plane_limit"]["pass"]}
+    out["pass"] = verdict["passed"]
     return out
 
 

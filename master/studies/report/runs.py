@@ -9,7 +9,7 @@ import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from master.outputs.plots import plot_overview
 from master.scenario.loader import load_scenario
@@ -42,7 +42,7 @@ def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None =
     out.update(status=measured.status, message=measured.message)
     if res is not None:
         out.update(run_wall_s=res.wall_time_s, info=res.info, parameters=measured.scenario.parameters,
-                   step_s=res.info.get("step_s"))
+                   step_s=res.info.get("step_s"), kind=measured.scenario.document.get("kind"))
         out["metrics"] = {k: v for k, v in measured.metrics.items() if k not in DOCUMENT_KEYS}
         try:
             if res.time.size:
@@ -63,32 +63,44 @@ def run_suite(specs: Sequence[RunSpec], step_s: float | None = None, figure_dir:
     """Run ``specs`` in ``workers`` spawned processes (default ``os.cpu_count()``),
     which load one snapshot of the built FMUs (:func:`master.studies.runner.snapshot_fmus`);
     returns :func:`execute`'s result per key."""
+    # the non-linear and open-loop runs are the longest: start them first
+    order = sorted(specs, key=lambda s: s.group in ("table11", "table12", "table13", "total_decoupling"))
+    fig = str(figure_dir) if figure_dir is not None else None
+    return map_in_workers(execute, [(s.key, (s, step_s, fig)) for s in order], workers, progress=progress)
+
+
+def crashed(key: str, exc: BaseException) -> dict[str, Any]:
+    """The result of a run whose worker process died."""
+    return {"key": key, "status": "failed", "message": f"worker: {exc}", "metrics": {}, "signals": {},
+            "figure": None, "run_wall_s": 0.0, "plot_wall_s": 0.0, "total_wall_s": 0.0}
+
+
+def map_in_workers(task: Callable[..., dict[str, Any]], jobs: Sequence[tuple[str, tuple]],
+                   workers: int | None = None, *, progress: bool = False,
+                   prefix: str = "subpilot-report-fmus-") -> dict[str, dict[str, Any]]:
+    """``task(*args, fmus=FOLDER)`` for each ``(key, args)`` of ``jobs``, in that
+    order, in ``workers`` spawned processes (default ``os.cpu_count()``) that load
+    one snapshot of the built FMUs (FOLDER, :func:`master.studies.runner.snapshot_fmus`);
+    ``task`` is a module-level function returning a dict with ``status`` and
+    ``run_wall_s``.  A worker that dies gives :func:`crashed`.  Returns key -> result."""
     workers = max(1, int(workers or os.cpu_count() or 1))
     results: dict[str, dict[str, Any]] = {}
-    snapshot = snapshot_fmus("subpilot-report-fmus-")
+    snapshot = snapshot_fmus(prefix)
+    fmus = snapshot and str(snapshot)
     try:
-        _run_pool(specs, step_s, figure_dir, workers, progress, snapshot and str(snapshot), results)
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
+            futures = {pool.submit(task, *args, fmus=fmus): key for key, args in jobs}
+            for n, fut in enumerate(as_completed(futures), 1):
+                key = futures[fut]
+                try:
+                    results[key] = fut.result()
+                except Exception as exc:  # the worker died
+                    results[key] = crashed(key, exc)
+                if progress:
+                    r = results[key]
+                    print(f"  [{n:3d}/{len(jobs)}] {key:44s} {r['status']:6s} {r.get('run_wall_s', 0.0):5.1f} s",
+                          file=sys.stderr, flush=True)
     finally:
         remove_snapshot(snapshot)
     return results
-
-
-def _run_pool(specs, step_s, figure_dir, workers, progress, fmus, results) -> None:
-    # the non-linear and open-loop runs are the longest: start them first
-    order = sorted(specs, key=lambda s: s.group in ("table11", "table12", "table13", "total_decoupling"))
-    ctx = multiprocessing.get_context("spawn")
-    fig = str(figure_dir) if figure_dir is not None else None
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
-        futures = {pool.submit(execute, s, step_s, fig, fmus): s for s in order}
-        for n, fut in enumerate(as_completed(futures), 1):
-            spec = futures[fut]
-            try:
-                results[spec.key] = fut.result()
-            except Exception as exc:  # the worker died
-                results[spec.key] = {"key": spec.key, "status": "failed", "message": f"worker: {exc}",
-                                     "metrics": {}, "signals": {}, "figure": None, "run_wall_s": 0.0,
-                                     "plot_wall_s": 0.0, "total_wall_s": 0.0}
-            if progress:
-                r = results[spec.key]
-                print(f"  [{n:3d}/{len(order)}] {spec.key:44s} {r['status']:6s} {r['run_wall_s']:5.1f} s",
-                      file=sys.stderr, flush=True)

@@ -22,7 +22,7 @@ CLOSED_LOOP_GROUPS = ("table11", "table12", "table13", "total_decoupling", "dept
 #: recorded signals a worker sends back for the checks made here
 KEPT_SIGNALS = ("plant.depth_ft", "compensator.ordered_depth_ft", "plant.pitch_deg",
                 "compensator.ordered_pitch_deg", "actuators.bow_plane_deg", "actuators.stern_plane_deg",
-                "plant.u_fps")
+                "plant.u_fps", "compensator.bow_plane_command_deg", "compensator.stern_plane_command_deg")
 
 
 @dataclass(frozen=True)

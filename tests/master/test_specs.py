@@ -1,0 +1,128 @@
+"""``python -m master specs``: the suite's runs, the compensator swap, the exit
+codes (0, 1, 2, 3), the --json shape and the --out folder, on a small subset of the
+suite (--only) to stay fast."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from master.cli import main
+from master.studies.specs import spec_suite
+from master.studies.specs.compensators import resolve_compensator
+from master.studies.specs.runs import SpecJob
+from master.studies.specs.suite import select
+
+
+def test_the_suite_has_its_31_runs_on_either_planes():
+    for planes, suffix in (("limited", ""), ("thesis", "_thesis")):
+        runs = spec_suite(planes)
+        assert len(runs) == 31 and len({r.run for r in runs}) == 31
+        assert all(r.scenario.endswith(suffix) and r.scenario.removesuffix(suffix) in
+                   ("depth_change", "turn", "turn_depth_change", "out_of_trim") for r in runs)
+        changes = [dict(r.overrides) for r in runs if r.scenario.startswith("depth_change")]
+        assert sorted({(c["depth_change_ft"], c["speed_kn"]) for c in changes}) == sorted(
+            [(f, float(k)) for f in (10.0, 100.0) for k in (3, 5, 7, 9, 11, 13, 15)]
+            + [(300.0, float(k)) for k in (7, 11, 15)])
+    assert [r.run for r in select(spec_suite(), ["turn_rudder*", "out_of_trim_trim800lb"])] == [
+        "turn_rudder10", "turn_rudder20", "turn_rudder30", "out_of_trim_trim800lb"]
+
+
+def test_swapping_the_compensator_replaces_its_whole_parameter_block(built_fmus):
+    run = next(r for r in spec_suite() if r.run == "depth_change_100ft_11kn")
+    steady = SpecJob(run, resolve_compensator("steady_state")).scenario()
+    assert steady.units["compensator"].fmu.name == "SteadyStateDecoupling.fmu"
+    assert steady.units["compensator"].parameters == {}          # the scenario's K1, K2 ... gone: the defaults
+    td = SpecJob(run, resolve_compensator("total_decoupling")).scenario()
+    assert td.units["compensator"].fmu.name == "TotalDecoupling.fmu"
+    assert td.units["compensator"].parameters == {"limit_ramp_start_s": 1.5}   # the DSL's 3.5 s, 1.5 s after
+    later = SpecJob(run, resolve_compensator("total_decoupling"), (("order_time_s", 20.0),)).scenario()
+    assert later.units["compensator"].parameters == {"limit_ramp_start_s": 21.5}
+    assert later.units["plant"].parameters == steady.units["plant"].parameters   # the rest untouched
+    assert later.connections == steady.connections
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--compensator", "nope"], ["'nope'", "steady_state", "total_decoupling", "designed"]),
+    (["--only", "no_such_run*"], ["no_such_run*", "matches no run"]),
+    (["--workers", "0"], ["--workers 0"]),
+    (["--compensator", "total_decoupling", "--set", "compensator.K1=2", "--only", "turn_rudder10"],
+     ["system check failed", "(TotalDecoupling) has no variable 'K1'"]),
+    (["--compensator", "steady_state", "--compensator", "steady_state"], ["given twice"]),
+])
+def test_usage_errors_are_exit_2_with_one_line(argv, words, built_fmus, capsys):
+    assert main(["specs", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "Traceback" not in err
+    assert len(err.splitlines()) == (1 if "system check failed" not in words else 2)   # the check lists problems
+    assert all(w in err for w in words), err
+
+
+def test_designed_until_it_exists_is_one_line_exit_2(built_fmus, capsys):
+    from subpilot.registry import FMUS
+    if "DesignedCompensator" in FMUS:
+        pytest.skip("DesignedCompensator exists in this branch")
+    assert main(["specs", "--compensator", "designed"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "DesignedCompensator" in err
+
+
+def test_an_fmu_without_the_compensator_interface_is_exit_2_naming_what_is_missing(
+        built_fmus, master_test_fmus, capsys):
+    gain = master_test_fmus["MasterGain"]
+    assert main(["specs", "--compensator", str(gain)]) == 2
+    err = capsys.readouterr().err
+    for name in ("input depth_ft", "input ordered_depth_ft", "output bow_plane_command_deg",
+                 "output stern_plane_command_deg"):
+        assert name in err
+
+
+def test_an_fmu_path_with_the_interface_runs(built_fmus, tmp_path, capsys):
+    """The built TotalDecoupling FMU by path: the same results as by name."""
+    code = main(["specs", "--compensator", str(built_fmus / "TotalDecoupling.fmu"), "--only", "turn_rudder10",
+                 "--json", "--workers", "1"])
+    doc = json.loads(capsys.readouterr().out)
+    assert code == 1 and doc["compensator"] == "TotalDecoupling" and doc["parameters"] == {}
+    assert doc["results"][0]["failed"] == ["depth_kept"]
+
+
+def test_json_shape_and_exit_0_when_every_run_passes(built_fmus, capsys):
+    """steady_state keeps depth through the 10 deg turn: pitch 1.4 deg, commands within."""
+    assert main(["specs", "--only", "turn_rudder10", "--json", "--workers", "1"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert {"compensator", "planes", "runs", "passed", "results"} <= set(doc)
+    assert (doc["compensator"], doc["planes"], doc["runs"], doc["passed"]) == ("steady_state", "limited", 1, 1)
+    r = doc["results"][0]
+    assert r["run"] == "turn_rudder10" and r["passed"] is True and r["failed"] == []
+    assert 1.0 < r["max_pitch_deg"] < 2.0 and r["peak_stern_plane_command_deg"] < 35.0
+    assert set(r["criteria"]) == {"depth_kept", "pitch", "plane_schedule", "plane_limit"}
+
+
+def test_two_compensators_side_by_side_exit_1_and_the_out_folder(built_fmus, tmp_path, capsys):
+    """10 ft at 9 kn (the fast class: 60 s): the steady-state decoupling takes 61.6 s
+    on the physical boat and commands 859 deg at the order; the out folder keeps
+    each run's results."""
+    out = tmp_path / "specs"
+    code = main(["specs", "--compensator", "steady_state", "--compensator", "total_decoupling", "--only",
+                 "depth_change_10ft_9kn", "--out", str(out), "--workers", "2", "--quiet"])
+    text = capsys.readouterr().out
+    assert code == 1
+    assert "steady_state" in text.splitlines()[0] and "total_decoupling" in text.splitlines()[0]
+    docs = json.loads((out / "specs.json").read_text())
+    assert [d["compensator"] for d in docs] == ["steady_state", "total_decoupling"]
+    steady = docs[0]["results"][0]
+    assert steady["failed"] == ["time", "plane_limit"] and 60.0 < steady["depth_reached_s"] < 63.0
+    assert steady["peak_bow_plane_command_deg"] > 800.0 and steady["peak_bow_plane_deg"] <= 35.0 + 1e-9
+    for d in docs:
+        folder = out / d["results"][0]["folder"]
+        assert (folder / "results.csv").is_file() and (folder / "metrics.json").is_file()
+    md = (out / "specs.md").read_text()
+    assert "| depth_change_10ft_9kn |" in md and "0/1" in md
+
+
+def test_a_run_that_fails_to_simulate_is_exit_3(built_fmus, capsys):
+    code = main(["specs", "--only", "turn_rudder10", "--set", "plant.max_substep_s=0", "--workers", "1",
+                 "--quiet"])
+    captured = capsys.readouterr()
+    assert code == 3
+    assert "FAIL SIM" in captured.out and "max_substep_s" in captured.err
