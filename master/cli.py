@@ -29,6 +29,7 @@ from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
 from master.studies import bench, report, specs, sweep
+from master.studies.report.specs_section import load_specs
 from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
@@ -337,6 +338,10 @@ def add_report_parser(subparsers, epilog: str) -> None:
     p.add_argument("--only", action="append", default=[], metavar="GROUP",
                    help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (about a fifth of the time)")
+    p.add_argument("--specs", action="append", nargs="+", default=[], metavar="FILE",
+                   help="add the compensators side by side from saved python -m master specs --json results "
+                        "(specs.json of specs --out DIR, whose run folders give the figures); with --only specs "
+                        "the report runs nothing else")
     p.add_argument("--force", action="store_true", help="overwrite an existing report folder")
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.set_defaults(handler=cmd_report)
@@ -344,6 +349,11 @@ def add_report_parser(subparsers, epilog: str) -> None:
 
 def cmd_report(args) -> int:
     groups = [g.strip() for item in args.only for g in item.split(",") if g.strip()] or list(report.GROUPS)
+    saved = load_specs([f for item in args.specs for f in item])
+    if "specs" in groups:
+        if not saved:
+            raise UsageError("--only specs: needs --specs FILE (saved python -m master specs --json results)")
+        groups = [g for g in groups if g != "specs"]
     try:
         specs = report.thesis_suite(groups)
     except ValueError as exc:
@@ -356,7 +366,8 @@ def cmd_report(args) -> int:
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
     results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
-                                        figures=not args.no_figures, progress=not args.quiet)
+                                        figures=not args.no_figures, progress=not args.quiet,
+                                        saved_specs=saved)
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}")
     return EXIT_FAILED if failed else EXIT_OK

@@ -126,3 +126,30 @@ def test_a_run_that_fails_to_simulate_is_exit_3(built_fmus, capsys):
     captured = capsys.readouterr()
     assert code == 3
     assert "FAIL SIM" in captured.out and "max_substep_s" in captured.err
+
+
+def test_the_report_shows_saved_specs_side_by_side_without_rerunning(built_fmus, tmp_path, capsys):
+    out = tmp_path / "specs"
+    assert main(["specs", "--compensator", "steady_state", "--compensator", "total_decoupling", "--only",
+                 "turn_rudder10", "--out", str(out), "--workers", "2", "--quiet"]) == 1
+    capsys.readouterr()
+    report = tmp_path / "report"
+    assert main(["report", "--specs", str(out / "specs.json"), "--only", "specs", "--out", str(report),
+                 "--quiet"]) == 0
+    assert "report: 0 runs" in capsys.readouterr().out              # nothing rerun
+    md = (report / "report.md").read_text()
+    assert "## Specification suite: the compensators side by side" in md
+    assert "steady_state: 1/1 runs pass" in md and "total_decoupling: 0/1 runs pass" in md
+    assert "| turn_rudder10 |" in md and "FAIL depth" in md
+    figure = report / "figures" / "specs_turn_rudder10.png"
+    assert figure.read_bytes().startswith(b"\x89PNG") and "figures/specs_turn_rudder10.png" in md
+    doc = json.loads((report / "report.json").read_text())
+    assert [d["compensator"] for d in doc["specification_suite"]["documents"]] == ["steady_state", "total_decoupling"]
+
+
+def test_report_specs_rejects_a_file_that_is_not_specs_output(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"runs": 3}')
+    assert main(["report", "--specs", str(bad), "--only", "specs", "--out", str(tmp_path / "r")]) == 2
+    assert "not the output of python -m master specs --json" in capsys.readouterr().err
+    assert main(["report", "--only", "specs", "--out", str(tmp_path / "r")]) == 2

@@ -38,6 +38,7 @@ import numpy as np
 from master.studies.report.checks import compare_roots, compare_runs, spec_check, total_decoupling_figures
 from master.studies.report.markdown import build_report
 from master.studies.report.runs import execute, run_suite
+from master.studies.report.specs_section import specs_section
 from master.studies.report.suite import CLOSED_LOOP_GROUPS, GROUPS, QUICK_STEP_S, RunSpec, thesis_suite
 
 __all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
@@ -46,10 +47,12 @@ __all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "tot
 
 
 def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,
-                 workers: int | None = None, figures: bool = True, progress: bool = False
-                 ) -> tuple[dict[str, dict[str, Any]], float]:
+                 workers: int | None = None, figures: bool = True, progress: bool = False,
+                 saved_specs: Sequence[dict[str, Any]] = ()) -> tuple[dict[str, dict[str, Any]], float]:
     """Run ``specs`` and write ``out/report.md``, ``out/report.json`` and, with
-    ``figures``, ``out/figures/``; returns each run's result and the wall time."""
+    ``figures``, ``out/figures/``; ``saved_specs``: saved ``specs --json`` documents
+    (:func:`.specs_section.load_specs`) shown side by side.  Returns each run's
+    result and the wall time."""
     figure_dir = out / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
     step_s = QUICK_STEP_S if quick else None
@@ -63,6 +66,9 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
     wall = time.perf_counter() - wall0
     text, doc = build_report(specs, results, step_s=step_s, quick=quick, wall_s=wall, workers=workers,
                              groups=groups, load_average=(load0, _load_average()))
+    if saved_specs:   # the specification suite, from saved results
+        md, doc["specification_suite"] = specs_section(saved_specs, figure_dir if figures else None)
+        text += "\n" + "\n".join(md)
     (out / "report.md").write_text(text, encoding="utf-8")
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")
     return results, wall

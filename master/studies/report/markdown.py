@@ -301,10 +301,11 @@ def _spec_section(specs, results, checks) -> list[str]:
     md = ["## Design specifications of section III", "",
           "Every closed-loop run: depth change time (below 9 kn 10 ft in 120 s, 100 ft in 240 s; from 9 kn on "
           "10 ft in 60 s, 100 ft in 100 s), overshoot (5 % up to 100 ft, 5 ft above), pitch within 2 deg of the "
-          "order, planes within the speed schedule 0.015 rad/ft x LIM(u) at the measured speed (at most 35 deg) "
-          f"from 5 s after the order (the thesis's plane metric; {PLANE_LIMIT_TOLERANCE_DEG} deg for the "
-          "printed rounding). The last column, not part of the verdict, is the whole run against the 35 deg "
-          "mechanical limit: the unclamped step order drives the bow plane far beyond it for about a second.",
+          "order, the compensator's plane commands (not the clamped plane angles) within the speed schedule "
+          "0.015 rad/ft x LIM(u) at the measured speed (at most 35 deg) from 5 s after the order (the thesis's "
+          f"plane metric; {PLANE_LIMIT_TOLERANCE_DEG} deg for the printed rounding) and within 35 deg over the "
+          "whole run (the last column): the step order drives the steady-state decoupling's bow command far "
+          "beyond it for about a second. Judged by master.studies.criteria, as python -m master specs judges.",
           "", "Times are those at which the ordered depth is first reached; an overdamped response (the total "
           "decoupling runs) creeps to the order, so its first-reach time is long although it is within 1 % of "
           "the order much sooner (see the total-decoupling table).", ""]
