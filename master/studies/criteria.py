@@ -32,7 +32,6 @@ during a depth change and an out-of-trim depth change also on overshoot.
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Mapping
 
 import numpy as np
@@ -177,6 +176,3 @@ def command_figures_of(signals: Mapping[str, Any], order_time_s: float) -> dict[
     commands = {p: signals.get(name) for p, name in COMMAND_SIGNALS.items() if name in signals}
     return plane_command_figures(signals["time"], signals[SPEED_SIGNAL], commands, order_time_s)
 
-
-def finite_or_none(x) -> float | None:
-    return None if x is None or not math.isfinite(float(x)) else float(x)
