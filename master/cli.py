@@ -336,7 +336,8 @@ def add_report_parser(subparsers, epilog: str) -> None:
     p.add_argument("--quick", action="store_true",
                    help=f"communication step {report.QUICK_STEP_S:g} s instead of the scenarios' 0.01 s (labelled)")
     p.add_argument("--only", action="append", default=[], metavar="GROUP",
-                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}")
+                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}; "
+                        "specs: none (with --specs)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (about a fifth of the time)")
     p.add_argument("--specs", action="append", nargs="+", default=[], metavar="FILE",
                    help="add the compensators side by side from saved python -m master specs --json results "
@@ -505,7 +506,7 @@ def add_specs_parser(subparsers, epilog: str) -> None:
     p = subparsers.add_parser(
         "specs", help="judge compensators against the design specifications of section III (31 runs)",
         epilog="exit codes: 0 every run passes, 1 a run fails a criterion, 2 usage or scenario error, "
-               "3 a run fails to simulate (3 wins over 1)",
+               "3 a run fails to simulate (3 wins over 1), 130 interrupted",
         description="Run the specification suite (non-linear plant: 10 and 100 ft at 3-15 kn, 300 ft at 7, 11, "
                     "15 kn, turns at 11 kn with depth keeping and during a 100 ft change, the eight out-of-trim "
                     "cases) with each compensator and judge every run against section III: time to depth, "
@@ -516,7 +517,8 @@ def add_specs_parser(subparsers, epilog: str) -> None:
     p.add_argument("--planes", choices=specs.PLANES, default="limited",
                    help="limited (default): the physical boat, planes clamped by the speed schedule; thesis: "
                         "actuator lag only (the <name>_thesis scenarios)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: os.cpu_count())")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes (default: os.cpu_count())")
     p.add_argument("--json", action="store_true", help="print the results as JSON instead of the table")
     p.add_argument("--out", metavar="DIR", help="keep each run's folder in DIR/<compensator>/<run>/, and "
                                                 "DIR/specs.json, DIR/specs.md")
