@@ -40,6 +40,11 @@ def test_swapping_the_compensator_replaces_its_whole_parameter_block(built_fmus)
     assert later.units["compensator"].parameters == {"limit_ramp_start_s": 21.5}
     assert later.units["plant"].parameters == steady.units["plant"].parameters   # the rest untouched
     assert later.connections == steady.connections
+    assert steady.units["actuators"].parameters["limiter_on"] is True          # --planes limited: the boat
+    thesis_run = next(r for r in spec_suite("thesis") if r.run == run.run)
+    thesis = SpecJob(thesis_run, resolve_compensator("total_decoupling")).scenario()
+    assert thesis.units["actuators"].parameters == {"limiter_on": False}       # the thesis's: lag only
+    assert thesis.units["compensator"].parameters == {"limit_ramp_start_s": 1.5}
 
 
 @pytest.mark.parametrize("argv, words", [
