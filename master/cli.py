@@ -28,8 +28,9 @@ from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
-from master.studies import bench, report, sweep
+from master.studies import bench, report, specs, sweep
 from master.studies.report.bands import spec_guides
+from master.studies.report.specs_section import load_specs
 from master.studies.runner import run_and_measure
 from master.studies.sweep.progress import duration_text
 
@@ -104,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_export_ssp_parser(sub, EPILOG)
     add_bench_parser(sub, EPILOG)
     add_compare_parser(sub, EPILOG)
+    add_specs_parser(sub, EPILOG)
     return p
 
 
@@ -369,8 +371,13 @@ def add_report_parser(subparsers, epilog: str) -> None:
     p.add_argument("--quick", action="store_true",
                    help=f"communication step {report.QUICK_STEP_S:g} s instead of the scenarios' 0.01 s (labelled)")
     p.add_argument("--only", action="append", default=[], metavar="GROUP",
-                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}")
+                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}; "
+                        "specs: none (with --specs)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (about a fifth of the time)")
+    p.add_argument("--specs", action="append", nargs="+", default=[], metavar="FILE",
+                   help="add the compensators side by side from saved python -m master specs --json results "
+                        "(specs.json of specs --out DIR, whose run folders give the figures); with --only specs "
+                        "the report runs nothing else")
     p.add_argument("--force", action="store_true", help="overwrite an existing report folder")
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.set_defaults(handler=cmd_report)
@@ -378,6 +385,11 @@ def add_report_parser(subparsers, epilog: str) -> None:
 
 def cmd_report(args) -> int:
     groups = [g.strip() for item in args.only for g in item.split(",") if g.strip()] or list(report.GROUPS)
+    saved = load_specs([f for item in args.specs for f in item])
+    if "specs" in groups:
+        if not saved:
+            raise UsageError("--only specs: needs --specs FILE (saved python -m master specs --json results)")
+        groups = [g for g in groups if g != "specs"]
     try:
         specs = report.thesis_suite(groups)
     except ValueError as exc:
@@ -390,7 +402,8 @@ def cmd_report(args) -> int:
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
     results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
-                                        figures=not args.no_figures, progress=not args.quiet)
+                                        figures=not args.no_figures, progress=not args.quiet,
+                                        saved_specs=saved)
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}, "
           f"{out / 'report.html'}")
@@ -548,6 +561,63 @@ def add_bench_parser(subparsers, epilog: str) -> None:
     p.add_argument("--repeat", type=int, default=None,
                    help="warm repetitions per figure, the best is kept (default 2; 1 with --quick)")
     p.set_defaults(handler=cmd_bench)
+
+
+# -- specs -------------------------------------------------------------------------------
+def add_specs_parser(subparsers, epilog: str) -> None:
+    """``specs``: the specification suite (:mod:`master.studies.specs`)."""
+    p = subparsers.add_parser(
+        "specs", help="judge compensators against the design specifications of section III (31 runs)",
+        epilog="exit codes: 0 every run passes, 1 a run fails a criterion, 2 usage or scenario error, "
+               "3 a run fails to simulate (3 wins over 1), 130 interrupted",
+        description="Run the specification suite (non-linear plant: 10 and 100 ft at 3-15 kn, 300 ft at 7, 11, "
+                    "15 kn, turns at 11 kn with depth keeping and during a 100 ft change, the eight out-of-trim "
+                    "cases) with each compensator and judge every run against section III: time to depth, "
+                    "overshoot, pitch within 2 deg, the plane commands within the speed schedule and 35 deg.")
+    p.add_argument("--compensator", action="append", default=[], metavar="NAME",
+                   help="steady_state (default), total_decoupling, designed, or a path to an FMU with the inputs "
+                        "and outputs of SteadyStateDecoupling; repeatable: a table side by side")
+    p.add_argument("--planes", choices=specs.PLANES, default="limited",
+                   help="limited (default): the physical boat, planes clamped by the speed schedule; thesis: "
+                        "actuator lag only (the <name>_thesis scenarios)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes (default: os.cpu_count())")
+    p.add_argument("--json", action="store_true", help="print the results as JSON instead of the table")
+    p.add_argument("--out", metavar="DIR", help="keep each run's folder in DIR/<compensator>/<run>/, and "
+                                                "DIR/specs.json, DIR/specs.md")
+    p.add_argument("--force", action="store_true", help="write into a --out folder that is not empty")
+    p.add_argument("--only", action="append", default=[], metavar="PATTERN",
+                   help="run only the runs whose name matches (shell wildcards, repeatable or comma-separated; "
+                        "e.g. 'depth_change_10ft_*')")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
+                   help="override a scenario parameter or FMU variable in every run, after the run's own")
+    p.add_argument("--quiet", action="store_true", help="no progress")
+    p.set_defaults(handler=cmd_specs)
+
+
+def cmd_specs(args) -> int:
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"--out {out}: exists and is not a folder")
+        if out.is_dir() and any(out.iterdir()) and not args.force:
+            raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
+                           overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
+                           progress=not args.quiet and not args.json)
+    if out is not None:
+        specs.table.write_outputs(out, docs)
+    print(specs.table.dumps(docs) if args.json else specs.table.console_table(docs))
+    if not args.json:
+        print(f"specs: {docs[0]['runs']} runs per compensator, wall time {docs[0]['wall_time_s']:.1f} s"
+              + (f"; {out / 'specs.md'}" if out is not None else ""))
+    for d in docs:
+        for r in d["results"]:
+            if r["status"] != "ok":
+                print(f"error: {d['compensator']} {r['run']} {r['status']}: {r['message']}", file=sys.stderr)
+    return specs.exit_code(docs)
 
 
 def main(argv=None) -> int:

@@ -2,8 +2,8 @@
 (:class:`master.outputs.plots.Guide`): the overshoot allowance beyond the ordered
 depth, pitch within 2 deg of the order, and the plane schedule 0.015 rad/ft x
 LIM(u) at the measured speed (at most 35 deg) as dashed lines.  The limits are
-those :mod:`.checks` judges the runs by (:mod:`master.studies.thesis_tables`,
-:func:`.checks.plane_schedule_deg`); here they are only drawn."""
+those the runs are judged by (:mod:`master.studies.criteria`, shared by the
+report and ``specs``); here they are only drawn."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +11,7 @@ import numpy as np
 from master.outputs.metrics import signal_of_role
 from master.outputs.plots import Guide
 from master.studies import thesis_tables as thesis
-from master.studies.report.checks import plane_schedule_deg
+from master.studies.criteria import overshoot_requirement_ft, plane_schedule_deg
 
 #: at most this many points per band (the limits vary slowly; a band of every
 #: sample of a 400 s run would cost the report's figures time for nothing seen)
@@ -36,7 +36,7 @@ def spec_guides(results) -> list[Guide]:
     tt = t[idx]
     guides: list[Guide] = []
     change = float(sc.parameters.get("depth_change_ft", 0.0) or 0.0)
-    allowance = thesis.overshoot_requirement_ft(change)
+    allowance = overshoot_requirement_ft(change)
     ordered = _signal(results, "ordered_depth")
     if allowance is not None and ordered is not None:
         order_time = float(sc.metrics.get("order_time_s", 0.0) or 0.0)
