@@ -27,7 +27,10 @@ Where the runs go
     several threads).  The worker finds the FMUs as the master always does
     (``$SUBPILOT_FMU_DIR`` or ``build/fmus`` of the installed project); with
     ``--ship-fmus`` the client uploads its own built FMUs to every worker
-    (``Client.upload_file``) and the runs use those.
+    (``Client.upload_file``) and the runs use those.  A script may call
+    :func:`run_sweep` at its top level, without ``if __name__ == "__main__":``: the
+    local cluster's processes are started without importing the script again
+    (:func:`.cluster.open_client`).
 
 Nothing lost
     ``DIR/journal.jsonl`` gets one line per finished run, flushed and synced before

@@ -79,7 +79,11 @@ def open_client(workers: int | None = None, scheduler: str | None = None):
         if main:
             signal.signal(signal.SIGINT, previous)
     cluster.subpilot_fmu_snapshot, cluster.subpilot_main = snapshot, script
-    return Client(cluster), cluster
+    try:
+        return Client(cluster), cluster
+    except BaseException:
+        close_client(None, cluster)
+        raise
 
 
 def _hide_main():
@@ -213,8 +217,11 @@ def submit_and_record(client, todo: Sequence[Point], document, path: Path, desig
 
 
 def close_client(client, cluster) -> None:
+    """Close the client and, if given, its local cluster (its FMU snapshot removed,
+    the caller's ``__main__`` back in place)."""
     try:
-        client.close(timeout=10)
+        if client is not None:
+            client.close(timeout=10)
     except Exception:
         pass
     if cluster is not None:
