@@ -268,3 +268,11 @@ def test_sweep_checks_its_set_values_against_the_fmus_before_anything_runs(tmp_p
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("error: --set compensator.K2=-60: ") and "[0, inf)" in err, err
     assert not out.exists()
+
+
+def test_the_report_progress_line_gives_the_per_cent_done_and_the_time_left(capsys):
+    from master.studies.report.runs import _progress_line
+    _progress_line(34, 136, "table12_7kn", {"status": "ok", "run_wall_s": 1.25}, elapsed_s=10.0)
+    line = capsys.readouterr().err
+    assert "[ 34/136  25 %, about 0:00:30 left]" in line  # 10 s for 34 runs: 30 s for the 102 left
+    assert "table12_7kn" in line and "ok" in line and "1.2 s" in line

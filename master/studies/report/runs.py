@@ -15,6 +15,7 @@ from master.outputs.plots import plot_overview
 from master.scenario.loader import load_scenario
 from master.studies.report.bands import spec_guides
 from master.studies.runner import remove_snapshot, run_in_worker, snapshot_fmus
+from master.studies.sweep.progress import duration_text
 from master.studies.report.suite import KEPT_SIGNALS, RunSpec
 
 
@@ -76,6 +77,14 @@ def crashed(key: str, exc: BaseException) -> dict[str, Any]:
             "figure": None, "run_wall_s": 0.0, "plot_wall_s": 0.0, "total_wall_s": 0.0}
 
 
+def _progress_line(n: int, total: int, key: str, result: dict[str, Any], elapsed_s: float) -> None:
+    """One line on stderr per finished run: runs done, per cent done, the wall time
+    left (from the rate so far), the run's key, status and wall time."""
+    left = duration_text(elapsed_s / n * (total - n))
+    print(f"  [{n:3d}/{total} {100 * n / total:3.0f} %, about {left} left] {key:44s} {result['status']:6s} "
+          f"{result.get('run_wall_s', 0.0):5.1f} s", file=sys.stderr, flush=True)
+
+
 def map_in_workers(task: Callable[..., dict[str, Any]], jobs: Sequence[tuple[str, tuple]],
                    workers: int | None = None, *, progress: bool = False,
                    prefix: str = "subpilot-report-fmus-") -> dict[str, dict[str, Any]]:
@@ -88,6 +97,7 @@ def map_in_workers(task: Callable[..., dict[str, Any]], jobs: Sequence[tuple[str
     results: dict[str, dict[str, Any]] = {}
     snapshot = snapshot_fmus(prefix)
     fmus = snapshot and str(snapshot)
+    t0 = time.perf_counter()
     try:
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init) as pool:
@@ -99,9 +109,7 @@ def map_in_workers(task: Callable[..., dict[str, Any]], jobs: Sequence[tuple[str
                 except Exception as exc:  # the worker died
                     results[key] = crashed(key, exc)
                 if progress:
-                    r = results[key]
-                    print(f"  [{n:3d}/{len(jobs)}] {key:44s} {r['status']:6s} {r.get('run_wall_s', 0.0):5.1f} s",
-                          file=sys.stderr, flush=True)
+                    _progress_line(n, len(jobs), key, results[key], time.perf_counter() - t0)
     finally:
         remove_snapshot(snapshot)
     return results
