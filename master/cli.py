@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub, EPILOG)
     add_export_ssp_parser(sub, EPILOG)
     add_bench_parser(sub, EPILOG)
+    add_analyze_parser(sub, EPILOG)
     return p
 
 
@@ -463,6 +464,41 @@ def cmd_sweep(args) -> int:
         print(f"{missing} runs not done (cancelled by the cluster); run the same command again to resume",
               file=sys.stderr)
     return EXIT_FAILED if outcome.failed or missing else EXIT_OK
+
+
+# -- analyze -----------------------------------------------------------------------------
+def add_analyze_parser(subparsers, epilog: str) -> None:
+    """``analyze``: the linear analysis of a compensator (:mod:`master.studies.analyze`)."""
+    from master.studies import analyze as an
+    text = "linear analysis of the compensators: root loci, Bode plots, margins, closed-loop poles (python-control)"
+    p = subparsers.add_parser("analyze", help=text, epilog=epilog,
+                              description=text[0].upper() + text[1:] + ". Writes DIR/analysis.json and PNG figures.")
+    p.add_argument("--speed-kn", type=float, default=an.DESIGN_SPEED_KN,
+                   help=f"speed of the root loci, Bode plots and poles, kn (default {an.DESIGN_SPEED_KN:g}); "
+                        "the margins table covers 3 to 20 kn")
+    p.add_argument("--compensator", action="append", default=[], metavar="NAME",
+                   help=f"{', '.join(an.COMPENSATORS)} (repeatable; default: every one in this build)")
+    p.add_argument("--plant", choices=an.PLANTS, default="linear",
+                   help="linear: equation (7) with the printed constants (default, the thesis's design model); "
+                        "linearized: the non-linear plant linearised about its trim")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--no-figures", action="store_true", help="JSON only")
+    p.set_defaults(handler=cmd_analyze)
+
+
+def cmd_analyze(args) -> int:
+    from master.studies import analyze as an
+    names = args.compensator or an.available_compensators()
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    try:
+        doc = an.analyze(out, names, speed_kn=args.speed_kn, plant=args.plant, figures=not args.no_figures)
+    except an.AnalysisError as exc:
+        raise UsageError(str(exc)) from None
+    print("\n".join(an.summary_lines(doc)))
+    print(f"analysis: {out / 'analysis.json'}" + (f" and {len(doc['figures'])} figures" if doc["figures"] else ""))
+    return EXIT_OK
 
 
 # -- bench -------------------------------------------------------------------------------

@@ -149,6 +149,24 @@ class _LinearCompensator(Unit):
         """The continuous filter, error vector -> (stern, bow) command in deg."""
         return self._system
 
+    #: the error vector of :meth:`_errors` as a linear map of the measured (depth_ft,
+    #: pitch_deg) with the orders at zero (subclasses: the order of their errors)
+    _MEASURED_TO_ERRORS: np.ndarray
+
+    @classmethod
+    def feedback_lti(cls, speed_kn: float, **parameters) -> StateSpace:
+        """The compensator's linear map from the measured outputs (depth_ft, pitch_deg)
+        to (stern_plane_command_deg, bow_plane_command_deg), the orders held at zero and
+        no limit active (errors within the depth-error limit): the unit built with
+        ``parameters`` (its constructor's keywords), its filter fed by the errors
+        ``0 - measured``.  ``speed_kn`` (> 0) is the speed of the operating point;
+        these two compensators are not scheduled on speed, so it does not change the
+        map.  The interface of the linear analysis (``python -m master analyze``)."""
+        check_number("speed_kn", speed_kn, minimum=0.0, exclusive_minimum=True)
+        unit = cls(**parameters)
+        return series(StateSpace(np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), cls._MEASURED_TO_ERRORS),
+                      unit.system)
+
     def _errors(self, t: float, inputs: Sequence[float]) -> tuple[float, float]:
         raise NotImplementedError
 
@@ -257,6 +275,8 @@ class SteadyStateDecoupling(_LinearCompensator):
                             "constant speed); the error limiter uses it when limit_speed_source = 'command'",
     }
     UNITS_OF = {"K1": "rad/ft", "K2": "1"}
+    #: errors (e_th rad, e_z ft) = (-pitch_deg in rad, -depth_ft) with the orders at zero
+    _MEASURED_TO_ERRORS = np.array([[0.0, -RAD_PER_DEG], [-1.0, 0.0]])
     RANGES = {"K1": Range(0.0), "K2": Range(0.0),
               **{n: Range(0.0, exclusive_minimum=True) for n in ("depth_zero_rad_s", "depth_pole_rad_s",
                                                                    "pitch_zero_rad_s", "pitch_pole_rad_s",
@@ -354,6 +374,8 @@ class TotalDecoupling(_LinearCompensator):
     VARIABLES = {**_LinearCompensator.VARIABLES,
                  "speed_fps": "Measured forward speed, ft/s: accepted so that this unit can replace "
                               "SteadyStateDecoupling; the time-scheduled limit does not use it"}
+    #: errors (e_z ft, e_th rad) = (-depth_ft, -pitch_deg in rad) with the orders at zero
+    _MEASURED_TO_ERRORS = np.array([[-1.0, 0.0], [0.0, -RAD_PER_DEG]])
     RANGES = {"limit_initial_ft": Range(0.0, exclusive_minimum=True), "limit_ramp_start_s": Range(0.0),
               "limit_rate_ft_s": Range(0.0), "limit_final_ft": Range(0.0, exclusive_minimum=True)}
     PARAMETERS = {

@@ -380,3 +380,37 @@ def test_series_composes_transfer_functions():
     for s in S_POINTS:
         assert series(a, b).frequency_response(s)[0, 0] == \
             pytest.approx(a.frequency_response(s)[0, 0] * b.frequency_response(s)[0, 0], rel=1e-12)
+
+
+# -- feedback_lti: the compensator's linear map, the interface of `master analyze` ----------
+@pytest.mark.parametrize("cls, parameters", [(SteadyStateDecoupling, {"K1": 2.0, "K2": 40.0}),
+                                             (TotalDecoupling, {})])
+def test_feedback_lti_matches_a_simulation_of_the_unit(cls, parameters):
+    """A small step of the measured depth (0.5 ft) and pitch (0.1 deg), the orders at
+    zero, inside every limit: the unit's plane commands are the LTI's step response."""
+    from subpilot.lti import ZohStepper
+    lti = cls.feedback_lti(9.0, **parameters)
+    unit = cls(**parameters)
+    y = [0.5, 0.1]                                     # depth_ft, pitch_deg
+    inputs = [0.0, 0.0, y[0], y[1], 15.2]              # orders 0, measured, speed 9 kn
+    unit.initialize(0.0, inputs)
+    stepper, x, dt = ZohStepper(lti), np.zeros(lti.n_states), 0.05
+    for k in range(400):                               # 20 s
+        t = k * dt
+        got = unit.outputs(t, inputs)
+        want = lti.output(x, np.array(y))
+        assert got == pytest.approx(want.tolist(), rel=1e-9, abs=1e-12), t
+        unit.advance(t, dt, inputs)
+        x = stepper.step(x, np.array(y), dt)
+
+
+def test_feedback_lti_steady_state_gains_and_signs():
+    """DC gains of the steady-state decoupling's map: bow = K1 (z1/p1)^2 rad/ft (deeper ->
+    bow plane up), stern = K2 z2/p2 per unit pitch (bow up -> stern plane down), no
+    cross terms."""
+    dc = SteadyStateDecoupling.feedback_lti(9.0).dc_gain()   # rows stern, bow; columns depth, pitch
+    assert dc[1, 0] == pytest.approx(1.5 * 0.01 * 180.0 / np.pi)
+    assert dc[0, 1] == pytest.approx(60.0 * 0.05)
+    assert dc[0, 0] == 0.0 and dc[1, 1] == 0.0
+    with pytest.raises(ValueError, match="speed_kn"):
+        SteadyStateDecoupling.feedback_lti(0.0)

@@ -1,0 +1,143 @@
+"""``python -m master analyze`` (master/studies/analyze.py): the linear analysis in
+python-control against the thesis's printed roots, the margins of the design, the
+command's files."""
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+pytest.importorskip("control")
+
+from master.cli import main
+from master.studies import analyze as an
+from master.studies import thesis_tables as thesis
+from master.studies.report import checks
+from subpilot import analysis, compensators
+
+
+@pytest.fixture(autouse=True)
+def _quiet():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yield
+
+
+def test_plant_roots_are_tables_06_to_10(monkeypatch):
+    """The analysis's own plant (python-control) gives the printed roots, zeros and gains
+    of Tables 06-10, judged by the report's comparison (same tolerance, same misprints)."""
+    monkeypatch.setattr(analysis, "roots_table", lambda speeds: an.plant_roots_table(list(speeds)))
+    rows = checks.compare_roots()
+    assert len(rows) > 100
+    failed = [r for r in rows if not r["pass"]]
+    assert not failed, failed[:3]
+
+
+def test_plant_roots_equal_master_roots():
+    """... and the numbers of ``master roots`` (subpilot.analysis.roots_table) themselves."""
+    ours, theirs = an.plant_roots_table(range(1, 16)), analysis.roots_table(range(1, 16))
+    for a, b in zip(ours, theirs):
+        for key in ("characteristic_roots",):
+            assert np.allclose(sorted(a[key], key=lambda z: (z.real, z.imag)),
+                               sorted(b[key], key=lambda z: (z.real, z.imag)), rtol=1e-9, atol=1e-12)
+        for key in ("pitch_ds", "pitch_db", "depth_ds", "depth_db"):
+            assert a[key]["gain"] == pytest.approx(b[key]["gain"], rel=1e-9)
+            za, zb = (sorted(x[key]["zeros"], key=lambda z: (z.real, z.imag)) for x in (a, b))
+            assert np.allclose(za, zb, rtol=1e-6, atol=1e-9), (a["speed_kn"], key)
+
+
+def test_thesis_loci_at_9_kn():
+    """The loci of section IV.B.4 start where the tables say: 1 + gp11 gc11 from the poles
+    of Table 06 and the origin to the zeros of Table 10; det(Gp)/gp22 has the poles 0 and
+    the zero of Table 07; Geq's gain is K_eq = -0.3385e-2 (the text); and the roots of
+    1 + Geq gc22 at the design are the closed loop's poles (plant and compensator)."""
+    import control
+    point = an.operating_point(9.0, "steady_state")
+    loci = point["thesis_loci"]
+    real, re, im = thesis.TABLE_06[9]
+    key = lambda z: (round(z.real, 9), z.imag)
+    poles = sorted((complex(*p) for p in loci["gp11"]["uncompensated"]["open_loop_poles"]), key=key)
+    printed = sorted([complex(real), complex(re, im), complex(re, -im), 0j], key=key)
+    assert np.allclose(poles, printed, rtol=0.01, atol=1e-9)
+    zeros = sorted(p[0] for p in loci["gp11"]["uncompensated"]["open_loop_zeros"])
+    assert zeros == pytest.approx(sorted(thesis.TABLE_10[9][1]), rel=0.01)
+    det_poles = sorted(p[0] for p in loci["det_gp22"]["uncompensated"]["open_loop_poles"])
+    assert det_poles == pytest.approx([thesis.TABLE_07[9][1], 0.0], rel=0.01, abs=1e-12)
+    assert loci["K_eq"] == pytest.approx(-0.3385e-2, rel=0.01)
+    closed = control.poles(control.feedback(an.plant_ss(9.0), point["systems"]["K"], sign=1))
+    at_design = [complex(*r) for r in loci["geq"]["compensated"]["roots_at_design"]]
+    for p in closed:
+        assert min(abs(p - r) for r in at_design) < 1e-6 * max(1.0, abs(p))
+
+
+def test_steady_state_margins_at_the_design_speed():
+    """9 kn, the design point: both loops (actuators in, the other loop closed) have
+    positive gain and phase margins, no open-loop unstable pole, the loop is stable."""
+    point = an.operating_point(9.0, "steady_state")
+    for loop in an.LOOPS:
+        m = point["loops"][loop]
+        assert m["gain_increase_margin_db"] > 20.0 and m["gain_reduction_margin_db"] is None, (loop, m)
+        assert 30.0 < m["phase_margin_deg"] < 90.0, (loop, m)
+        assert m["open_loop_rhp_poles"] == 0
+    assert point["closed_loop"]["stable"] and not point["closed_loop"]["hidden_modes"]
+
+
+def test_steady_state_above_14_kn_the_stern_loop_is_conditionally_stable():
+    """What the table shows away from 9 kn: the loop stays stable to 20 kn, but from 14 kn
+    on the bow loop alone is unstable, so the stern loop (bow loop closed) has an open-loop
+    right-half-plane pole and a gain-reduction margin as well as its gain-increase margin."""
+    rows = {r["speed_kn"]: r for r in an.speed_table("steady_state", speeds=[9.0, 13.0, 14.0, 20.0])}
+    assert all(r["stable"] for r in rows.values())
+    assert rows[13.0]["stern_loop"]["open_loop_rhp_poles"] == 0
+    for v in (14.0, 20.0):
+        s = rows[v]["stern_loop"]
+        assert s["open_loop_rhp_poles"] == 1 and s["gain_reduction_margin_db"] < 0.0 < s["gain_increase_margin_db"]
+
+
+def test_total_decoupling_hides_its_redundant_states():
+    """Total decoupling's realisation keeps a state per element: the two integrators
+    (and two lags) fed by one error leave hidden modes, which are not closed-loop poles."""
+    point = an.operating_point(9.0, "total_decoupling")
+    cl = point["closed_loop"]
+    assert cl["stable"] and point["thesis_loci"] is None
+    hidden = sorted(h[0] for h in cl["hidden_modes"])
+    assert hidden == pytest.approx([-0.4, -0.4, 0.0], abs=1e-9)
+
+
+def test_command_writes_figures_and_json(tmp_path, capsys):
+    out = tmp_path / "an"
+    assert main(["analyze", "--compensator", "steady_state", "--compensator", "total_decoupling",
+                 "--out", str(out)]) == 0
+    doc = json.loads((out / "analysis.json").read_text())
+    assert set(doc["compensators"]) == {"steady_state", "total_decoupling"}
+    assert [r["speed_kn"] for r in doc["compensators"]["steady_state"]["speed_table"]] == list(range(3, 21))
+    for name in doc["figures"]:
+        assert (out / name).stat().st_size > 10_000
+    assert {"steady_state_root_locus.png", "steady_state_bode.png", "total_decoupling_bode.png",
+            "margins_vs_speed.png"} <= set(doc["figures"])
+    printed = capsys.readouterr().out
+    assert "steady_state: closed loop stable" in printed
+
+
+@pytest.mark.skipif(hasattr(compensators, "DesignedCompensator"), reason="the designed compensator is in this build")
+def test_designed_absent_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["analyze", "--compensator", "designed", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "DesignedCompensator" in err[0]
+
+
+def test_speed_outside_the_envelope_is_exit_2(tmp_path, capsys):
+    assert main(["analyze", "--speed-kn", "25", "--out", str(tmp_path / "x")]) == 2
+    assert "--speed-kn" in capsys.readouterr().err
+
+
+def test_the_model_package_never_imports_python_control():
+    """The FMUs bundle subpilot: python-control stays in master/studies/analyze.py."""
+    import ast
+    from pathlib import Path
+    import subpilot
+    for path in Path(subpilot.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not any(n == "control" or n.startswith("control.") for n in names), path.name
