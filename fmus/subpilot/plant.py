@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from .checks import Range, all_finite, check_finite, check_positive
+from .coefficients import check_draw, perturbed_coefficients
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
 from .integrate import rk4_advance, substeps
 from .linear import state_matrices
@@ -152,6 +153,11 @@ class SixDofPlant(_PlantUnit):
         added to the forward tank and taken from the aft tank (+ = bow heavy).
     max_substep_s:
         largest RK4 sub-step (s).
+    derivative_seed, derivative_spread:
+        a robustness draw (:func:`subpilot.coefficients.perturbed_coefficients`): seed 0
+        (default) is the nominal boat; a seed n > 0 scales each hydrodynamic derivative
+        by its own factor, uniform in 1 +- spread (0.2), and the neutral trim is the
+        perturbed boat's.  Mass, inertias, BG and the propulsion law are never scaled.
 
     State (12, :data:`subpilot.sixdof.STATE_NAMES`): u, v, w (ft/s), p, q, r (rad/s),
     roll, pitch, yaw (rad), x, y, depth (ft).
@@ -175,7 +181,16 @@ class SixDofPlant(_PlantUnit):
         "weight_error_lb": "Overall weight error, lb, added to the auxiliary tank (+ heavy)",
         "forward_trim_lb": "Forward-trim error, lb moved from the aft to the forward tank (+ bow heavy)",
         "max_substep_s": _COMMON_PARAMETERS["max_substep_s"],
+        "derivative_seed": "Robustness draw: 0 = the nominal boat; n > 0 scales every hydrodynamic derivative "
+                           "(X', Y', Z', K', M', N' of coefficients.toml) by its own factor drawn uniformly in "
+                           "1 +- derivative_spread (numpy default_rng(n), derivatives in name order); neutral "
+                           "trim is that of the perturbed boat",
+        "derivative_spread": "Half-width of the robustness draw's factors (0.2: uniform 0.8-1.2); unused with "
+                             "derivative_seed = 0",
     }
+    UNITS_OF = {"derivative_seed": "1", "derivative_spread": "1"}
+    RANGES = {**_PlantUnit.RANGES, "derivative_seed": Range(0.0, 2.0 ** 32 - 1.0),
+              "derivative_spread": Range(0.0, 1.0)}
     STATE_NAMES = STATE_NAMES
 
     def __init__(self, *, command_speed_kn: float = 11.0, initial_depth_ft: float = 0.0,
@@ -183,7 +198,10 @@ class SixDofPlant(_PlantUnit):
                  trim_mode: str = "neutral", aux_tank_lb: float = 0.0,
                  forward_tank_lb: float = 0.0, aft_tank_lb: float = 0.0,
                  weight_error_lb: float = 0.0, forward_trim_lb: float = 0.0,
-                 max_substep_s: float = 0.01):
+                 max_substep_s: float = 0.01, derivative_seed: int = 0, derivative_spread: float = 0.2):
+        self.derivative_seed, self.derivative_spread = check_draw(derivative_seed, derivative_spread)
+        #: the coefficients of this boat: the data file's, or those of the robustness draw
+        self.coefficients = perturbed_coefficients(self.derivative_seed, self.derivative_spread)
         self.command_speed_kn = check_positive("command_speed_kn", command_speed_kn, " (ahead motion)")
         self.initial_depth_ft = check_finite("initial_depth_ft", initial_depth_ft)
         self.initial_pitch_deg = _check_pitch(initial_pitch_deg)
@@ -199,7 +217,7 @@ class SixDofPlant(_PlantUnit):
             if given:
                 raise ValueError(f"{given[0]}={tanks[given[0]]!r}; allowed: only with "
                                  f"trim_mode='explicit' (trim_mode is 'neutral')")
-            base = neutral_trim(self.u_c)
+            base = neutral_trim(self.u_c, self.coefficients)
         else:
             for name, value in tanks.items():
                 check_finite(name, value)
@@ -207,7 +225,7 @@ class SixDofPlant(_PlantUnit):
         self.trim_mode = trim_mode
         self.tanks = base.out_of_trim(check_finite("weight_error_lb", weight_error_lb),
                                       check_finite("forward_trim_lb", forward_trim_lb))
-        self.model = SixDofModel(self.u_c, self.tanks)
+        self.model = SixDofModel(self.u_c, self.tanks, self.coefficients)
         self._x = self._initial_state()
 
     def _initial_state(self) -> list[float]:

@@ -11,6 +11,12 @@ contents within about 1 %.  :func:`solve_neutral_trim` finds the same load
 numerically from the non-linear equations, as a check.  Out-of-trim runs start
 from the neutral load and add a weight error to the auxiliary tank (+ = heavy) or a
 forward-trim error (+ lb forward, the same lb taken from aft).
+
+Every function takes the coefficients it trims (default: the data file's), so a
+perturbed boat (a robustness draw, :func:`subpilot.coefficients.perturbed_coefficients`)
+is trimmed with its own Z'* and M'*: the closed form is exact for the non-linear
+equations (at u = u_c, level, at rest, only Z'* u^2, M'* u^2 and the tanks act), so the
+perturbed boat starts in equilibrium.
 """
 from __future__ import annotations
 

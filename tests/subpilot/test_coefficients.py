@@ -1,6 +1,9 @@
 """The coefficient data file: complete, classified as the reading notes say, and
 consistent with the linear constants of section II.B."""
+import dataclasses
 import math
+
+import numpy as np
 
 import pytest
 
@@ -76,3 +79,81 @@ def test_dsl_b22_is_a_slip():
 def test_file_digest_is_stable():
     digest = coefficient_file_sha256()
     assert len(digest) == 64 and digest == coefficient_file_sha256(COEFFICIENT_FILE)
+
+
+# -- robustness draws (derivative_seed, derivative_spread) ---------------------------------------
+from subpilot.coefficients import (derivative_factors, entries, hydrodynamic_derivatives,  # noqa: E402
+                                   load_coefficients, perturbed_coefficients)
+
+
+def test_hydrodynamic_derivatives_are_the_force_and_moment_coefficients():
+    """Chosen by the data file's own symbols: X', Y', Z', K', M', N' entries, which are
+    exactly the axial ... yaw groups; nothing of mass, constants, propulsion, tanks or the
+    linear constants."""
+    names = hydrodynamic_derivatives()
+    groups = {entries()[n]["group"] for n in names}
+    assert groups == {"axial", "lateral", "normal", "roll", "pitch", "yaw"}
+    in_groups = {n for n, e in entries().items() if e["group"] in groups}
+    assert set(names) == in_groups
+    assert {"Zw", "Mq", "Zstar", "Mstar", "Xvr", "Ndr", "Kpdot"} <= set(names)
+    assert not {"m", "Ix", "Iy", "Iz", "BZB", "a1", "a2", "a3", "L", "rho", "x_F", "A11", "B22"} & set(names)
+    assert list(names) == sorted(names)
+
+
+def test_seed_zero_is_the_nominal_boat_exactly():
+    assert perturbed_coefficients(0) is load_coefficients()
+    assert set(derivative_factors(0, 0.2).values()) == {1.0}
+
+
+def test_same_seed_same_coefficients_and_factors_within_the_spread():
+    a, b, c = perturbed_coefficients(7), perturbed_coefficients(7, 0.2), perturbed_coefficients(8)
+    nominal = load_coefficients()
+    names = hydrodynamic_derivatives()
+    assert a == b and a != c
+    factors = derivative_factors(7, 0.2)
+    assert list(factors) == list(names) and len(set(factors.values())) == len(names)
+    for n, f in factors.items():
+        assert 0.8 <= f <= 1.2
+        assert getattr(a, n) == getattr(nominal, n) * f
+    # the draw is numpy's default_rng(seed).uniform in the documented order
+    assert list(factors.values()) == np.random.default_rng(7).uniform(0.8, 1.2, size=len(names)).tolist()
+    narrow = derivative_factors(7, 0.05)
+    assert all(0.95 <= f <= 1.05 for f in narrow.values())
+
+
+def test_mass_inertia_bg_propulsion_untouched():
+    a, nominal = perturbed_coefficients(11), load_coefficients()
+    hydro = set(hydrodynamic_derivatives())
+    for f in dataclasses.fields(nominal):
+        if f.name not in hydro:
+            assert getattr(a, f.name) == getattr(nominal, f.name), f.name
+    for name in ("m", "Ix", "Iy", "Iz", "BZB", "a1", "a2", "a3"):
+        assert getattr(a, name) == getattr(nominal, name)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, math.nan, 2 ** 32, True, "x"])
+def test_bad_seed_is_refused(bad):
+    with pytest.raises(ValueError, match="derivative_seed"):
+        perturbed_coefficients(bad)
+
+
+def test_perturbed_plant_starts_in_trim():
+    """The trim is recomputed for the perturbed boat: at the start every rate is zero
+    (but the forward motion), and 60 s with the planes at zero keep depth and pitch."""
+    from subpilot.plant import SixDofPlant
+    from subpilot.sixdof import X0
+    from subpilot.trim import neutral_trim
+    nominal = SixDofPlant(command_speed_kn=11.0)
+    plant = SixDofPlant(command_speed_kn=11.0, derivative_seed=3.0)
+    assert plant.model.coef == perturbed_coefficients(3) and plant.tanks != nominal.tanks
+    assert plant.tanks == neutral_trim(plant.u_c, perturbed_coefficients(3))
+    d = plant.derivatives(0.0, plant.state_vector(), [0.0, 0.0, 0.0])
+    assert d[X0] == pytest.approx(plant.u_c)
+    assert np.max(np.abs(np.delete(d, X0))) < 1e-12
+    plant.initialize(0.0, [0.0, 0.0, 0.0])
+    for k in range(600):
+        plant.advance(k * 0.1, 0.1, [0.0, 0.0, 0.0])
+    out = dict(zip(SixDofPlant.OUTPUTS, plant.outputs(60.0, [0.0, 0.0, 0.0])))
+    assert abs(out["depth_ft"]) < 1e-9 and abs(out["pitch_deg"]) < 1e-9
+    # without the recomputed trim the perturbed boat would not hold its depth
+    assert SixDofPlant(command_speed_kn=11.0, derivative_seed=0).model.coef is load_coefficients()
