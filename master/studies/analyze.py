@@ -553,7 +553,8 @@ def plot_bode(point: Mapping[str, Any], name: str, path: Path) -> Path:
         if m["phase_crossover_rad_s"]:
             for ax in axes[:, col]:
                 ax.axvline(m["phase_crossover_rad_s"], color="C3", lw=0.8, ls=":")
-        gm = "inf" if m["gain_margin_db"] is None else f"{m['gain_margin_db']:.1f} dB"
+        gm = _num(m["gain_increase_margin_db"]) + " dB" + ("" if m["gain_reduction_margin_db"] is None else
+                                                          f" (reduction {m['gain_reduction_margin_db']:.1f} dB)")
         pm = "inf" if m["phase_margin_deg"] is None else f"{m['phase_margin_deg']:.1f} deg"
         axes[0, col].set_title(f"{loop} loop, L_{loop} (other loop closed): GM {gm}, PM {pm}", fontsize=9)
         axes[0, col].set_ylabel("|L|, dB")
@@ -683,7 +684,9 @@ def _num(x, none: str = "inf") -> str:
 
 
 def _margin_text(m: Mapping[str, Any]) -> str:
-    return (f"gain margin {_num(m['gain_increase_margin_db'])} dB (increase), "
-            f"{_num(m['gain_reduction_margin_db'], 'none')} dB (reduction), phase margin "
+    reduction = m["gain_reduction_margin_db"]
+    return (f"gain margin {_num(m['gain_increase_margin_db'])} dB"
+            + ("" if reduction is None else f" (and a gain-reduction margin of {reduction:.1f} dB)")
+            + ", phase margin "
             f"{_num(m['phase_margin_deg'])} deg at {m['gain_crossover_rad_s'] or float('nan'):.4g} rad/s"
             + (f", {m['open_loop_rhp_poles']} open-loop RHP poles" if m["open_loop_rhp_poles"] else ""))
