@@ -568,6 +568,37 @@ def plot_bode(point: Mapping[str, Any], name: str, path: Path) -> Path:
     return path
 
 
+def plot_poles(point: Mapping[str, Any], name: str, path: Path) -> Path:
+    """The closed-loop poles at the speed (actuators in): all of them, and near the origin."""
+    plt = _pyplot()
+    cl = point["closed_loop"]
+    poles = np.array([[p["re"], p["im"]] for p in cl["poles"]])
+    hidden = np.array(cl["hidden_modes"]).reshape(-1, 2)
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6))
+    for ax, view in zip(axes, (None, LOCUS_VIEW)):
+        ax.plot(poles[:, 0], poles[:, 1], "x", color="C0", ms=7, label="closed-loop poles")
+        if hidden.size:
+            ax.plot(hidden[:, 0], hidden[:, 1], "+", color="0.5", ms=7, label="hidden modes (not poles)")
+        d = cl["dominant"]
+        ax.plot([d["re"]], [d["im"]], "o", mfc="none", color="C3", ms=11,
+                label=f"dominant: damping {d['damping']:.2f}, {d['wn_rad_s']:.3g} rad/s")
+        if view is not None:
+            ax.set_xlim(view[0], view[1])
+            ax.set_ylim(view[2], view[3])
+        ax.axhline(0.0, color="0.7", lw=0.5)
+        ax.axvline(0.0, color="0.7", lw=0.5)
+        ax.set_xlabel("real, rad/s")
+        ax.set_ylabel("imag, rad/s")
+        ax.legend(fontsize=7)
+    axes[0].set_title("all", fontsize=9)
+    axes[1].set_title("near the origin", fontsize=9)
+    fig.suptitle(f"{name}: closed-loop poles at {point['speed_kn']:g} kn (actuators in)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_speed_table(tables: Mapping[str, Sequence[Mapping[str, Any]]], path: Path) -> Path:
     """Gain and phase margins of each loop and the dominant pole's real part over speed."""
     plt = _pyplot()
@@ -607,8 +638,8 @@ def analyze(out: Path, compensators: Sequence[str], speed_kn: float = DESIGN_SPE
             speeds: Sequence[float] = TABLE_SPEEDS_KN, parameters: Mapping[str, Mapping[str, Any]] | None = None,
             figures: bool = True) -> dict[str, Any]:
     """The whole analysis into ``out``: analysis.json and, with ``figures``, for each
-    compensator ``<name>_root_locus.png`` and ``<name>_bode.png``, and
-    ``margins_vs_speed.png``.  Returns the JSON document."""
+    compensator ``<name>_root_locus.png``, ``<name>_bode.png`` and ``<name>_poles.png``,
+    and ``margins_vs_speed.png``.  Returns the JSON document."""
     check_speed(speed_kn)
     for v in speeds:
         check_speed(v)
@@ -629,7 +660,8 @@ def analyze(out: Path, compensators: Sequence[str], speed_kn: float = DESIGN_SPE
             tables[name] = speed_table(name, params, plant, speeds)
             if figures:
                 files += [plot_root_loci(point, name, out / f"{name}_root_locus.png"),
-                          plot_bode(point, name, out / f"{name}_bode.png")]
+                          plot_bode(point, name, out / f"{name}_bode.png"),
+                          plot_poles(point, name, out / f"{name}_poles.png")]
         doc["compensators"][name] = {"parameters": params, "at_speed": _public(point), "speed_table": tables[name]}
     if figures:
         files.append(plot_speed_table(tables, out / "margins_vs_speed.png"))

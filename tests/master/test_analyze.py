@@ -113,8 +113,10 @@ def test_command_writes_figures_and_json(tmp_path, capsys):
     assert [r["speed_kn"] for r in doc["compensators"]["steady_state"]["speed_table"]] == list(range(3, 21))
     for name in doc["figures"]:
         assert (out / name).stat().st_size > 10_000
-    assert {"steady_state_root_locus.png", "steady_state_bode.png", "total_decoupling_bode.png",
-            "margins_vs_speed.png"} <= set(doc["figures"])
+    assert {"steady_state_root_locus.png", "steady_state_bode.png", "steady_state_poles.png",
+            "total_decoupling_bode.png", "margins_vs_speed.png"} <= set(doc["figures"])
+    poles = doc["compensators"]["steady_state"]["at_speed"]["closed_loop"]["poles"]
+    assert len(poles) == 4 + 2 + 3 and all(p["re"] < 0 for p in poles)   # plant, actuators, compensator
     printed = capsys.readouterr().out
     assert "steady_state: closed loop stable" in printed
 
