@@ -143,3 +143,23 @@ def test_the_model_package_never_imports_python_control():
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             assert not any(n == "control" or n.startswith("control.") for n in names), path.name
+
+
+def test_every_speeds_loci_start_at_the_tables_roots():
+    """At 1-15 kn the loci's open-loop poles and zeros are the rows that pass Tables 06-10
+    (test_plant_roots_are_tables_06_to_10): 1 + gp11 gc11 from the characteristic roots
+    and the origin to the depth/db zeros; 1 + det(Gp)/gp22 gc11 from the origin and the
+    pitch/ds zero; Geq's gain K_eq is the pitch/ds gain (the text's -0.3385e-2 at 9 kn)."""
+    key = lambda z: (round(z.real, 12), round(z.imag, 12))
+    for row in an.plant_roots_table(range(1, 16)):
+        v = float(row["speed_kn"])
+        k_rad = an.compensator_rad(an.compensator_ss("steady_state", v))
+        loci = an.thesis_loci(an.plant_ss(v, degrees=False), k_rad)
+        got = sorted((complex(*p) for p in loci["gp11"]["uncompensated"]["open_loop_poles"]), key=key)
+        want = sorted(list(row["characteristic_roots"]) + [0j], key=key)
+        assert np.allclose(got, want, rtol=1e-6, atol=1e-12), v
+        got = sorted((complex(*p) for p in loci["gp11"]["uncompensated"]["open_loop_zeros"]), key=key)
+        assert np.allclose(got, sorted(row["depth_db"]["zeros"], key=key), rtol=1e-6, atol=1e-12), v
+        got = sorted(complex(*p).real for p in loci["det_gp22"]["uncompensated"]["open_loop_poles"])
+        assert got == pytest.approx(sorted([row["pitch_ds"]["zeros"][0].real, 0.0]), rel=1e-6, abs=1e-12), v
+        assert loci["K_eq"] == pytest.approx(row["pitch_ds"]["gain"], rel=1e-6)
