@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from subpilot.actuator import PlaneActuator, PlaneActuators
 from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
+from subpilot.designed import DesignedCompensator
 from subpilot.plant import LinearPlant, SixDofPlant
 from subpilot.signal_generator import SignalGenerator
 from subpilot.unit import Unit
@@ -45,6 +46,10 @@ FMUS: dict[str, FmuRow] = {row.name: row for row in (
     FmuRow("TotalDecoupling", TotalDecoupling,
            "Total-decoupling compensator designed for 9 kn (Nitsche & Luessow 1976, IV.C): "
            "c11, c12, c21, c22 as printed, time-scheduled depth-error limit"),
+    FmuRow("DesignedCompensator", DesignedCompensator,
+           "Designed depth-and-pitch compensator (issue 16): LQI gains scheduled over speed (3-20 kn) from the "
+           "linearised non-linear plant, depth, pitch and speed measured only (rates estimated), internal "
+           "reference generator, commands within the plane schedule, no integrator wind-up"),
     FmuRow("PlaneActuator", PlaneActuator,
            "Plane/rudder actuator: first-order lag (time constant 0.667 s) followed by a position "
            "limit (35 deg, optionally the speed schedule 0.015 rad/ft * LIM(U)) and an optional rate "
