@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub, EPILOG)
     add_export_ssp_parser(sub, EPILOG)
     add_bench_parser(sub, EPILOG)
+    add_design_parser(sub, EPILOG)
     return p
 
 
@@ -516,3 +517,35 @@ def main(argv=None) -> int:
             traceback.print_exc()
         print(f"error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", file=sys.stderr)
         return EXIT_FAILED
+
+
+def add_design_parser(sub, epilog: str) -> None:
+    """``design``: the gain tables of the designed compensator (master/studies/design.py)."""
+    text = ("design the DesignedCompensator's gain tables (LQI per speed from the linearised plant) and write "
+            "them with their provenance")
+    p = sub.add_parser("design", help=text, epilog=epilog, description=text + "; prints one line per speed "
+                       "and how far the result is from the table the FMU ships (fmus/subpilot/designed_gains.json).")
+    p.add_argument("--out", help="write the tables (JSON) to this file")
+    p.add_argument("--quiet", action="store_true", help="print only the comparison with the shipped table")
+    p.set_defaults(handler=cmd_design)
+
+
+def cmd_design(args) -> int:
+    from master.studies import design
+    from subpilot.designed import TABLE_FILE
+    doc = design.design()
+    if args.out:
+        try:
+            digest = design.write_table(doc, args.out)
+        except OSError as exc:
+            raise UsageError(f"--out {args.out}: cannot write: {exc.strerror or exc}") from None
+        print(f"wrote {args.out} (sha256 {digest[:16]})")
+    if not args.quiet:
+        print("\n".join(design.summary_lines(doc)))
+    try:
+        shipped = json.loads(TABLE_FILE.read_text(encoding="utf-8"))
+        diff = design.table_difference(doc, shipped)
+        print(f"largest relative difference from the shipped {TABLE_FILE.name}: {diff:.3g}")
+    except (OSError, ValueError) as exc:
+        print(f"no shipped table to compare with: {exc}")
+    return EXIT_OK

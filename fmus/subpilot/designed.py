@@ -34,12 +34,15 @@ from the linearisation of the non-linear plant at each speed of the table
                                            (at most 35 deg) of the measured speed.
 
 Anti-windup: while either command is clamped the two integrators hold (conditional
-integration); the reference generator limits the depth error the loop sees.
+integration) and the reference rate is driven toward the estimated depth rate of the
+boat instead of the order (``v_r' = 2 zeta_r omega_r (z_dot_hat - v_r)``), so the
+reference never runs away from a boat whose planes are at their limit.
 
 The compensator's dynamics (reference, observers, actuator model, integrators: ten
 states) do not depend on speed; only the static gains do.  Over a communication step
-the inputs, the limited reference error, the pitch reference, the clamped commands
-and the integrators' switch are held and the linear dynamics are stepped with their
+the inputs, the pitch reference, the clamped commands, the integrators' switch and
+the reference's regime (tracking the order within its limit, at the limit, or
+following the boat) are held and the linear dynamics are stepped with their
 exact zero-order-hold discretisation (a matrix exponential computed with numpy here,
 cached per step size), so a step of any size is exact for inputs held over it.
 """
@@ -69,7 +72,7 @@ STATES = ("reference_depth_ft", "reference_rate_fps", "depth_estimate_ft", "dept
           "pitch_estimate_rad", "pitch_rate_estimate_rad_s", "stern_plane_estimate_rad",
           "bow_plane_estimate_rad", "depth_integral_ft_s", "pitch_integral_rad_s")
 #: the held inputs of the linear dynamics over a step
-HELD = ("limited_reference_error_ft", "depth_ft", "pitch_rad", "pitch_reference_rad",
+HELD = ("order_or_limited_reference_error_ft", "depth_ft", "pitch_rad", "pitch_reference_rad",
         "stern_plane_command_rad", "bow_plane_command_rad")
 #: the deviations e fed back through K(U), in the order of K's columns
 ERRORS = ("depth_error_ft", "depth_rate_error_fps", "pitch_rate_rad_s", "pitch_error_rad",
@@ -131,9 +134,12 @@ def load_table(path: str | None = None) -> GainTable:
 
 
 # -- the speed-independent linear dynamics ----------------------------------------------
-def dynamics(structure: dict, integrating: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def dynamics(structure: dict, integrating: bool = True, tracking: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of the compensator's states :data:`STATES` with the held inputs
-    :data:`HELD`; ``integrating=False``: the integrators held (anti-windup)."""
+    :data:`HELD`; ``integrating=False``: the integrators held (anti-windup);
+    ``tracking=True``: the reference error within its limit, the first held input is
+    the order (``v_r' = w^2 (z_order - z_r) - 2 zeta w v_r``, exact for a held order);
+    ``False``: the first held input is the limited error (or the governor's), held."""
     w, zeta = structure["reference_omega_rad_s"], structure["reference_damping"]
     wf, zf = structure["observer_omega_rad_s"], structure["observer_damping"]
     T = structure["actuator_time_constant_s"]
@@ -141,7 +147,9 @@ def dynamics(structure: dict, integrating: bool = True) -> tuple[np.ndarray, np.
     A = np.zeros((10, 10))
     B = np.zeros((10, 6))
     A[0, 1] = 1.0                                   # z_r' = v_r
-    A[1, 1], B[1, 0] = -2.0 * zeta * w, w * w        # v_r' = w^2 e_lim - 2 zeta w v_r
+    A[1, 1], B[1, 0] = -2.0 * zeta * w, w * w        # v_r' = w^2 e - 2 zeta w v_r
+    if tracking:
+        A[1, 0] = -w * w                             # e = z_order - z_r within the limit
     for i, y in ((2, 1), (4, 2)):                    # kinematic observers of depth and pitch
         A[i, i], A[i, i + 1], B[i, y] = -l1, 1.0, l1
         A[i + 1, i], B[i + 1, y] = -l2, l2
@@ -231,8 +239,8 @@ class DesignedCompensator(Unit):
         self._rows = self.table.flat_rows()
         st = self.table.structure
         self._ref_factor = 2.0 * st["reference_damping"] / st["reference_omega_rad_s"]   # L = factor v_max
-        self._a = {True: dynamics(st, True), False: dynamics(st, False)}
-        self._maps: dict[tuple[float, bool], object] = {}
+        self._a = {(g, r): dynamics(st, g, r) for g in (True, False) for r in (True, False)}
+        self._maps: dict[tuple, object] = {}
         self._x = [0.0] * len(STATES)
 
     # -- the schedule -------------------------------------------------------------------
@@ -275,9 +283,15 @@ class DesignedCompensator(Unit):
         clamped = abs(cs) > lim or abs(cb) > lim
         if clamped:
             cs, cb = max(-lim, min(lim, cs)), max(-lim, min(lim, cb))
-        e_lim = self._ref_factor * v_max
-        e_ref = max(-e_lim, min(e_lim, z_o - z_r))
-        return (e_ref, z, th, th_ref, cs, cb), (cs, cb), clamped
+        tracking = False
+        if clamped:   # the planes cannot do more: the reference rate follows the boat's (governor)
+            r = self._ref_factor * zd
+        else:
+            e_lim = self._ref_factor * v_max
+            e = z_o - z_r
+            tracking = -e_lim <= e <= e_lim
+            r = z_o if tracking else math.copysign(e_lim, e)
+        return (r, z, th, th_ref, cs, cb), (cs, cb), (clamped, tracking)
 
     # -- co-simulation form -------------------------------------------------------------
     def initialize(self, t0: float, inputs: Sequence[float]) -> None:
@@ -290,13 +304,13 @@ class DesignedCompensator(Unit):
         _, (cs, cb), _ = self._law(t, self._x, inputs)
         return [cs * DEG_PER_RAD, cb * DEG_PER_RAD]
 
-    def _step_map(self, dt: float, integrating: bool):
-        key = (dt, integrating)
+    def _step_map(self, dt: float, integrating: bool, tracking: bool):
+        key = (dt, integrating, tracking)
         f = self._maps.get(key)
         if f is None:
             if len(self._maps) >= 32:
                 self._maps.clear()
-            ad, bd = zoh(*self._a[integrating], dt)
+            ad, bd = zoh(*self._a[integrating, tracking], dt)
             f = self._maps[key] = affine_function(rows(ad, bd), len(STATES))
         return f
 
@@ -305,8 +319,8 @@ class DesignedCompensator(Unit):
             if not dt >= 0.0:
                 raise ModelError(f"{type(self).__name__}: step dt = {dt!r} at t = {t:g} s must be >= 0")
             return
-        held, _, clamped = self._law(t, self._x, inputs)
-        x = self._step_map(dt, not clamped)(self._x, held)
+        held, _, (clamped, tracking) = self._law(t, self._x, inputs)
+        x = self._step_map(dt, not clamped, tracking)(self._x, held)
         if not all_finite(x):
             raise ModelError(f"{type(self).__name__}: non-finite state at t = {t + dt:g} s")
         self._x = x
@@ -326,8 +340,8 @@ class DesignedCompensator(Unit):
         return np.array(self._x, dtype=float)
 
     def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        held, _, clamped = self._law(t, x.tolist(), inputs)
-        a, b = self._a[not clamped]
+        held, _, (clamped, tracking) = self._law(t, x.tolist(), inputs)
+        a, b = self._a[not clamped, tracking]
         return a @ x + b @ np.array(held)
 
     def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
@@ -361,10 +375,10 @@ class DesignedCompensator(Unit):
         Cx = np.outer(ff, np.eye(10)[1]) - K @ Ex
         Cy = -K @ Ey
         Hx, Hy = np.zeros((6, 10)), np.zeros((6, 2))
-        Hx[0, 0] = -1.0                                # the reference error with the order at zero
+        # the first held input is the order (zero): the reference error -z_r is in dynamics(tracking=True)
         Hy[1, 0] = Hy[2, 1] = 1.0
         Hx[3, 1] = c_th
         Hx[4:6], Hy[4:6] = Cx, Cy
-        a, b = dynamics(unit.table.structure, True)
+        a, b = dynamics(unit.table.structure, True, True)
         y_scale = np.diag([1.0, RAD_PER_DEG])           # inputs in (ft, deg)
         return StateSpace(a + b @ Hx, b @ Hy @ y_scale, DEG_PER_RAD * Cx, DEG_PER_RAD * Cy @ y_scale)

@@ -27,11 +27,11 @@ import numpy as np
 #: the table's speeds, kn
 DEFAULT_SPEEDS_KN = tuple(float(s) for s in range(3, 21))
 #: the speed-independent dynamics of the compensator
-DEFAULT_STRUCTURE = {"reference_omega_rad_s": 0.12, "reference_damping": 0.8, "observer_omega_rad_s": 2.0,
+DEFAULT_STRUCTURE = {"reference_omega_rad_s": 0.12, "reference_damping": 0.9, "observer_omega_rad_s": 2.0,
                      "observer_damping": 0.8, "actuator_time_constant_s": 0.667}
 #: Bryson weights: tolerated sizes of the deviations, and the command fraction of the schedule
-DEFAULT_WEIGHTS = {"depth_error_ft": 2.0, "depth_rate_error_fps": 0.5, "pitch_rate_deg_s": 0.3,
-                   "pitch_error_deg": 0.5, "depth_integral_ft_s": 40.0, "pitch_integral_deg_s": 10.0,
+DEFAULT_WEIGHTS = {"depth_error_ft": 1.0, "depth_rate_error_fps": 0.5, "pitch_rate_deg_s": 0.3,
+                   "pitch_error_deg": 0.5, "depth_integral_ft_s": 150.0, "pitch_integral_deg_s": 10.0,
                    "command_fraction": 0.5, "rate_plane_fraction": 0.7, "theta_use_deg": 1.0}
 METHOD = ("LQI per speed (scipy.linalg.solve_continuous_are) on the linearised plant with the actuator lag, "
           "Bryson weights, commands weighted by the plane schedule; kinematic observers of depth and pitch "
@@ -175,3 +175,14 @@ def closed_loop_poles(speed_kn: float) -> np.ndarray:
     top = np.hstack([Ap + Bp @ k.D @ Cp, Bp @ k.C])
     bottom = np.hstack([k.B @ Cp, k.A])
     return np.linalg.eigvals(np.vstack([top, bottom]))
+
+
+def summary_lines(doc: dict) -> list[str]:
+    """One line per speed: schedule, reference rate limit, pitch reference, the
+    slowest closed-loop pole of the shipped loop (observers included)."""
+    lines = [f"{'kn':>5} {'schedule deg':>12} {'v_max ft/s':>10} {'pitch at v_max deg':>18} {'slowest pole 1/s':>16}"]
+    for r in doc["speeds"]:
+        slow = max(p[0] for p in r["design_poles"])
+        lines.append(f"{r['speed_kn']:5.1f} {r['plane_schedule_deg']:12.2f} {r['rate_limit_fps']:10.3f} "
+                     f"{math.degrees(r['pitch_feedforward_rad_per_fps'] * r['rate_limit_fps']):18.2f} {slow:16.4f}")
+    return lines

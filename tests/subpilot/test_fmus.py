@@ -62,7 +62,7 @@ def _inputs(name: str, t: float) -> list[float]:
     cls = UNITS[name]
     if name in ("SubmarinePlant", "LinearPlant"):
         return [5.0 * math.sin(0.1 * t), -3.0 * math.cos(0.07 * t), 10.0 if t < 20 else 0.0][:len(cls.INPUTS)]
-    if name in ("SteadyStateDecoupling", "TotalDecoupling"):
+    if name in ("SteadyStateDecoupling", "TotalDecoupling", "DesignedCompensator"):
         return [10.0 if t >= 1.0 else 0.0, 0.0, 0.2 * t, 0.1 * math.sin(0.3 * t), 18.58 - 0.01 * t]
     if name == "PlaneActuators":   # stern, bow, rudder commands, speed
         return [40.0 * math.sin(0.5 * t), -20.0 * math.cos(0.3 * t), 30.0 if t < 10 else -5.0, 18.58]

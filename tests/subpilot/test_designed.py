@@ -1,0 +1,160 @@
+"""The designed compensator (issue 16 item 2): its table, its linear map, its limits,
+its stepping, and its place in every closed-loop scenario."""
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import numpy as np
+import pytest
+
+from subpilot.compensators import error_limit_ft
+from subpilot.conversions import kn_to_fps
+from subpilot.designed import STATES, TABLE_FILE, DesignedCompensator, zoh
+
+CLOSED_LOOP = ("depth_change", "turn", "turn_depth_change", "out_of_trim")
+
+
+def _schedule_deg(u_fps: float) -> float:
+    return min(35.0, math.degrees(0.015 * error_limit_ft(u_fps)))
+
+
+def test_design_command_reproduces_the_shipped_table():
+    from master.studies.design import design, table_difference
+    shipped = json.loads(TABLE_FILE.read_text())
+    doc = design(shipped["provenance"]["speeds_kn"], shipped["provenance"]["weights"], shipped["structure"])
+    assert table_difference(doc, shipped) <= 1e-6
+    from subpilot.coefficients import coefficient_file_sha256
+    assert shipped["provenance"]["coefficients_sha256"] == coefficient_file_sha256()
+    assert shipped["provenance"]["speeds_kn"][0] <= 3.0 and shipped["provenance"]["speeds_kn"][-1] >= 20.0
+
+
+def test_design_cli_writes_the_table_with_provenance(tmp_path, capsys):
+    from master.cli import main
+    out = tmp_path / "gains.json"
+    assert main(["design", "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    assert set(doc["provenance"]) >= {"coefficients_sha256", "method", "weights", "speeds_kn", "subpilot_version"}
+    assert "largest relative difference from the shipped designed_gains.json: 0" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("speed_kn", [3.0, 4.2, 5.0, 9.0, 11.0, 15.0, 20.0])
+def test_linear_loop_is_stable_at_every_speed_across_the_critical_speed(speed_kn):
+    """Plant (linearised, with depth and the actuator lags) with feedback_lti, observers
+    included: every pole in the left half-plane, also at the stern plane's critical
+    speed (about 4.2 kn) where its steady effect on depth reverses."""
+    from master.studies.design import closed_loop_poles
+    poles = closed_loop_poles(speed_kn)
+    assert poles.size == 16
+    assert poles.real.max() < -1e-3
+
+
+def test_feedback_lti_is_the_units_law_with_orders_at_zero():
+    """Outputs and derivatives of the unit (no limit active, orders zero) equal the
+    StateSpace of feedback_lti for any small state and measurement."""
+    speed = 9.0
+    lti = DesignedCompensator.feedback_lti(speed)
+    assert (lti.n_states, lti.n_inputs, lti.n_outputs) == (len(STATES), 2, 2)
+    unit = DesignedCompensator(command_limit_on=False)
+    rng = np.random.default_rng(16)
+    for _ in range(5):
+        x = rng.normal(scale=0.01, size=len(STATES))
+        y = rng.normal(scale=0.1, size=2)            # depth ft, pitch deg
+        inputs = [0.0, 0.0, y[0], y[1], kn_to_fps(speed)]
+        assert unit.outputs_at(0.0, x, inputs) == pytest.approx(lti.C @ x + lti.D @ y, rel=1e-9, abs=1e-12)
+        assert unit.derivatives(0.0, x, inputs) == pytest.approx(lti.A @ x + lti.B @ y, rel=1e-9, abs=1e-12)
+
+
+def test_zoh_matches_scipy_and_one_long_step_equals_ten_short_ones():
+    import scipy.linalg
+    from subpilot.designed import dynamics, load_table
+    a, b = dynamics(load_table().structure)
+    ad, bd = zoh(a, b, 0.37)
+    aug = np.zeros((16, 16))
+    aug[:10, :10], aug[:10, 10:] = a * 0.37, b * 0.37
+    ref = scipy.linalg.expm(aug)
+    assert np.allclose(ad, ref[:10, :10], rtol=1e-12, atol=1e-14)
+    assert np.allclose(bd, ref[:10, 10:], rtol=1e-12, atol=1e-14)
+    # in the linear regime (small order, no clamp) the step is exact for held inputs
+    inputs = [1.0, 0.0, 0.2, 0.05, kn_to_fps(11.0)]
+    one, ten = DesignedCompensator(), DesignedCompensator()
+    one.initialize(0.0, inputs)
+    ten.initialize(0.0, inputs)
+    one.advance(0.0, 0.5, inputs)
+    for k in range(10):
+        ten.advance(0.05 * k, 0.05, inputs)
+    # reference, observers and depth integral are exact for held inputs; the actuator
+    # model (and the pitch integral, through the pitch reference) see the command held
+    # over each communication step, as the actuators do
+    exact = [0, 1, 2, 3, 4, 5, 8]
+    assert [one.get_state()[i] for i in exact] == pytest.approx([ten.get_state()[i] for i in exact],
+                                                                rel=1e-9, abs=1e-12)
+
+
+def test_commands_never_exceed_the_schedule_for_any_drive():
+    """Large orders, wild measurements, speeds 2-20 kn: both commands stay within
+    0.015 rad/ft x LIM(u) (at most 35 deg) of the measured speed."""
+    unit = DesignedCompensator()
+    rng = np.random.default_rng(3)
+    unit.initialize(0.0, [0.0, 0.0, 0.0, 0.0, kn_to_fps(11.0)])
+    worst = -math.inf
+    for k in range(3000):
+        t = 0.1 * k
+        u = kn_to_fps(2.0 + 18.0 * (0.5 + 0.5 * math.sin(0.003 * t)))
+        inputs = [300.0 * math.sin(0.002 * t), 5.0 * math.sin(0.01 * t), rng.normal(scale=30.0),
+                  rng.normal(scale=5.0), u]
+        out = unit.outputs(t, inputs)
+        worst = max(worst, max(abs(c) for c in out) - _schedule_deg(u))
+        unit.advance(t, 0.1, inputs)
+    assert worst <= 1e-9
+
+
+def test_get_set_state_holds_every_internal_state():
+    unit = DesignedCompensator()
+    inputs = [100.0, 0.0, 3.0, 0.5, kn_to_fps(7.0)]
+    unit.initialize(0.0, inputs)
+    for k in range(50):
+        unit.advance(0.1 * k, 0.1, inputs)
+    saved = unit.get_state()
+    assert len(saved) == len(STATES)
+    after = [unit.advance(5.0 + 0.1 * k, 0.1, inputs) or unit.outputs(5.1 + 0.1 * k, inputs) for k in range(20)]
+    other = DesignedCompensator()
+    other.initialize(0.0, [0.0] * 4 + [kn_to_fps(7.0)])
+    other.set_state(saved)
+    again = [other.advance(5.0 + 0.1 * k, 0.1, inputs) or other.outputs(5.1 + 0.1 * k, inputs) for k in range(20)]
+    assert again == after
+
+
+def _swapped(name: str, **overrides):
+    from master.scenario.document import from_document
+    from master.scenario.loader import load_scenario
+    sc = load_scenario(name, overrides)
+    doc = copy.deepcopy(sc.document)
+    doc["units"]["compensator"] = {"fmu": "DesignedCompensator", "parameters": {}}
+    return from_document(doc, sc.path, sc.overrides)
+
+
+@pytest.mark.parametrize("name", [n + tail for n in CLOSED_LOOP for tail in ("", "_thesis")])
+def test_swaps_into_every_closed_loop_scenario(built_fmus, name):
+    from master import run
+    res = run(_swapped(name, stop_time_s=60.0))
+    assert res.status == "ok"
+    assert np.all(np.isfinite(res["compensator.bow_plane_command_deg"]))
+    assert np.max(np.abs(res["plant.pitch_deg"])) < 2.0
+
+
+def test_no_wind_up_a_long_saturated_run_recovers(built_fmus):
+    """300 ft at 11 kn: the bow plane command sits at the schedule for minutes; the
+    depth is reached with under 5 ft overshoot (section III), pitch within 2 deg, the
+    commands within the schedule of the measured speed throughout."""
+    from master import run
+    from master.outputs.metrics import scenario_metrics
+    res = run(_swapped("depth_change", speed_kn=11.0, depth_change_ft=300.0))
+    m = scenario_metrics(res)
+    bow = np.abs(res["compensator.bow_plane_command_deg"])
+    sched = np.array([_schedule_deg(float(u)) for u in res["plant.u_fps"]])
+    assert np.count_nonzero(bow >= sched - 1e-6) * 0.1 > 60.0        # saturated more than a minute
+    assert m["depth_reached_s"] is not None and m["overshoot_ft"] < 5.0
+    assert m["max_pitch_deg"] < 2.0
+    assert np.max(bow - sched) <= 1e-6
