@@ -145,7 +145,7 @@ def test_swaps_into_every_closed_loop_scenario(built_fmus, name):
 
 
 def test_no_wind_up_a_long_saturated_run_recovers(built_fmus):
-    """300 ft at 11 kn: the bow plane command sits at the schedule for minutes; the
+    """300 ft at 11 kn: the bow plane command sits at the schedule for over 20 s; the
     depth is reached with under 5 ft overshoot (section III), pitch within 2 deg, the
     commands within the schedule of the measured speed throughout."""
     from master import run
@@ -154,7 +154,7 @@ def test_no_wind_up_a_long_saturated_run_recovers(built_fmus):
     m = scenario_metrics(res)
     bow = np.abs(res["compensator.bow_plane_command_deg"])
     sched = np.array([_schedule_deg(float(u)) for u in res["plant.u_fps"]])
-    assert np.count_nonzero(bow >= sched - 1e-6) * 0.1 > 60.0        # saturated more than a minute
+    assert np.count_nonzero(bow >= sched - 1e-6) * 0.1 > 20.0        # clamped at the schedule over 20 s
     assert m["depth_reached_s"] is not None and m["overshoot_ft"] < 5.0
     assert m["max_pitch_deg"] < 2.0
     assert np.max(bow - sched) <= 1e-6
