@@ -18,7 +18,11 @@ reference-governor-like error limit, as the thesis's LIM(U)):
 
 so the reference depth rate never exceeds ``v_max(U) = omega_r L(U) / (2 zeta_r)``, the
 rate the planes can sustain at speed U with a fraction of their schedule (the design
-command chooses it).  The reference starts at the measured depth.  At rate ``v_r`` the
+command chooses it); toward the order it brakes: its rate is at most ``sqrt(2 a_max(U)
+|z_order - z_r|)``, ``a_max`` the depth acceleration a fraction of the schedule gives.
+The bandwidth ``omega_r(U)`` is lower at low speed, where the heave responds slowly
+(constant over each band between two speeds of the table).  The reference starts at
+the measured depth.  At rate ``v_r`` the
 planes are fed forward with their steady value ``delta_ff(U) v_r`` and the pitch
 reference is ``theta_order + c_theta(U) v_r`` (at most ``theta_use`` deg).  The
 deviations from that reference trajectory,
@@ -39,7 +43,8 @@ boat instead of the order (``v_r' = 2 zeta_r omega_r (z_dot_hat - v_r)``), so th
 reference never runs away from a boat whose planes are at their limit.
 
 The compensator's dynamics (reference, observers, actuator model, integrators: ten
-states) do not depend on speed; only the static gains do.  Over a communication step
+states) are linear and depend on speed only through the reference bandwidth of the
+speed band; the gains are interpolated in speed.  Over a communication step
 the inputs, the pitch reference, the clamped commands, the integrators' switch and
 the reference's regime (tracking the order within its limit, at the limit, or
 following the boat) are held and the linear dynamics are stepped with their
@@ -78,21 +83,23 @@ HELD = ("order_or_limited_reference_error_ft", "depth_ft", "pitch_rad", "pitch_r
 ERRORS = ("depth_error_ft", "depth_rate_error_fps", "pitch_rate_rad_s", "pitch_error_rad",
           "stern_plane_error_rad", "bow_plane_error_rad", "depth_integral_ft_s", "pitch_integral_rad_s")
 #: the keys of the table's "structure": the speed-independent dynamics
-STRUCTURE_KEYS = ("reference_omega_rad_s", "reference_damping", "observer_omega_rad_s", "observer_damping",
-                  "actuator_time_constant_s")
+STRUCTURE_KEYS = ("reference_damping", "observer_omega_rad_s", "observer_damping", "actuator_time_constant_s")
 
 
 @dataclass(frozen=True)
 class GainTable:
     """The design tables: per speed (kn) the gains K (2 x 8: stern, bow rows; columns
     :data:`ERRORS`), the plane feedforward (rad per ft/s of reference rate), the pitch
-    reference per ft/s (rad s/ft) and the reference rate limit v_max (ft/s)."""
+    reference per ft/s (rad s/ft), the reference rate limit v_max (ft/s) and the
+    reference generator's bandwidth omega_r (rad/s)."""
 
     speeds_kn: tuple[float, ...]
     gains: tuple            #: per speed, 2 rows of 8
     plane_per_rate: tuple   #: per speed, (stern, bow) rad per ft/s
     pitch_per_rate: tuple   #: per speed, rad per ft/s
     rate_limit_fps: tuple   #: per speed, ft/s
+    reference_omega_rad_s: tuple   #: per speed, the reference generator's bandwidth, rad/s
+    deceleration_fps2: tuple       #: per speed, the reference's braking limit, ft/s^2
     structure: dict
     provenance: dict
 
@@ -105,6 +112,8 @@ class GainTable:
                         tuple(tuple(float(v) for v in r["plane_feedforward_rad_per_fps"]) for r in rows_),
                         tuple(float(r["pitch_feedforward_rad_per_fps"]) for r in rows_),
                         tuple(float(r["rate_limit_fps"]) for r in rows_),
+                        tuple(float(r["reference_omega_rad_s"]) for r in rows_),
+                        tuple(float(r["deceleration_limit_fps2"]) for r in rows_),
                         {k: float(doc["structure"][k]) for k in STRUCTURE_KEYS}, dict(doc.get("provenance", {})))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"gain table: missing or malformed entry ({exc!r})") from None
@@ -116,10 +125,11 @@ class GainTable:
         return table
 
     def flat_rows(self) -> list[list[float]]:
-        """Per speed the 20 scheduled numbers: K (16, row by row), feedforward (2),
-        pitch per rate, rate limit."""
-        return [[*k[0], *k[1], *ff, c, v] for k, ff, c, v in
-                zip(self.gains, self.plane_per_rate, self.pitch_per_rate, self.rate_limit_fps)]
+        """Per speed the 21 scheduled numbers: K (16, row by row), feedforward (2),
+        pitch per rate, rate limit, braking limit."""
+        return [[*k[0], *k[1], *ff, c, v, a] for k, ff, c, v, a in
+                zip(self.gains, self.plane_per_rate, self.pitch_per_rate, self.rate_limit_fps,
+                    self.deceleration_fps2)]
 
 
 @lru_cache(maxsize=4)
@@ -134,13 +144,14 @@ def load_table(path: str | None = None) -> GainTable:
 
 
 # -- the speed-independent linear dynamics ----------------------------------------------
-def dynamics(structure: dict, integrating: bool = True, tracking: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def dynamics(structure: dict, omega: float, integrating: bool = True, tracking: bool = True
+             ) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of the compensator's states :data:`STATES` with the held inputs
-    :data:`HELD`; ``integrating=False``: the integrators held (anti-windup);
+    :data:`HELD`, the reference generator's bandwidth ``omega`` (rad/s); ``integrating=False``: the integrators held (anti-windup);
     ``tracking=True``: the reference error within its limit, the first held input is
     the order (``v_r' = w^2 (z_order - z_r) - 2 zeta w v_r``, exact for a held order);
     ``False``: the first held input is the limited error (or the governor's), held."""
-    w, zeta = structure["reference_omega_rad_s"], structure["reference_damping"]
+    w, zeta = omega, structure["reference_damping"]
     wf, zf = structure["observer_omega_rad_s"], structure["observer_damping"]
     T = structure["actuator_time_constant_s"]
     l1, l2 = 2.0 * zf * wf, wf * wf
@@ -238,14 +249,17 @@ class DesignedCompensator(Unit):
         self._speeds = list(self.table.speeds_kn)
         self._rows = self.table.flat_rows()
         st = self.table.structure
-        self._ref_factor = 2.0 * st["reference_damping"] / st["reference_omega_rad_s"]   # L = factor v_max
-        self._a = {(g, r): dynamics(st, g, r) for g in (True, False) for r in (True, False)}
+        # the reference generator's bandwidth is constant over each band [speed_i, speed_i+1)
+        self._omegas = self.table.reference_omega_rad_s
+        self._ref_factors = [2.0 * st["reference_damping"] / w for w in self._omegas]   # L = factor v_max
+        self._a = {(b, g, r): dynamics(st, w, g, r) for b, w in enumerate(self._omegas)
+                   for g in (True, False) for r in (True, False)}
         self._maps: dict[tuple, object] = {}
         self._x = [0.0] * len(STATES)
 
     # -- the schedule -------------------------------------------------------------------
     def scheduled(self, speed_fps: float) -> list[float]:
-        """The 20 scheduled numbers at ``speed_fps`` (:meth:`GainTable.flat_rows`),
+        """The 21 scheduled numbers at ``speed_fps`` (:meth:`GainTable.flat_rows`),
         linear in speed (kn) between the table's speeds, held beyond its ends."""
         kn = fps_to_kn(speed_fps)
         s = self._speeds
@@ -257,6 +271,11 @@ class DesignedCompensator(Unit):
         f = (kn - s[i]) / (s[i + 1] - s[i])
         return [a + f * (b - a) for a, b in zip(self._rows[i], self._rows[i + 1])]
 
+    def band(self, speed_fps: float) -> int:
+        """The index of the table speed at or below ``speed_fps`` (0 below the first):
+        the band whose reference bandwidth holds."""
+        return max(0, bisect.bisect_right(self._speeds, fps_to_kn(speed_fps)) - 1)
+
     def plane_limit_rad(self, t: float, speed_fps: float) -> float:
         """The plane schedule (rad) at ``speed_fps``: min(max_angle, gain x LIM(U))."""
         if not self.command_limit_on:
@@ -266,14 +285,15 @@ class DesignedCompensator(Unit):
 
     # -- the law ------------------------------------------------------------------------
     def _law(self, t: float, x: Sequence[float], inputs: Sequence[float]):
-        """(held inputs of the step, clamped commands in rad, clamped?) at state x."""
+        """(held inputs of the step, clamped commands in rad, mode) at state x; the mode
+        is (speed band, integrating, reference tracking the order within its limit)."""
         z_o, th_o, z, th, u = inputs
         if not all_finite(inputs):
             raise ModelError(f"{type(self).__name__}: non-finite input at t = {t:g} s: "
                              f"{dict(zip(self.INPUTS, inputs))}")
         th, th_o = th * RAD_PER_DEG, th_o * RAD_PER_DEG
         row = self.scheduled(u)
-        ff_s, ff_b, c_th, v_max = row[16], row[17], row[18], row[19]
+        ff_s, ff_b, c_th, v_max, a_max = row[16], row[17], row[18], row[19], row[20]
         z_r, v_r, _, zd, _, q, ds, db, iz, ith = x
         th_ref = th_o + c_th * v_r
         e = (z - z_r, zd - v_r, q, th - th_ref, ds - ff_s * v_r, db - ff_b * v_r, iz, ith)
@@ -284,14 +304,18 @@ class DesignedCompensator(Unit):
         if clamped:
             cs, cb = max(-lim, min(lim, cs)), max(-lim, min(lim, cb))
         tracking = False
+        band = self.band(u)
+        factor = self._ref_factors[band]
         if clamped:   # the planes cannot do more: the reference rate follows the boat's (governor)
-            r = self._ref_factor * zd
+            r = factor * zd
         else:
-            e_lim = self._ref_factor * v_max
             e = z_o - z_r
-            tracking = -e_lim <= e <= e_lim
-            r = z_o if tracking else math.copysign(e_lim, e)
-        return (r, z, th, th_ref, cs, cb), (cs, cb), (clamped, tracking)
+            # braking: the rate toward the order at most sqrt(2 a_max |e|), the rate from
+            # which the planes can still stop the boat at the order
+            v_cap = min(v_max, math.sqrt(2.0 * a_max * abs(e)))
+            tracking = abs(e) <= factor * v_max and not (v_r * e > 0.0 and abs(v_r) > v_cap)
+            r = z_o if tracking else math.copysign(factor * v_cap, e)
+        return (r, z, th, th_ref, cs, cb), (cs, cb), (band, not clamped, tracking)
 
     # -- co-simulation form -------------------------------------------------------------
     def initialize(self, t0: float, inputs: Sequence[float]) -> None:
@@ -304,13 +328,13 @@ class DesignedCompensator(Unit):
         _, (cs, cb), _ = self._law(t, self._x, inputs)
         return [cs * DEG_PER_RAD, cb * DEG_PER_RAD]
 
-    def _step_map(self, dt: float, integrating: bool, tracking: bool):
-        key = (dt, integrating, tracking)
+    def _step_map(self, dt: float, mode: tuple[int, bool, bool]):
+        key = (dt, mode)
         f = self._maps.get(key)
         if f is None:
-            if len(self._maps) >= 32:
+            if len(self._maps) >= 512:
                 self._maps.clear()
-            ad, bd = zoh(*self._a[integrating, tracking], dt)
+            ad, bd = zoh(*self._a[mode], dt)
             f = self._maps[key] = affine_function(rows(ad, bd), len(STATES))
         return f
 
@@ -319,8 +343,8 @@ class DesignedCompensator(Unit):
             if not dt >= 0.0:
                 raise ModelError(f"{type(self).__name__}: step dt = {dt!r} at t = {t:g} s must be >= 0")
             return
-        held, _, (clamped, tracking) = self._law(t, self._x, inputs)
-        x = self._step_map(dt, not clamped, tracking)(self._x, held)
+        held, _, mode = self._law(t, self._x, inputs)
+        x = self._step_map(dt, mode)(self._x, held)
         if not all_finite(x):
             raise ModelError(f"{type(self).__name__}: non-finite state at t = {t + dt:g} s")
         self._x = x
@@ -340,8 +364,8 @@ class DesignedCompensator(Unit):
         return np.array(self._x, dtype=float)
 
     def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        held, _, (clamped, tracking) = self._law(t, x.tolist(), inputs)
-        a, b = self._a[not clamped, tracking]
+        held, _, mode = self._law(t, x.tolist(), inputs)
+        a, b = self._a[mode]
         return a @ x + b @ np.array(held)
 
     def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
@@ -352,7 +376,8 @@ class DesignedCompensator(Unit):
     @classmethod
     def feedback_lti(cls, speed_kn: float, **parameters):
         """The compensator's linear map at ``speed_kn`` (gains of the table at that
-        speed), orders held at zero, no limit active: a :class:`subpilot.lti.StateSpace`
+        speed), orders held at zero, no limit active (commands unclamped, the reference
+        within its error limit and not braking): a :class:`subpilot.lti.StateSpace`
         from the measured outputs (depth_ft, pitch_deg) to (stern_plane_command_deg,
         bow_plane_command_deg), its ten states :data:`STATES` (SI-like units: ft, rad).
         ``parameters``: the constructor's (they do not change the linear map)."""
@@ -379,6 +404,6 @@ class DesignedCompensator(Unit):
         Hy[1, 0] = Hy[2, 1] = 1.0
         Hx[3, 1] = c_th
         Hx[4:6], Hy[4:6] = Cx, Cy
-        a, b = dynamics(unit.table.structure, True, True)
+        a, b = unit._a[unit.band(kn_to_fps(speed_kn)), True, True]
         y_scale = np.diag([1.0, RAD_PER_DEG])           # inputs in (ft, deg)
         return StateSpace(a + b @ Hx, b @ Hy @ y_scale, DEG_PER_RAD * Cx, DEG_PER_RAD * Cy @ y_scale)

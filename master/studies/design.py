@@ -27,12 +27,16 @@ import numpy as np
 #: the table's speeds, kn
 DEFAULT_SPEEDS_KN = tuple(float(s) for s in range(3, 21))
 #: the speed-independent dynamics of the compensator
-DEFAULT_STRUCTURE = {"reference_omega_rad_s": 0.12, "reference_damping": 0.9, "observer_omega_rad_s": 2.0,
+DEFAULT_STRUCTURE = {"reference_damping": 0.9, "observer_omega_rad_s": 2.0,
                      "observer_damping": 0.8, "actuator_time_constant_s": 0.667}
+#: the reference generator's bandwidth: omega_high from full_speed_kn on, omega_low at 3 kn
+#: and below, linear in between (the heave responds ever more slowly below about 7 kn)
+DEFAULT_REFERENCE = {"omega_high_rad_s": 0.12, "omega_low_rad_s": 0.07, "full_speed_kn": 7.0}
 #: Bryson weights: tolerated sizes of the deviations, and the command fraction of the schedule
 DEFAULT_WEIGHTS = {"depth_error_ft": 1.0, "depth_rate_error_fps": 0.5, "pitch_rate_deg_s": 0.3,
                    "pitch_error_deg": 0.5, "depth_integral_ft_s": 150.0, "pitch_integral_deg_s": 10.0,
-                   "command_fraction": 0.5, "rate_plane_fraction": 0.7, "theta_use_deg": 1.0}
+                   "command_fraction": 0.5, "rate_plane_fraction": 0.7, "braking_plane_fraction": 0.5,
+                   "theta_use_deg": 1.3}
 METHOD = ("LQI per speed (scipy.linalg.solve_continuous_are) on the linearised plant with the actuator lag, "
           "Bryson weights, commands weighted by the plane schedule; kinematic observers of depth and pitch "
           "rate; reference generator with rate limit; conditional-integration anti-windup")
@@ -66,7 +70,9 @@ def reference_feedforward(a3: np.ndarray, b3: np.ndarray, limit_rad: float, weig
     rate limit: at rate v and pitch theta = c v (q = 0) the planes are
     ``-B2^-1 (A[:, z_dot] v + A[:, theta] c v)``; c is chosen on a grid of pitch
     references (|c v_max| <= theta_use) to maximise v_max with every plane within
-    ``rate_plane_fraction`` of the schedule."""
+    ``rate_plane_fraction`` of the schedule; and the braking limit of the reference,
+    the depth acceleration (pitch rate steady) that ``braking_plane_fraction`` of the
+    schedule gives."""
     b2 = b3[:2]
     per_rate = -np.linalg.solve(b2, a3[:2, 0])
     per_pitch = -np.linalg.solve(b2, a3[:2, 2])
@@ -83,11 +89,21 @@ def reference_feedforward(a3: np.ndarray, b3: np.ndarray, limit_rad: float, weig
             best = (v, frac)
     v_max, frac = best
     c_theta = frac * theta_use / v_max
+    per_acceleration = np.linalg.solve(b2, [1.0, 0.0])   # planes per ft/s^2 of depth acceleration, q' = 0
+    braking = weights["braking_plane_fraction"] * limit_rad / float(np.max(np.abs(per_acceleration)))
     return {"plane_feedforward_rad_per_fps": (per_rate + per_pitch * c_theta).tolist(),
+            "deceleration_limit_fps2": float(braking),
             "pitch_feedforward_rad_per_fps": float(c_theta), "rate_limit_fps": float(v_max)}
 
 
-def design_speed(speed_kn: float, weights: dict | None = None, structure: dict | None = None) -> dict:
+def reference_omega(speed_kn: float, reference: dict) -> float:
+    """The reference generator's bandwidth (rad/s) at ``speed_kn``."""
+    f = min(1.0, max(0.0, (speed_kn - 3.0) / (reference["full_speed_kn"] - 3.0)))
+    return reference["omega_low_rad_s"] + f * (reference["omega_high_rad_s"] - reference["omega_low_rad_s"])
+
+
+def design_speed(speed_kn: float, weights: dict | None = None, structure: dict | None = None,
+                 reference: dict | None = None) -> dict:
     """The table's row at ``speed_kn``: K (2 x 8), the reference feedforward and rate
     limit, and the closed-loop poles of the design model."""
     import scipy.linalg
@@ -106,30 +122,33 @@ def design_speed(speed_kn: float, weights: dict | None = None, structure: dict |
     P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     K = np.linalg.solve(R, B.T @ P)
     poles = np.linalg.eigvals(A - B @ K)
+    ref = {**DEFAULT_REFERENCE, **(reference or {})}
     return {"speed_kn": float(speed_kn), "plane_schedule_deg": math.degrees(limit), "K": K.tolist(),
+            "reference_omega_rad_s": reference_omega(speed_kn, ref),
             **reference_feedforward(a3, b3, limit, w),
             "design_poles": sorted([[float(p.real), float(p.imag)] for p in poles])}
 
 
 def design(speeds_kn: Sequence[float] = DEFAULT_SPEEDS_KN, weights: dict | None = None,
-           structure: dict | None = None) -> dict[str, Any]:
+           structure: dict | None = None, reference: dict | None = None) -> dict[str, Any]:
     """The whole table with its provenance (what :func:`write_table` writes)."""
     import scipy
     import subpilot
     from subpilot.coefficients import COEFFICIENT_FILE, coefficient_file_sha256
     w = {**DEFAULT_WEIGHTS, **(weights or {})}
     st = {**DEFAULT_STRUCTURE, **(structure or {})}
+    ref = {**DEFAULT_REFERENCE, **(reference or {})}
     speeds = [float(s) for s in speeds_kn]
     if len(speeds) < 2 or any(b <= a for a, b in zip(speeds, speeds[1:])):
         raise ValueError(f"speeds_kn = {speeds}: need at least two, increasing")
     return {
         "provenance": {"coefficients_file": COEFFICIENT_FILE.name,
                        "coefficients_sha256": coefficient_file_sha256(), "method": METHOD,
-                       "weights": w, "speeds_kn": speeds, "subpilot_version": subpilot.__version__,
+                       "weights": w, "reference": ref, "speeds_kn": speeds, "subpilot_version": subpilot.__version__,
                        "numpy_version": np.__version__, "scipy_version": scipy.__version__,
                        "command": "python -m master design --out FILE"},
         "structure": st,
-        "speeds": [design_speed(s, w, st) for s in speeds],
+        "speeds": [design_speed(s, w, st, ref) for s in speeds],
     }
 
 
@@ -147,7 +166,8 @@ def table_difference(a: dict, b: dict) -> float:
         return math.inf
     worst = 0.0
     for ra, rb in zip(a["speeds"], b["speeds"]):
-        for key in ("K", "plane_feedforward_rad_per_fps", "pitch_feedforward_rad_per_fps", "rate_limit_fps"):
+        for key in ("K", "plane_feedforward_rad_per_fps", "pitch_feedforward_rad_per_fps", "rate_limit_fps",
+                    "reference_omega_rad_s", "deceleration_limit_fps2"):
             x, y = np.ravel(ra[key]).astype(float), np.ravel(rb[key]).astype(float)
             worst = max(worst, float(np.max(np.abs(x - y) / np.maximum(np.abs(x), 1e-12))))
     return worst
@@ -180,9 +200,11 @@ def closed_loop_poles(speed_kn: float) -> np.ndarray:
 def summary_lines(doc: dict) -> list[str]:
     """One line per speed: schedule, reference rate limit, pitch reference, the
     slowest closed-loop pole of the shipped loop (observers included)."""
-    lines = [f"{'kn':>5} {'schedule deg':>12} {'v_max ft/s':>10} {'pitch at v_max deg':>18} {'slowest pole 1/s':>16}"]
+    lines = [f"{'kn':>5} {'schedule deg':>12} {'v_max ft/s':>10} {'pitch at v_max deg':>18} "
+             f"{'reference rad/s':>15} {'slowest pole 1/s':>16}"]
     for r in doc["speeds"]:
         slow = max(p[0] for p in r["design_poles"])
         lines.append(f"{r['speed_kn']:5.1f} {r['plane_schedule_deg']:12.2f} {r['rate_limit_fps']:10.3f} "
-                     f"{math.degrees(r['pitch_feedforward_rad_per_fps'] * r['rate_limit_fps']):18.2f} {slow:16.4f}")
+                     f"{math.degrees(r['pitch_feedforward_rad_per_fps'] * r['rate_limit_fps']):18.2f} "
+                     f"{r['reference_omega_rad_s']:15.3f} {slow:16.4f}")
     return lines

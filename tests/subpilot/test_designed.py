@@ -23,7 +23,8 @@ def _schedule_deg(u_fps: float) -> float:
 def test_design_command_reproduces_the_shipped_table():
     from master.studies.design import design, table_difference
     shipped = json.loads(TABLE_FILE.read_text())
-    doc = design(shipped["provenance"]["speeds_kn"], shipped["provenance"]["weights"], shipped["structure"])
+    doc = design(shipped["provenance"]["speeds_kn"], shipped["provenance"]["weights"], shipped["structure"],
+                 shipped["provenance"]["reference"])
     assert table_difference(doc, shipped) <= 1e-6
     from subpilot.coefficients import coefficient_file_sha256
     assert shipped["provenance"]["coefficients_sha256"] == coefficient_file_sha256()
@@ -60,6 +61,7 @@ def test_feedback_lti_is_the_units_law_with_orders_at_zero():
     rng = np.random.default_rng(16)
     for _ in range(5):
         x = rng.normal(scale=0.01, size=len(STATES))
+        x[1] = math.copysign(abs(x[1]), x[0])      # reference rate away from the order: no braking limit
         y = rng.normal(scale=0.1, size=2)            # depth ft, pitch deg
         inputs = [0.0, 0.0, y[0], y[1], kn_to_fps(speed)]
         assert unit.outputs_at(0.0, x, inputs) == pytest.approx(lti.C @ x + lti.D @ y, rel=1e-9, abs=1e-12)
@@ -69,7 +71,7 @@ def test_feedback_lti_is_the_units_law_with_orders_at_zero():
 def test_zoh_matches_scipy_and_one_long_step_equals_ten_short_ones():
     import scipy.linalg
     from subpilot.designed import dynamics, load_table
-    a, b = dynamics(load_table().structure)
+    a, b = dynamics(load_table().structure, 0.1)
     ad, bd = zoh(a, b, 0.37)
     aug = np.zeros((16, 16))
     aug[:10, :10], aug[:10, 10:] = a * 0.37, b * 0.37
