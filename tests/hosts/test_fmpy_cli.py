@@ -39,6 +39,8 @@ DRIVES = {
                                "pitch_deg": 0.0, "speed_fps": 18.5778}, "ordered_depth_ft", 110.0),
     "TotalDecoupling": ({"ordered_depth_ft": 100.0, "ordered_pitch_deg": 0.0, "depth_ft": 100.0,
                          "pitch_deg": 0.0, "speed_fps": 15.2}, "ordered_depth_ft", 110.0),
+    "DesignedCompensator": ({"ordered_depth_ft": 100.0, "ordered_pitch_deg": 0.0, "depth_ft": 100.0,
+                             "pitch_deg": 0.0, "speed_fps": 18.5778}, "ordered_depth_ft", 110.0),
     "PlaneActuator": ({"command_deg": 0.0, "speed_fps": 18.5778}, "command_deg", 20.0),
     "PlaneActuatorNative": ({"command_deg": 0.0, "speed_fps": 18.5778}, "command_deg", 20.0),
     "PlaneActuators": ({"stern_plane_command_deg": 0.0, "bow_plane_command_deg": 0.0, "rudder_command_deg": 0.0,
