@@ -83,7 +83,7 @@ HELD = ("order_or_limited_reference_error_ft", "depth_ft", "pitch_rad", "pitch_r
 ERRORS = ("depth_error_ft", "depth_rate_error_fps", "pitch_rate_rad_s", "pitch_error_rad",
           "stern_plane_error_rad", "bow_plane_error_rad", "depth_integral_ft_s", "pitch_integral_rad_s")
 #: the keys of the table's "structure": the speed-independent dynamics
-STRUCTURE_KEYS = ("reference_damping", "observer_omega_rad_s", "observer_damping", "actuator_time_constant_s")
+STRUCTURE_KEYS = ("observer_omega_rad_s", "observer_damping", "actuator_time_constant_s")
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,7 @@ class GainTable:
     pitch_per_rate: tuple   #: per speed, rad per ft/s
     rate_limit_fps: tuple   #: per speed, ft/s
     reference_omega_rad_s: tuple   #: per speed, the reference generator's bandwidth, rad/s
+    reference_damping: tuple       #: per speed, its damping ratio
     deceleration_fps2: tuple       #: per speed, the reference's braking limit, ft/s^2
     structure: dict
     provenance: dict
@@ -113,6 +114,7 @@ class GainTable:
                         tuple(float(r["pitch_feedforward_rad_per_fps"]) for r in rows_),
                         tuple(float(r["rate_limit_fps"]) for r in rows_),
                         tuple(float(r["reference_omega_rad_s"]) for r in rows_),
+                        tuple(float(r["reference_damping"]) for r in rows_),
                         tuple(float(r["deceleration_limit_fps2"]) for r in rows_),
                         {k: float(doc["structure"][k]) for k in STRUCTURE_KEYS}, dict(doc.get("provenance", {})))
         except (KeyError, TypeError, ValueError) as exc:
@@ -144,14 +146,15 @@ def load_table(path: str | None = None) -> GainTable:
 
 
 # -- the speed-independent linear dynamics ----------------------------------------------
-def dynamics(structure: dict, omega: float, integrating: bool = True, tracking: bool = True
+def dynamics(structure: dict, omega: float, damping: float, integrating: bool = True, tracking: bool = True
              ) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` of the compensator's states :data:`STATES` with the held inputs
-    :data:`HELD`, the reference generator's bandwidth ``omega`` (rad/s); ``integrating=False``: the integrators held (anti-windup);
+    :data:`HELD`, the reference generator's bandwidth ``omega`` (rad/s) and damping
+    ``damping``; ``integrating=False``: the integrators held (anti-windup);
     ``tracking=True``: the reference error within its limit, the first held input is
     the order (``v_r' = w^2 (z_order - z_r) - 2 zeta w v_r``, exact for a held order);
     ``False``: the first held input is the limited error (or the governor's), held."""
-    w, zeta = omega, structure["reference_damping"]
+    w, zeta = omega, damping
     wf, zf = structure["observer_omega_rad_s"], structure["observer_damping"]
     T = structure["actuator_time_constant_s"]
     l1, l2 = 2.0 * zf * wf, wf * wf
@@ -250,9 +253,9 @@ class DesignedCompensator(Unit):
         self._rows = self.table.flat_rows()
         st = self.table.structure
         # the reference generator's bandwidth is constant over each band [speed_i, speed_i+1)
-        self._omegas = self.table.reference_omega_rad_s
-        self._ref_factors = [2.0 * st["reference_damping"] / w for w in self._omegas]   # L = factor v_max
-        self._a = {(b, g, r): dynamics(st, w, g, r) for b, w in enumerate(self._omegas)
+        bands = list(zip(self.table.reference_omega_rad_s, self.table.reference_damping))
+        self._ref_factors = [2.0 * zeta / w for w, zeta in bands]   # error limit L = factor v_max
+        self._a = {(b, g, r): dynamics(st, w, zeta, g, r) for b, (w, zeta) in enumerate(bands)
                    for g in (True, False) for r in (True, False)}
         self._maps: dict[tuple, object] = {}
         self._x = [0.0] * len(STATES)

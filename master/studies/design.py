@@ -27,11 +27,12 @@ import numpy as np
 #: the table's speeds, kn
 DEFAULT_SPEEDS_KN = tuple(float(s) for s in range(3, 21))
 #: the speed-independent dynamics of the compensator
-DEFAULT_STRUCTURE = {"reference_damping": 0.9, "observer_omega_rad_s": 2.0,
+DEFAULT_STRUCTURE = {"observer_omega_rad_s": 2.0,
                      "observer_damping": 0.8, "actuator_time_constant_s": 0.667}
 #: the reference generator's bandwidth: omega_high from full_speed_kn on, omega_low at 3 kn
 #: and below, linear in between (the heave responds ever more slowly below about 7 kn)
-DEFAULT_REFERENCE = {"omega_high_rad_s": 0.12, "omega_low_rad_s": 0.07, "full_speed_kn": 7.0}
+DEFAULT_REFERENCE = {"omega_high_rad_s": 0.12, "omega_low_rad_s": 0.07, "full_speed_kn": 7.0,
+                     "damping_high": 0.9, "damping_low": 1.1, "damping_full_speed_kn": 4.0}
 #: Bryson weights: tolerated sizes of the deviations, and the command fraction of the schedule
 DEFAULT_WEIGHTS = {"depth_error_ft": 1.0, "depth_rate_error_fps": 0.5, "pitch_rate_deg_s": 0.3,
                    "pitch_error_deg": 0.5, "depth_integral_ft_s": 150.0, "pitch_integral_deg_s": 10.0,
@@ -96,10 +97,15 @@ def reference_feedforward(a3: np.ndarray, b3: np.ndarray, limit_rad: float, weig
             "pitch_feedforward_rad_per_fps": float(c_theta), "rate_limit_fps": float(v_max)}
 
 
-def reference_omega(speed_kn: float, reference: dict) -> float:
-    """The reference generator's bandwidth (rad/s) at ``speed_kn``."""
-    f = min(1.0, max(0.0, (speed_kn - 3.0) / (reference["full_speed_kn"] - 3.0)))
-    return reference["omega_low_rad_s"] + f * (reference["omega_high_rad_s"] - reference["omega_low_rad_s"])
+def reference_dynamics(speed_kn: float, reference: dict) -> tuple[float, float]:
+    """The reference generator's bandwidth (rad/s) and damping at ``speed_kn``: the low
+    values at 3 kn and below, the high ones from ``full_speed_kn`` (bandwidth) and
+    ``damping_full_speed_kn`` (damping) on, linear between."""
+    r = reference
+    f = min(1.0, max(0.0, (speed_kn - 3.0) / (r["full_speed_kn"] - 3.0)))
+    g = min(1.0, max(0.0, (speed_kn - 3.0) / (r["damping_full_speed_kn"] - 3.0)))
+    return (r["omega_low_rad_s"] + f * (r["omega_high_rad_s"] - r["omega_low_rad_s"]),
+            r["damping_low"] + g * (r["damping_high"] - r["damping_low"]))
 
 
 def design_speed(speed_kn: float, weights: dict | None = None, structure: dict | None = None,
@@ -124,7 +130,7 @@ def design_speed(speed_kn: float, weights: dict | None = None, structure: dict |
     poles = np.linalg.eigvals(A - B @ K)
     ref = {**DEFAULT_REFERENCE, **(reference or {})}
     return {"speed_kn": float(speed_kn), "plane_schedule_deg": math.degrees(limit), "K": K.tolist(),
-            "reference_omega_rad_s": reference_omega(speed_kn, ref),
+            **dict(zip(("reference_omega_rad_s", "reference_damping"), reference_dynamics(speed_kn, ref))),
             **reference_feedforward(a3, b3, limit, w),
             "design_poles": sorted([[float(p.real), float(p.imag)] for p in poles])}
 
@@ -167,7 +173,7 @@ def table_difference(a: dict, b: dict) -> float:
     worst = 0.0
     for ra, rb in zip(a["speeds"], b["speeds"]):
         for key in ("K", "plane_feedforward_rad_per_fps", "pitch_feedforward_rad_per_fps", "rate_limit_fps",
-                    "reference_omega_rad_s", "deceleration_limit_fps2"):
+                    "reference_omega_rad_s", "reference_damping", "deceleration_limit_fps2"):
             x, y = np.ravel(ra[key]).astype(float), np.ravel(rb[key]).astype(float)
             worst = max(worst, float(np.max(np.abs(x - y) / np.maximum(np.abs(x), 1e-12))))
     return worst

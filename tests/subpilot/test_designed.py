@@ -71,7 +71,7 @@ def test_feedback_lti_is_the_units_law_with_orders_at_zero():
 def test_zoh_matches_scipy_and_one_long_step_equals_ten_short_ones():
     import scipy.linalg
     from subpilot.designed import dynamics, load_table
-    a, b = dynamics(load_table().structure, 0.1)
+    a, b = dynamics(load_table().structure, 0.1, 0.9)
     ad, bd = zoh(a, b, 0.37)
     aug = np.zeros((16, 16))
     aug[:10, :10], aug[:10, 10:] = a * 0.37, b * 0.37
