@@ -160,3 +160,11 @@ def test_no_wind_up_a_long_saturated_run_recovers(built_fmus):
     assert m["depth_reached_s"] is not None and m["overshoot_ft"] < 5.0
     assert m["max_pitch_deg"] < 2.0
     assert np.max(bow - sched) <= 1e-6
+
+
+def test_design_cli_refuses_an_unwritable_out_with_exit_2(tmp_path, capsys):
+    from master.cli import main
+    code = main(["design", "--out", str(tmp_path / "missing" / "gains.json"), "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "cannot write" in err and len(err.strip().splitlines()) == 1
