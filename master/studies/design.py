@@ -36,7 +36,7 @@ DEFAULT_REFERENCE = {"omega_high_rad_s": 0.12, "omega_low_rad_s": 0.07, "full_sp
 #: Bryson weights: tolerated sizes of the deviations, and the command fraction of the schedule
 DEFAULT_WEIGHTS = {"depth_error_ft": 1.0, "depth_rate_error_fps": 0.5, "pitch_rate_deg_s": 0.3,
                    "pitch_error_deg": 0.5, "depth_integral_ft_s": 150.0, "pitch_integral_deg_s": 10.0,
-                   "command_fraction": 0.5, "rate_plane_fraction": 0.7, "braking_plane_fraction": 0.5,
+                   "command_fraction": 0.5, "rate_plane_fraction": 0.8, "braking_plane_fraction": 0.5,
                    "theta_use_deg": 1.3}
 METHOD = ("LQI per speed (scipy.linalg.solve_continuous_are) on the linearised plant with the actuator lag, "
           "Bryson weights, commands weighted by the plane schedule; kinematic observers of depth and pitch "
