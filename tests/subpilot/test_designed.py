@@ -168,3 +168,15 @@ def test_design_cli_refuses_an_unwritable_out_with_exit_2(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err
     assert "--out" in err and "cannot write" in err and len(err.strip().splitlines()) == 1
+
+
+def test_monolithic_reference_agrees_with_co_simulation(built_fmus):
+    """The unit's continuous form (derivatives, outputs_at) in the monolithic reference
+    gives the co-simulation's 100 ft change at 11 kn to 0.05 ft over 150 s (measured
+    0.015 ft: the commands held over each 0.01 s step)."""
+    from master import run
+    from master.studies.reference import compare, run_reference
+    sc = _swapped("depth_change", stop_time_s=150.0)
+    diff = compare(run(sc), run_reference(sc))["max_abs_difference"]
+    assert diff["plant.depth_ft"] < 0.05
+    assert diff["plant.pitch_deg"] < 0.01
