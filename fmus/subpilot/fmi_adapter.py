@@ -49,6 +49,11 @@ import subpilot
 from subpilot.checks import all_finite
 from subpilot.unit import ModelError, Unit
 
+#: an optional input's annotation in the model description:
+#: <Annotations><Tool name="subpilot"><OptionalInput default="..."/></Tool></Annotations>
+ANNOTATION_TOOL = "subpilot"
+OPTIONAL_INPUT_TAG = "OptionalInput"
+
 #: file, inside an FMU's resources folder, holding the stamp of its subpilot copy
 STAMP_FILE = "subpilot_build_stamp.txt"
 
@@ -218,9 +223,17 @@ class UnitSlave(_PythonFmuSlave):
         self._failure: str | None = None
         self._in_initialization = False
         self._dirty = False
+        #: optional inputs not set by the host yet (value reference -> name): at the end of
+        #: initialization they take the unit's default (Unit.INPUT_DEFAULTS), e.g. a parameter's value
+        self._following: dict[int, str] = {}
+        defaults = {p.name: p.start for p in cls.PARAMETERS}
         for name in unit_cls.INPUTS:
+            default = unit_cls.INPUT_DEFAULTS.get(name, 0.0)
+            if name in unit_cls.INPUT_DEFAULTS:
+                self._following[len(self._values)] = name
             self._add(Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
-                           description=self._doc(name)), 0.0, "input")
+                           description=self._doc(name)),
+                      float(defaults[default] if isinstance(default, str) else default), "input")
         for name in unit_cls.OUTPUTS:
             self._add(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                            initial=Fmi2Initial.calculated, description=self._doc(name)), 0.0, "output")
@@ -306,9 +319,13 @@ class UnitSlave(_PythonFmuSlave):
         else:
             self._values[vr] = value
             if kind == "input":
+                self._following.pop(vr, None)
                 self._dirty = True
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        if self._following:
+            for vr in vrs:
+                self._following.pop(vr, None)
         if vrs == self._input_vrs:
             if all_finite(values):  # every input, finite: the hot path
                 self._values[self._input_slice] = values
@@ -390,6 +407,8 @@ class UnitSlave(_PythonFmuSlave):
             return
         try:
             unit = type(self).UNIT(**self.parameters())
+            for vr, name in self._following.items():   # optional inputs nothing set: their defaults
+                self._values[vr] = unit.default_input(name)
             unit.initialize(self._t0, self._inputs())
         except Exception as exc:
             self._fail(f"invalid parameter: {exc}" if isinstance(exc, ValueError) else _reason(exc))
@@ -497,6 +516,12 @@ class UnitSlave(_PythonFmuSlave):
                     for attr, bound in zip(("min", "max"), bounds):
                         if bound is not None:
                             real.set(attr, repr(float(bound)))
+            if sv.get("causality") == "input" and name in cls.UNIT.INPUT_DEFAULTS:
+                # an optional input: unconnected, it keeps its default (subpilot's master reads this)
+                default = cls.UNIT.INPUT_DEFAULTS[name]
+                tool = SubElement(SubElement(sv, "Annotations"), "Tool", name=ANNOTATION_TOOL)
+                SubElement(tool, OPTIONAL_INPUT_TAG, default=f"parameter {default}" if isinstance(default, str)
+                           else repr(float(default)))
 
         structure = root.find("ModelStructure")
         for child in list(structure):

@@ -42,6 +42,15 @@ PLANE_INPUT_DOCS = {
                   "N'dr < 0); negative to starboard",
 }
 
+#: the 6-DOF plant's recovery inputs (optional: left unconnected, each keeps its default)
+RECOVERY_INPUT_DOCS = {
+    "speed_command_kn": "Command speed u_c of the propulsion law, kn, >= 0 (0: propulsion stopped; the boat's own "
+                        "forward speed must stay above 0). Optional: unconnected, it is the parameter "
+                        "command_speed_kn (the tanks stay trimmed for that parameter)",
+    "blow_lb_s": "Ballast blow, lb/s >= 0, of water removed from the auxiliary tank until it is empty (the blown "
+                 "mass is a state of the plant). Optional: unconnected, 0",
+}
+
 #: the outputs of either plant (the linear plant has some of them)
 PLANT_OUTPUT_DOCS = {
     "depth_ft": "Depth z_0 of the centre of gravity, ft, positive down",
@@ -153,15 +162,22 @@ class SixDofPlant(_PlantUnit):
     max_substep_s:
         largest RK4 sub-step (s).
 
-    State (12, :data:`subpilot.sixdof.STATE_NAMES`): u, v, w (ft/s), p, q, r (rad/s),
-    roll, pitch, yaw (rad), x, y, depth (ft).
+    Inputs: stern plane, bow plane, rudder (deg), and the two recovery inputs
+    ``speed_command_kn`` (the propulsion's command speed, default the parameter
+    ``command_speed_kn``) and ``blow_lb_s`` (ballast blow from the auxiliary tank,
+    default 0), which may be left out of ``inputs`` (then their defaults).
+
+    State (13): the 12 of :data:`subpilot.sixdof.STATE_NAMES`, u, v, w (ft/s), p, q,
+    r (rad/s), roll, pitch, yaw (rad), x, y, depth (ft), and ``blown_lb``, the water
+    blown from the auxiliary tank so far (lb, at most its contents ``blowable_lb``).
     """
 
-    INPUTS = ("stern_plane_deg", "bow_plane_deg", "rudder_deg")
+    INPUTS = ("stern_plane_deg", "bow_plane_deg", "rudder_deg", "speed_command_kn", "blow_lb_s")
     OUTPUTS = ("depth_ft", "pitch_deg", "roll_deg", "yaw_deg", "speed_kn", "u_fps", "v_fps",
                "w_fps", "p_deg_s", "q_deg_s", "r_deg_s", "z_dot_fps", "x_ft", "y_ft")
     FEEDTHROUGH = {}
-    VARIABLES = {**PLANE_INPUT_DOCS, **PLANT_OUTPUT_DOCS}
+    VARIABLES = {**PLANE_INPUT_DOCS, **RECOVERY_INPUT_DOCS, **PLANT_OUTPUT_DOCS}
+    INPUT_DEFAULTS = {"speed_command_kn": "command_speed_kn", "blow_lb_s": 0.0}
     PARAMETERS = {
         "command_speed_kn": _COMMON_PARAMETERS["command_speed_kn"],
         "initial_depth_ft": _COMMON_PARAMETERS["initial_depth_ft"],
@@ -176,7 +192,7 @@ class SixDofPlant(_PlantUnit):
         "forward_trim_lb": "Forward-trim error, lb moved from the aft to the forward tank (+ bow heavy)",
         "max_substep_s": _COMMON_PARAMETERS["max_substep_s"],
     }
-    STATE_NAMES = STATE_NAMES
+    STATE_NAMES = STATE_NAMES + ("blown_lb",)
 
     def __init__(self, *, command_speed_kn: float = 11.0, initial_depth_ft: float = 0.0,
                  initial_pitch_deg: float = 0.0, initial_yaw_deg: float = 0.0,
@@ -208,7 +224,17 @@ class SixDofPlant(_PlantUnit):
         self.tanks = base.out_of_trim(check_finite("weight_error_lb", weight_error_lb),
                                       check_finite("forward_trim_lb", forward_trim_lb))
         self.model = SixDofModel(self.u_c, self.tanks)
+        #: what the blow can remove: the auxiliary tank's contents (lb, none if it is not full of water)
+        self.blowable_lb = max(self.tanks.aux_lb, 0.0)
+        self._base_tanks = (self.model.ship.W_t, self.model.ship.W_m)
+        self._operating = (self.u_c, 0.0)   # (u_c ft/s, blown lb) the model's constants hold
         self._x = self._initial_state()
+        self._blown = 0.0
+
+    def initialize(self, t0: float, inputs: Sequence[float]) -> None:
+        super().initialize(t0, inputs)
+        self._blown = 0.0
+        self._hold(self.u_c, 0.0)
 
     def _initial_state(self) -> list[float]:
         x = [0.0] * 12
@@ -231,24 +257,83 @@ class SixDofPlant(_PlantUnit):
             raise ModelError(f"SixDofPlant at t={t:.6g} s: state u_fps is {x[U]:.6g} ft/s "
                              f"(forward speed <= 0: the model is for ahead motion)")
 
+    # -- the recovery inputs: command speed and ballast blow ---------------------------
+    def _recovery_inputs(self, t: float, inputs: Sequence[float]) -> tuple[float, float]:
+        """(u_c ft/s, blow lb/s) of the inputs; their defaults when ``inputs`` holds only
+        the three surfaces (the Python API of the planes-only plant)."""
+        if len(inputs) < 5:
+            return self.u_c, 0.0
+        speed_kn, blow = inputs[3], inputs[4]
+        if speed_kn == self.command_speed_kn and blow == 0.0:
+            return self.u_c, 0.0   # the usual case: the parameter's command speed, no blow
+        for name, value in (("speed_command_kn", speed_kn), ("blow_lb_s", blow)):
+            if not value >= 0.0 or not math.isfinite(value):
+                raise ModelError(f"SixDofPlant at t={t:.6g} s: input {name} = {value!r}; allowed: a finite "
+                                 f"value >= 0")
+        return kn_to_fps(speed_kn), blow
+
+    def _hold(self, u_c: float, blown_lb: float) -> None:
+        """The model's constants for command speed ``u_c`` (ft/s) and ``blown_lb`` blown
+        from the auxiliary tank (at x_aux), if they changed."""
+        if (u_c, blown_lb) != self._operating:
+            weight, moment = self._base_tanks
+            self.model.set_operating_point(u_c, weight - blown_lb,
+                                           moment - self.model.coef.x_aux * blown_lb)
+            self._operating = (u_c, blown_lb)
+
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         # RK4 in equal sub-steps, as subpilot.integrate.rk4_advance, on the
-        # model's (possibly compiled) path
+        # model's (possibly compiled) path; the blown mass grows at the blow rate
+        # until the tank is empty (exactly), the equations holding its mid-step value
         n = self._substeps(dt)
         if n == 0:
             return
+        u_c, blow = self._recovery_inputs(t, inputs)
+        blown = self._blown
+        if blow != 0.0 or blown != 0.0:
+            cap = self.blowable_lb
+            self._hold(u_c, min(blown + 0.5 * blow * dt, cap))
+            blown = min(blown + blow * dt, cap)
+        else:
+            self._hold(u_c, 0.0)
         x = self.model.advance(self._x, n, dt / n, inputs[0] * RAD_PER_DEG, inputs[1] * RAD_PER_DEG,
                                inputs[2] * RAD_PER_DEG)
         self._check(t + dt, x)
-        self._x = x
+        self._x, self._blown = x, blown
+
+    def get_state(self) -> list[float]:
+        return list(self._x) + [self._blown]
+
+    def set_state(self, state: Sequence[float]) -> None:
+        super().set_state(state)
+        *x, blown = self._x
+        if not 0.0 <= blown <= self.blowable_lb:
+            raise ValueError(f"state blown_lb = {blown!r}; allowed: 0 to {self.blowable_lb!r} lb "
+                             f"(the auxiliary tank's contents)")
+        self._x, self._blown = x, blown
+
+    def state_vector(self) -> np.ndarray:
+        return np.array(list(self._x) + [self._blown], dtype=float)
 
     # -- continuous-time form ---------------------------------------------------
     def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        return np.array(self.model.derivatives(
-            x.tolist(), inputs[0] * RAD_PER_DEG, inputs[1] * RAD_PER_DEG, inputs[2] * RAD_PER_DEG))
+        """d/dt of the 12 rigid-body states and of the blown mass (lb/s: the blow
+        rate until the tank is empty)."""
+        *rigid, blown = x.tolist()
+        u_c, blow = self._recovery_inputs(t, inputs)
+        self._hold(u_c, blown)
+        d = self.model.derivatives(rigid, inputs[0] * RAD_PER_DEG, inputs[1] * RAD_PER_DEG,
+                                   inputs[2] * RAD_PER_DEG)
+        return np.array(list(d) + [blow if blown < self.blowable_lb else 0.0])
+
+    def project(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
+        if x[12] > self.blowable_lb:   # the tank is empty
+            x = x.copy()
+            x[12] = self.blowable_lb
+        return x
 
     def outputs_at(self, t: float, x: Sequence[float], inputs: Sequence[float]) -> list[float]:
-        u, v, w, p, q, r, phi, theta, psi, x0, y0, z0 = x.tolist() if isinstance(x, np.ndarray) else x
+        u, v, w, p, q, r, phi, theta, psi, x0, y0, z0 = (x.tolist() if isinstance(x, np.ndarray) else x)[:12]
         return [z0, theta * DEG_PER_RAD, phi * DEG_PER_RAD, psi * DEG_PER_RAD, fps_to_kn(u),
                 u, v, w, p * DEG_PER_RAD, q * DEG_PER_RAD, r * DEG_PER_RAD,
                 depth_rate(u, v, w, phi, theta), x0, y0]

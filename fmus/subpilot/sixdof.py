@@ -147,6 +147,18 @@ class SixDofModel:
         coef, ship, rhs, _ = self._run_path()
         return list(rhs(coef, ship, tuple(x), ds, db, dr))
 
+    def set_operating_point(self, command_speed_fps: float, tank_weight_lb: float, tank_moment_lb_ft: float) -> None:
+        """Hold the propulsion's command speed u_c (ft/s) and the tanks' weight W_t (lb)
+        and moment W_m (lb ft) at these values from now on (constants of the
+        equations over a step: the plant changes them between steps when its command
+        speed or its ballast blow input changes).  The mass matrix does not depend on
+        them."""
+        ship = self.ship
+        ship.u_c, ship.W_t, ship.W_m = float(command_speed_fps), float(tank_weight_lb), float(tank_moment_lb_ft)
+        if self._path is not None and self._path[1] is not ship:   # the compiled path's record
+            rec = self._path[1][0]
+            rec["u_c"], rec["W_t"], rec["W_m"] = ship.u_c, ship.W_t, ship.W_m
+
     def advance(self, x: Sequence[float], n: int, h: float, ds: float, db: float, dr: float) -> tuple[float, ...]:
         """``n`` RK4 steps of ``h`` s, planes and rudder held (rad)
         (:func:`subpilot.sixdof_compiled.advance`); returns the 12 states as a tuple."""

@@ -58,6 +58,15 @@ class Unit(abc.ABC):
     #: real constructor keyword -> the values it may take (a subpilot.checks.Range): the
     #: constructor checks them, the FMU declares them as min/max
     RANGES: ClassVar[Mapping[str, Any]] = {}
+    #: optional inputs -> their value when nothing drives them: a number, or the name of
+    #: a parameter whose value they take (:meth:`default_input`); the FMU marks them
+    #: optional in its model description, and the master lets them stay unconnected
+    INPUT_DEFAULTS: ClassVar[Mapping[str, Any]] = {}
+
+    def default_input(self, name: str) -> float:
+        """The value of the optional input ``name`` when nothing drives it."""
+        default = self.INPUT_DEFAULTS[name]
+        return float(getattr(self, default) if isinstance(default, str) else default)
 
     # -- co-simulation form ---------------------------------------------------
     @abc.abstractmethod

@@ -7,7 +7,12 @@ descriptions, never instances):
   another (causality checked), and units are converted where the declared units
   differ (from the FMUs' ``UnitDefinitions`` base units);
 * every input is fed by exactly one connection or external signal, or has a
-  start value;
+  start value in the scenario, or is an *optional* input (its FMU's model
+  description marks it ``<Annotations><Tool name="subpilot"><OptionalInput .../>``):
+  an unconnected optional input keeps the value its FMU gives it (its declared
+  start value, or what the FMU documents, e.g. the plant's command speed follows
+  its parameter); any other unconnected input is an error (a forgotten connection
+  must not silently read its start value);
 * algebraic loops (a cycle through outputs with direct feedthrough, from the
   ``ModelStructure/Outputs`` dependencies) are errors that name the cycle;
 * parameters and start values name existing variables of the right kind.
@@ -69,6 +74,8 @@ class ModelInfo:
     unit_definitions: dict[str, tuple[tuple, float, float]]
     can_get_and_set_state: bool
     model_description: Any = field(repr=False, default=None)
+    #: inputs the FMU marks optional (they may stay unconnected; see the module docstring)
+    optional_inputs: frozenset = frozenset()
 
     @classmethod
     def read(cls, path: str | os.PathLike) -> "ModelInfo":
@@ -103,7 +110,28 @@ class ModelInfo:
             exps = tuple(int(getattr(b, k, 0) or 0) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
             unit_definitions[u.name] = (exps, float(b.factor or 1.0), float(b.offset or 0.0))
         return cls(path, md.modelName, variables, inputs, outputs, feedthrough, unit_definitions,
-                   bool(md.coSimulation.canGetAndSetFMUstate), md)
+                   bool(md.coSimulation.canGetAndSetFMUstate), md, _optional_inputs(path, input_set))
+
+
+#: the annotation that marks an optional input (written by subpilot.fmi_adapter)
+OPTIONAL_INPUT_TOOL, OPTIONAL_INPUT_TAG = "subpilot", "OptionalInput"
+
+
+def _optional_inputs(path: str, inputs: set[str]) -> frozenset:
+    """The inputs whose ScalarVariable carries the optional-input annotation."""
+    import zipfile
+    from xml.etree import ElementTree
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):
+        return frozenset()
+    found = set()
+    for sv in root.iter("ScalarVariable"):
+        if sv.get("name") in inputs and sv.find(
+                f"Annotations/Tool[@name='{OPTIONAL_INPUT_TOOL}']/{OPTIONAL_INPUT_TAG}") is not None:
+            found.add(sv.get("name"))
+    return frozenset(found)
 
 
 _MODEL_CACHE: dict[tuple, ModelInfo] = {}
@@ -296,7 +324,7 @@ class System:
         for u in self.units.values():
             for name in u.info.inputs:
                 q = f"{u.name}.{name}"
-                if q in fed or name in u.start or name in u.parameters:
+                if q in fed or name in u.start or name in u.parameters or name in u.info.optional_inputs:
                     continue
                 if self.require_explicit_start or u.info.variables[name].start is None:
                     problems.append(f"input '{q}' is not connected, not driven and has no start value "

@@ -60,6 +60,8 @@ class MonolithicSystem:
                     plan.append(("out", c.source_unit, self.index[c.source_unit][c.source_var], c.factor, c.offset))
                 elif q in self.signals:
                     plan.append(("sig", self.signals[q]))
+                elif inp not in sysm.units[n].start and inp in type(self.units[n]).INPUT_DEFAULTS:
+                    plan.append(("const", self.units[n].default_input(inp)))   # an optional input's default
                 else:
                     start = sysm.units[n].start.get(inp, info.variables[inp].start)
                     plan.append(("const", float(start or 0.0)))

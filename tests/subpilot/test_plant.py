@@ -136,8 +136,10 @@ def test_initial_depth_rate_follows_initial_pitch():
 # -- unit contract --------------------------------------------------------------
 def test_declared_interface():
     assert SixDofPlant.FEEDTHROUGH == {} and LinearPlant.FEEDTHROUGH == {}
-    assert SixDofPlant.INPUTS == LinearPlant.INPUTS == ("stern_plane_deg", "bow_plane_deg",
-                                                        "rudder_deg")
+    assert SixDofPlant.INPUTS[:3] == LinearPlant.INPUTS == ("stern_plane_deg", "bow_plane_deg",
+                                                            "rudder_deg")
+    assert SixDofPlant.INPUTS[3:] == ("speed_command_kn", "blow_lb_s")     # optional (INPUT_DEFAULTS)
+    assert set(SixDofPlant.INPUT_DEFAULTS) == {"speed_command_kn", "blow_lb_s"}
     assert len(SixDofPlant.OUTPUTS) == 14 and len(LinearPlant.OUTPUTS) == 7
 
 
