@@ -28,7 +28,7 @@ from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
-from master.studies import bench, report, sweep
+from master.studies import bench, report, soe, sweep
 from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
@@ -96,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_parser(sub, EPILOG)
     add_export_ssp_parser(sub, EPILOG)
     add_bench_parser(sub, EPILOG)
+    add_soe_parser(sub, EPILOG)
     return p
 
 
@@ -155,6 +156,7 @@ SUMMARY_KEYS = {
                        "steady_speed_kn", "max_roll_deg"),
     "zigzag": ("time_to_first_reversal_s", "first_overshoot_yaw_deg", "second_overshoot_yaw_deg",
                "first_overshoot_pitch_deg", "second_overshoot_pitch_deg", "period_s"),
+    "jammed_stern_plane": ("max_depth_excursion_ft", "max_pitch_deg", "time_to_arrest_s", "depth_at_arrest_ft"),
 }
 
 
@@ -167,6 +169,10 @@ def _summary(scenario, res, metrics, status, message, out) -> None:
         print(f"error: {scenario.name} {status}: {message}", file=sys.stderr)
         return
     print(f"{scenario.name}: ok")
+    if message:                     # e.g. a jammed-stern-plane run that ended at the plant's limits
+        print(f"  {message}")
+    if res.info.get("stopped_by_stop_when"):
+        print(f"  ended at t = {res.info['end_time_s']:g} s: {res.info['stop_when']} turned nonzero")
     kind = scenario.document.get("kind", "depth_change")
     for k in SUMMARY_KEYS.get(kind, SUMMARY_KEYS["depth_change"]):
         if isinstance(metrics.get(k), (int, float)):
@@ -516,3 +522,64 @@ def main(argv=None) -> int:
             traceback.print_exc()
         print(f"error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", file=sys.stderr)
         return EXIT_FAILED
+
+
+def add_soe_parser(subparsers, epilog: str) -> None:
+    """The ``soe`` sub-command of ``python -m master``: the jammed-stern-plane envelope."""
+    p = subparsers.add_parser(
+        "soe", help="safe operating envelope: the jammed-stern-plane recovery over speeds and jam angles",
+        epilog=epilog + "; runs that reach the plant's limits are unrecovered cases, not failures",
+        description="Run the jammed_stern_plane scenario (recovery on) at every speed and jam angle on the Dask "
+                    "sweep and draw the safe operating envelope: depth excursion against speed, one curve per "
+                    "jam angle, unrecovered cases marked, a line at the depth limit (DIR/soe.png, DIR/soe.json, "
+                    "DIR/sweep.csv).")
+    p.add_argument("--speeds", default=soe.DEFAULT_SPEEDS, metavar="START:STOP:STEP|V1,V2",
+                   help=f"speeds at the jam, kn (default {soe.DEFAULT_SPEEDS})")
+    p.add_argument("--jam-deg", default=soe.DEFAULT_JAMS, metavar="V1,V2|START:STOP:STEP",
+                   help=f"stern plane jam angles, deg dive (default {soe.DEFAULT_JAMS})")
+    p.add_argument("--depth-limit-ft", type=float, default=soe.DEFAULT_DEPTH_LIMIT_FT,
+                   help=f"allowed depth excursion below the start, ft (default {soe.DEFAULT_DEPTH_LIMIT_FT:g})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
+                   help="fix another scenario parameter for every run (reaction_s=5, blow_lb_s=1000, stop_time_s=300)")
+    p.add_argument("--out", required=True, help="output folder (a sweep folder: resumed if it exists)")
+    p.add_argument("--workers", type=int, help="local Dask worker processes (default: one per core)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(handler=cmd_soe)
+
+
+def _grid_values(text: str, name: str) -> list:
+    try:
+        values = sweep.parse_range(text, name) if ":" in text else [float(v) for v in text.split(",") if v.strip()]
+    except (sweep.SweepError, ValueError) as exc:
+        raise UsageError(f"{name} {text!r}: {exc}; allowed: START:STOP:STEP or V1,V2,...") from None
+    if not values:
+        raise UsageError(f"{name} {text!r}: no values; allowed: START:STOP:STEP or V1,V2,...")
+    return values
+
+
+def cmd_soe(args) -> int:
+    speeds = _grid_values(args.speeds, "--speeds")
+    jams = _grid_values(args.jam_deg, "--jam-deg")
+    if not (math.isfinite(args.depth_limit_ft) and args.depth_limit_ft > 0):
+        raise UsageError(f"--depth-limit-ft {args.depth_limit_ft!r}; allowed: a number above 0 (ft)")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}; allowed: 1 or more")
+    fixed = parse_overrides(args.overrides)
+    for key in ("speed_kn", "jam_deg"):
+        if key in fixed:
+            raise UsageError(f"--set {key}: soe varies it (use --speeds / --jam-deg)")
+    try:
+        outcome, env = soe.run_soe(args.out, speeds=speeds, jam_degs=jams, depth_limit_ft=args.depth_limit_ft,
+                                   fixed=fixed, workers=args.workers, scheduler=args.scheduler,
+                                   progress=not args.quiet)
+    except sweep.SweepError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"soe: {len(outcome.rows)} of {outcome.total} runs, {outcome.ok} ok, {outcome.failed} failed; "
+          f"depth limit {args.depth_limit_ft:g} ft")
+    print("\n".join(soe.summary_lines(env)))
+    print(f"  envelope: {Path(args.out) / soe.ENVELOPE_PNG}, {Path(args.out) / soe.ENVELOPE_JSON}")
+    if outcome.interrupted:
+        print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return EXIT_FAILED if outcome.failed or outcome.total > len(outcome.rows) else EXIT_OK

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from subpilot.actuator import PlaneActuator, PlaneActuators
 from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
 from subpilot.plant import LinearPlant, SixDofPlant
+from subpilot.recovery import JamRecovery
 from subpilot.signal_generator import SignalGenerator
 from subpilot.unit import Unit
 from subpilot.zigzag import ZigZag
@@ -60,6 +61,10 @@ FMUS: dict[str, FmuRow] = {row.name: row for row in (
            "Zig-zag (overshoot) manoeuvre switching, ISO 13643 / IMO MSC.137(76): a surface put over at the "
            "first execute and reversed each time the response (heading or pitch) changes by the trigger angle; "
            "in place of the compensator for that surface"),
+    FmuRow("JamRecovery", JamRecovery,
+           "Stern-plane jam and recovery: the stern planes jam at jam_deg at jam_time_s; after reaction_s the "
+           "recovery orders full rise on the bow planes, the command speed to recovery_speed_kn and the ballast "
+           "blow; between the actuators and the plant (stern plane), the compensator and the actuators (bow plane)"),
 )}
 
 #: model name -> unit class, for everything that builds units without FMI

@@ -176,8 +176,10 @@ class Execution:
 
     def __init__(self, system: System, signals: dict[str, Signal], t0: float, t_end: float, h: float,
                  algorithm: str, coupling: str, exchange: str = "propagated", adaptive: bool = False,
-                 step: str = "python", every: int = 1):
+                 step: str = "python", every: int = 1, stop_when: str | None = None):
         self.system, self.signals = system, signals
+        #: 'unit.output' that ends the run at the end of the first step after which it is nonzero
+        self.stop_when, self.stopped = stop_when, False
         self.t0, self.t_end, self.h, self.every = t0, t_end, h, every
         self.algorithm_name, self.coupling, self.exchange = algorithm, coupling, exchange
         self.adaptive, self.step_mode = adaptive, step
@@ -259,9 +261,21 @@ class Execution:
         for obs in self.observers:
             obs.step_complete(self.t0, 0)
 
+    def _stop_index(self) -> int | None:
+        """Where the stop_when output is in the bus's outputs (None without one)."""
+        if self.stop_when is None:
+            return None
+        names = self.bus.output_names
+        if self.stop_when not in names:
+            raise SimulationError(f"stop_when: {self.stop_when!r} is not an output of the system")
+        return names.index(self.stop_when)
+
     def _loop(self, interrupted: SigintFlag) -> None:
         t0, h, n_steps, every = self.t0, self.h, self.n_steps, self.every
         complete = [obs.step_complete for obs in self.observers]
+        stop = self._stop_index()
+        if stop is not None:
+            return self._loop_until(interrupted, complete, stop)
         if self.adapt is not None:
             advance = self.adapt.advance
             for r in range(1, int(math.ceil(n_steps / every)) + 1):
@@ -285,6 +299,31 @@ class Execution:
                         f(t, k)
         finally:
             self.t = t
+
+    def _loop_until(self, interrupted: SigintFlag, complete: list, stop: int) -> None:
+        """:meth:`_loop` that ends, recorded, at the first step (or, adaptive, record
+        point) after which output ``stop`` of the bus is nonzero."""
+        t0, h, n_steps, every, y = self.t0, self.h, self.n_steps, self.every, self.bus.y
+        adaptive = self.adapt is not None
+        step = self.adapt.advance if adaptive else self.algorithm.step
+        k, per = 0, every if adaptive else 1
+        while k < n_steps:
+            if interrupted.requested:
+                raise _Interrupted
+            k_next = min(k + per, n_steps)
+            if adaptive:
+                self.t = step(self.t, t0 + k_next * h)
+            else:
+                step(self.t, h)
+                self.t = t0 + k_next * h
+            k = k_next
+            done = y[stop] != 0.0
+            if done or k % every == 0 or k == n_steps:
+                for f in complete:
+                    f(self.t, k)
+            if done:
+                self.stopped = True
+                return
 
     def _notify_finished(self) -> None:
         if not self.started:
@@ -327,6 +366,9 @@ class Execution:
             info["failure"] = self.failure
         if self.adapt is not None and self.started:
             info.update(accepted_steps=self.adapt.accepted, rejected_steps=self.adapt.rejected)
+        if self.stop_when is not None:
+            # ended by the stop_when output (then end_time_s is when), or at t_end
+            info.update(stop_when=self.stop_when, stopped_by_stop_when=self.stopped)
         return info
 
 
@@ -356,13 +398,15 @@ def classify_failure(exc: BaseException, bus: Bus | None, t: float) -> tuple[str
 
 def simulate(system: System, signals: dict[str, Signal], t0: float, t_end: float, h: float, n_steps: int,
              every: int, algorithm: str, coupling: str, exchange: str = "propagated", adaptive: bool = False,
-             progress: Callable[[float, float], None] | None = None, step: str = "python") -> Results:
+             progress: Callable[[float, float], None] | None = None, step: str = "python",
+             stop_when: str | None = None) -> Results:
     """Run a checked system by co-simulation from ``t0`` to ``t_end`` in ``n_steps``
     steps of ``h``, recording every ``every`` steps; returns :class:`Results` (never
     raises for a unit failure or Ctrl-C: see ``status``).  An :class:`Execution`
     with three observers: the finiteness check, the recorder and the progress."""
     wall0 = _time.perf_counter()
-    execution = Execution(system, signals, t0, t_end, h, algorithm, coupling, exchange, adaptive, step, every)
+    execution = Execution(system, signals, t0, t_end, h, algorithm, coupling, exchange, adaptive, step, every,
+                          stop_when)
     execution.add_observer(FiniteCheck())
     recorder = execution.add_observer(Recorder(n_steps // every + 2))
     if progress is not None:

@@ -184,6 +184,54 @@ def zigzag_metrics(t, response, *, first_execute_s: float, trigger: float, first
     return out, notes
 
 
+#: what the plant's ModelError says when the boat leaves what it can represent
+#: (subpilot.plant.SixDofPlant._check; tests/master/test_jam.py holds the two together)
+PLANT_LIMIT_MARKERS = ("Euler-angle singularity", "forward speed <= 0")
+
+
+def plant_limit_reached(status: str, message: str) -> bool:
+    """Whether a run ended because the plant reached its limits (pitch 85 deg, or
+    forward speed 0), not by an error of the command or a bug."""
+    return status == "failed" and any(marker in (message or "") for marker in PLANT_LIMIT_MARKERS)
+
+
+def jam_metrics(t, depth_ft, pitch_deg, z_dot_fps, *, jam_time_s: float) -> tuple[Metrics, list[str]]:
+    """Figures of a jammed-stern-plane run (the jam at ``jam_time_s``):
+
+    * ``max_depth_excursion_ft``: the deepest point below the depth at the start (0 if
+      the boat never went below it), ft;
+    * ``max_pitch_deg``: the largest |pitch| from the jam on, deg;
+    * ``time_to_arrest_s``: from the jam to the first time, after the boat has begun
+      to sink (depth rate > 0), that the depth rate is back to zero (interpolated), s;
+      0 if it never sank after the jam; None if it is still sinking at the end (a
+      note says so);
+    * ``depth_at_arrest_ft``: the depth below the start at that time, ft."""
+    t = np.asarray(t, float)
+    depth = np.asarray(depth_ft, float)
+    pitch = np.asarray(pitch_deg, float)
+    rate = np.asarray(z_dot_fps, float)
+    notes: list[str] = []
+    after = t >= jam_time_s - 1e-9
+    out: Metrics = {"max_depth_excursion_ft": float(max(np.max(depth - depth[0]), 0.0)),
+                    "max_pitch_deg": float(np.max(np.abs(pitch[after]))) if after.any() else None,
+                    "time_to_arrest_s": None, "depth_at_arrest_ft": None}
+    k0 = int(np.searchsorted(t, jam_time_s - 1e-9))
+    sinking = np.nonzero(rate[k0:] > 0.0)[0]
+    if sinking.size == 0:   # never sank: the depth rate was never above zero after the jam
+        notes.append("time_to_arrest_s: 0, the boat never sank after the jam")
+        out["time_to_arrest_s"], out["depth_at_arrest_ft"] = 0.0, float(depth[k0] - depth[0])
+        return out, notes
+    ks = k0 + int(sinking[0])
+    hit = _crossing_time(t[ks:], -rate[ks:], 0.0)
+    if hit is None:
+        notes.append(f"time_to_arrest_s: the boat was still sinking at the end (t = {t[-1]:g} s)")
+        return out, notes
+    when, _ = hit
+    out["time_to_arrest_s"] = when - jam_time_s
+    out["depth_at_arrest_ft"] = _interp_at(t, depth, when) - float(depth[0])
+    return out, notes
+
+
 def plot_manoeuvre(results, metrics: Mapping[str, Any], kind: str, out_dir, dpi: int = 150):
     """``manoeuvre.png``: for a turning circle the track (x-y, equal axes) with the
     advance, transfer and tactical diameter marked; for a zig-zag the response and the
@@ -253,6 +301,58 @@ def plot_manoeuvre(results, metrics: Mapping[str, Any], kind: str, out_dir, dpi:
     for a in axes:
         a.grid(True, lw=0.3)
     title = results.scenario.name if results.scenario else kind
+    fig.suptitle(title.replace("_", " "), fontsize=10)
+    fig.tight_layout()
+    path = Path(out_dir) / "manoeuvre.png"
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def plot_jam(results, metrics: Mapping[str, Any], out_dir, dpi: int = 150):
+    """``manoeuvre.png`` of a jammed-stern-plane run: depth below the start (the
+    deepest point and the arrest marked, the end at the plant's limits if reached)
+    beside pitch, planes and speed, the jam and the recovery marked.  Returns the path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pathlib import Path
+
+    spec = results.scenario.metrics if results.scenario else {}
+    t = results.time
+    depth = np.asarray(results[spec.get("depth", "plant.depth_ft")], float)
+    jam = float(spec["execute_time_s"])
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
+    ax = axes[0]
+    ax.plot(t, depth - depth[0], color="k", lw=1.0, label="depth below the start (ft)")
+    k = int(np.argmax(depth))
+    ax.plot([t[k]], [depth[k] - depth[0]], "v", color="tab:red",
+            label=f"deepest: {metrics.get('max_depth_excursion_ft') or 0.0:.0f} ft")
+    if metrics.get("time_to_arrest_s") is not None:
+        ax.axvline(jam + metrics["time_to_arrest_s"], color="tab:green", ls=":", lw=1.0,
+                   label=f"arrested {metrics['time_to_arrest_s']:.0f} s after the jam")
+    if metrics.get("unrecovered"):
+        ax.plot([t[-1]], [depth[-1] - depth[0]], "x", color="k", ms=10, mew=2,
+                label=f"unrecovered: the plant's limit at {t[-1]:.0f} s")
+    ax.invert_yaxis()
+    ax.set_ylabel("ft (down)")
+    ax2 = axes[1]
+    names = [(spec.get("pitch", "plant.pitch_deg"), "pitch (deg)"), (spec.get("stern_plane", "plant.stern_plane_deg"),
+             "stern plane (deg, + dive)"), (spec.get("bow_plane", "actuators.bow_plane_deg"), "bow plane (deg, + rise)"),
+             ("plant.speed_kn", "speed (kn)")]
+    for name, label in names:
+        if name in results:
+            ax2.plot(t, results[name], lw=0.9, label=label)
+    params = results.scenario.parameters if results.scenario else {}
+    recovery = jam + float(params["reaction_s"]) if params.get("recovery") and "reaction_s" in params else None
+    for a in axes:
+        a.axvline(jam, color="tab:red", ls="--", lw=0.8)            # the jam
+        if recovery is not None:
+            a.axvline(recovery, color="tab:blue", ls="--", lw=0.8)  # the recovery starts
+        a.set_xlabel("time (s)  (red dashed: the jam; blue dashed: the recovery)")
+        a.grid(True, lw=0.3)
+        a.legend(fontsize=7, loc="best")
+    title = results.scenario.name if results.scenario else "jammed_stern_plane"
     fig.suptitle(title.replace("_", " "), fontsize=10)
     fig.tight_layout()
     path = Path(out_dir) / "manoeuvre.png"

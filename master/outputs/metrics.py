@@ -29,7 +29,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from master.outputs.manoeuvres import turning_circle_metrics, zigzag_metrics
+from master.outputs.manoeuvres import jam_metrics, plant_limit_reached, turning_circle_metrics, zigzag_metrics
 from master.outputs.provenance import provenance
 
 CLOSED_LOOP_KEYS = ("depth_reached_s", "overshoot_ft", "max_pitch_deg", "max_bow_plane_deg",
@@ -222,7 +222,7 @@ def scenario_metrics(results, spec: Mapping[str, Any] | None = None) -> dict[str
             results.time, depth, order if order is not None else depth[0],
             pitch, opitch if opitch is not None else 0.0, get("bow_plane"), get("stern_plane"),
             get("speed"), get("yaw"), spec.get("command_speed_kn"), float(spec.get("order_time_s", 0.0))))
-    elif kind in ("turning_circle", "zigzag"):
+    elif kind in ("turning_circle", "zigzag", "jammed_stern_plane"):
         return manoeuvre_metrics(results, spec, kind)
     elif kind == "open_loop":
         nl, lin = spec.get("plants", ["plant", "linear_plant"])
@@ -234,7 +234,8 @@ def scenario_metrics(results, spec: Mapping[str, Any] | None = None) -> dict[str
 
 #: default signals of the manoeuvres (the [metrics] table overrides)
 MANOEUVRE_DEFAULTS = {"x": "plant.x_ft", "y": "plant.y_ft", "yaw": "plant.yaw_deg", "roll": "plant.roll_deg",
-                      "pitch": "plant.pitch_deg", "speed": "plant.speed_kn", "depth": "plant.depth_ft"}
+                      "pitch": "plant.pitch_deg", "speed": "plant.speed_kn", "depth": "plant.depth_ft",
+                      "depth_rate": "plant.z_dot_fps"}
 
 
 def manoeuvre_metrics(results, spec: Mapping[str, Any], kind: str) -> dict[str, Any]:
@@ -245,6 +246,8 @@ def manoeuvre_metrics(results, spec: Mapping[str, Any], kind: str) -> dict[str, 
         return results[name] if name is not None and name in results else None
 
     t = results.time
+    if kind == "jammed_stern_plane":
+        return _jam_document(results, spec, get)
     if kind == "turning_circle":
         out, notes = turning_circle_metrics(t, get("x"), get("y"), get("yaw"),
                                             order_time_s=float(spec.get("order_time_s", 0.0)),
@@ -275,6 +278,24 @@ def manoeuvre_metrics(results, spec: Mapping[str, Any], kind: str) -> dict[str, 
     else:
         doc["max_depth_deviation_ft"] = _f(np.max(np.abs(depth[after] - depth[k0]))) if depth is not None else None
         doc["max_roll_deg"] = _f(np.max(np.abs(roll[after]))) if roll is not None else None
+    doc["metric_notes"] = notes
+    return doc
+
+
+def _jam_document(results, spec: Mapping[str, Any], get) -> dict[str, Any]:
+    """The jammed-stern-plane figures, and whether the run is unrecovered: it ended at
+    the plant's limits (``limit_time_s``: when) or the boat was still sinking at the end."""
+    out, notes = jam_metrics(results.time, get("depth"), get("pitch"), get("depth_rate"),
+                             jam_time_s=float(spec["execute_time_s"]))
+    doc = {k: _f(v) if v is not None else None for k, v in out.items()}
+    limit = plant_limit_reached(results.status, results.message)
+    failure = (results.info or {}).get("failure") or {}
+    when = failure.get("time_s") if isinstance(failure.get("time_s"), (int, float)) else results.time[-1]
+    doc["limit_time_s"] = float(when) if limit else None
+    doc["unrecovered"] = limit                       # the run ended at the plant's limits
+    doc["arrested"] = doc["time_to_arrest_s"] is not None
+    if limit:
+        notes.append(f"unrecovered: the plant's limit at t = {when:g} s: {results.message}")
     doc["metric_notes"] = notes
     return doc
 

@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from master.outputs.manoeuvres import plot_manoeuvre
+from master.outputs.manoeuvres import plot_jam, plot_manoeuvre
 from master.outputs.metrics import CLOSED_LOOP_DEFAULTS, PLANE_SETTLE_S, manoeuvre_metrics, signal_of_role
 
 
@@ -236,6 +236,8 @@ def plot_results(results, out_dir, title: str | None = None) -> list[Path]:
     kind = results.scenario.metrics.get("kind") if results.scenario else None
     if kind in ("turning_circle", "zigzag") and results.status == "ok":
         paths.append(plot_manoeuvre(results, manoeuvre_metrics(results, results.scenario.metrics, kind), kind, out))
+    elif kind == "jammed_stern_plane" and results.time.size > 1:   # also a run that ended at the plant's limits
+        paths.append(plot_jam(results, manoeuvre_metrics(results, results.scenario.metrics, kind), out))
     return paths
 
 

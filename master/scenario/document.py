@@ -16,6 +16,7 @@ Format (see ``scenarios/depth_change.toml``)::
     algorithm = "gauss-seidel"             # or "jacobi"
     record_interval_s = 0.1                # default: 0.1 s (at least one step)
     order = ["plant", ...]                 # optional Gauss-Seidel order
+    stop_when = "zigzag.finished"          # optional: end the run once this output is nonzero
 
     [units.plant]
     fmu = "SubmarinePlant"                 # build/fmus/SubmarinePlant.fmu, or a path "x.fmu"
@@ -105,6 +106,8 @@ class Scenario:
     coupling: str
     order: list[str] | None
     metrics: dict[str, Any]
+    #: 'unit.output' that ends the run once it is nonzero (None: the run goes to stop_time_s)
+    stop_when: str | None = None
     document: dict[str, Any] = field(repr=False, default_factory=dict)
     overrides: dict[str, Any] = field(default_factory=dict)
 
@@ -125,6 +128,7 @@ class Scenario:
             "units": {n: {"fmu": u.fmu.name, "parameters": u.parameters, "start": u.start}
                       for n, u in self.units.items()},
             "connections": [[s, t] for s, t in self.connections],
+            **({"stop_when": self.stop_when} if self.stop_when else {}),
             "signals": self.signal_specs, "metrics": self.metrics,
         }
 
@@ -171,7 +175,7 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
                             + nearest(str(doc["kind"]), SCENARIO_KINDS))
 
     params = _parameters(doc, overrides, where)
-    start_t, rec, algorithm, coupling, order = _simulation(doc, params, where)
+    start_t, rec, algorithm, coupling, order, stop_when = _simulation(doc, params, where)
     stop, step = params["stop_time_s"], params["step_s"]
     units = _units(doc, path, params, where)
     _override_variables(units, {k: v for k, v in overrides.items() if "." in k}, params, where)
@@ -191,7 +195,8 @@ def from_document(doc: Mapping[str, Any], path: Path | None = None,
                     parameters=params, units=units, connections=connections, signals=signals,
                     signal_specs=specs, stop_time_s=float(stop), step_s=float(step),
                     start_time_s=float(start_t), algorithm=algorithm, record_interval_s=float(rec), coupling=coupling,
-                    order=order, metrics=metrics, document=copy.deepcopy(dict(doc)), overrides=overrides)
+                    order=order, metrics=metrics, stop_when=stop_when, document=copy.deepcopy(dict(doc)),
+                    overrides=overrides)
 
 
 def _parameters(doc: Mapping[str, Any], overrides: Mapping[str, Any], where: str) -> dict[str, Any]:
@@ -230,7 +235,7 @@ def _parameters(doc: Mapping[str, Any], overrides: Mapping[str, Any], where: str
 
 
 def _simulation(doc: Mapping[str, Any], params: Mapping[str, Any], where: str) -> tuple:
-    """[simulation]: (start time, record interval, algorithm, coupling, order)."""
+    """[simulation]: (start time, record interval, algorithm, coupling, order, stop_when)."""
     sim = _table(doc, "simulation", f"{where}: [simulation]")
     unknown_keys(sim, SIMULATION_KEYS, f"{where}: [simulation]")
     sim = resolve(sim, params, f"{where}: [simulation]")
@@ -245,7 +250,12 @@ def _simulation(doc: Mapping[str, Any], params: Mapping[str, Any], where: str) -
     order = sim.get("order")
     if order is not None and (not isinstance(order, list) or not all(isinstance(x, str) for x in order)):
         raise ScenarioError(f"{where}: [simulation] order = {order!r}; allowed: a list of unit names")
-    return start_t, rec, algorithm, coupling, order
+    stop_when = sim.get("stop_when")
+    if stop_when is not None and (not isinstance(stop_when, str) or stop_when.count(".") != 1
+                                  or not all(part.isidentifier() for part in stop_when.split("."))):
+        raise ScenarioError(f"{where}: [simulation] stop_when = {stop_when!r}; allowed: a unit's output "
+                            f"'unit.output' (the run ends once it is nonzero)")
+    return start_t, rec, algorithm, coupling, order, stop_when
 
 
 def _units(doc: Mapping[str, Any], path: Path | None, params: Mapping[str, Any], where: str) -> dict[str, UnitSpec]:
@@ -335,6 +345,8 @@ def build_system(scenario: Scenario) -> System:
         s.drive(target)
     s.order_hint = scenario.order
     problems: list[str] = []
+    if scenario.stop_when:
+        problems += stop_when_problems(scenario.stop_when, scenario.units)
     for u in scenario.units.values():
         try:
             info = model_info(u.fmu)
@@ -361,6 +373,21 @@ def build_system(scenario: Scenario) -> System:
         return s.check()
     except SystemCheckError as exc:
         raise fail(exc.problems) from None
+
+
+def stop_when_problems(stop_when: str, units: Mapping[str, UnitSpec]) -> list[str]:
+    """[simulation] stop_when: an output of a unit of the scenario."""
+    uname, _, var = stop_when.partition(".")
+    if uname not in units:
+        return [f"[simulation] stop_when = {stop_when!r}: no unit {uname!r}" + nearest(uname, units)]
+    try:
+        outputs = model_info(units[uname].fmu).outputs
+    except (FileNotFoundError, ValueError, OSError):
+        return []   # the unit's own problem is reported
+    if var not in outputs:
+        return [f"[simulation] stop_when = {stop_when!r}: {uname!r} has no output {var!r}" + nearest(var, outputs)
+                + f"; outputs: {', '.join(outputs)}"]
+    return []
 
 
 def range_problems(unit: str, info, parameters: Mapping[str, Any], start: Mapping[str, Any], label) -> list[str]:

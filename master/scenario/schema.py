@@ -68,18 +68,19 @@ class ScenarioError(ValueError):
 TOP_KEYS = ("name", "kind", "description", "parameters", "simulation", "units", "connections", "signals",
             "metrics")
 #: what a scenario is (its ``kind``): what the console summary of a run shows
-SCENARIO_KINDS = ("depth_change", "turn", "out_of_trim", "open_loop", "turning_circle", "zigzag")
-SIMULATION_KEYS = ("algorithm", "coupling", "record_interval_s", "order", "start_time_s")
+SCENARIO_KINDS = ("depth_change", "turn", "out_of_trim", "open_loop", "turning_circle", "zigzag",
+                  "jammed_stern_plane")
+SIMULATION_KEYS = ("algorithm", "coupling", "record_interval_s", "order", "start_time_s", "stop_when")
 UNIT_KEYS = ("fmu", "parameters", "start")
 METRIC_SIGNAL_KEYS = ("depth", "ordered_depth", "pitch", "ordered_pitch", "bow_plane", "stern_plane",
-                      "speed", "yaw", "roll", "response")  #: each names a recorded signal 'unit.variable'
+                      "speed", "yaw", "roll", "response", "depth_rate")  #: each names a recorded signal 'unit.variable'
 #: the zig-zag's settings in [metrics]: numbers, and the name its overshoots take
 ZIGZAG_KEYS = ("trigger_deg", "first_sign", "execute_time_s", "response_name")
 METRIC_KEYS = ("kind",) + METRIC_SIGNAL_KEYS + ("command_speed_kn", "order_time_s", "plants", "x", "y") \
     + ZIGZAG_KEYS
 #: closed_loop, open_loop (the thesis's runs), turning_circle and zigzag (the standard
 #: manoeuvres: master.outputs.manoeuvres)
-METRIC_KINDS = ("closed_loop", "open_loop", "turning_circle", "zigzag")
+METRIC_KINDS = ("closed_loop", "open_loop", "turning_circle", "zigzag", "jammed_stern_plane")
 ALGORITHMS = ("jacobi", "gauss-seidel")
 COUPLINGS = ("midpoint", "zoh")  #: how inputs are held over a step (master.cosim.algorithm)
 EXCHANGES = ("propagated", "direct")  #: how the Jacobi exchange is made (master.cosim.plan)
@@ -322,6 +323,8 @@ def check_metrics(metrics: Mapping[str, Any], unit_names: Iterable[str], where: 
                    if k not in metrics]
         if missing:
             raise ScenarioError(f"{w} kind = 'zigzag' needs {', '.join(missing)}")
+    if kind == "jammed_stern_plane" and "execute_time_s" not in metrics:
+        raise ScenarioError(f"{w} kind = 'jammed_stern_plane' needs execute_time_s (the jam's time)")
     if "plants" in metrics:
         p = metrics["plants"]
         if not (isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) for x in p)):

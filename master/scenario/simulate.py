@@ -47,6 +47,6 @@ def run(scenario: Scenario, algorithm: str | None = None, step_s: float | None =
         check_adaptive(system.units)
     every = max(1, int(round(scenario.record_interval_s / h)))
     res = simulate(system, scenario.signals, t0, t_end, h, n_steps, every, algorithm, coupling, exchange,
-                   adaptive, progress, step)
+                   adaptive, progress, step, scenario.stop_when)
     res.scenario = scenario
     return res

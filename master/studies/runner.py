@@ -26,6 +26,7 @@ from typing import Any, Callable, Mapping
 
 from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
+from master.outputs.manoeuvres import plant_limit_reached
 from master.outputs.metrics import metrics_document
 from master.scenario.document import fmu_dir
 from master.scenario.schema import ScenarioError
@@ -91,6 +92,9 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
                 ref = None
                 extra["reference_error"] = f"{type(exc).__name__}: {exc}"
                 warnings.append(f"reference run failed: {type(exc).__name__}: {exc}")
+        if scenario.metrics.get("kind") == "jammed_stern_plane" and plant_limit_reached(status, message):
+            # the boat at the plant's limits is the manoeuvre's outcome (unrecovered), not a failure
+            status, message = "ok", f"unrecovered: the plant's limit reached at t = {res.time[-1]:g} s: {message}"
         if interrupted.requested and status == "ok":
             status = "interrupted"
             message = "interrupted by the user (Ctrl-C) after the run; the co-simulation results are complete"

@@ -89,10 +89,11 @@ def test_plant_float_rk4_is_the_generic_rk4():
     plant = SixDofPlant(command_speed_kn=11.0)
     inputs = [4.0, -2.0, 15.0]
     for x in _states(5, seed=8):
-        generic = rk4_advance(plant.derivatives, 0.0, np.array(x), 0.1, inputs, plant.max_substep_s)
+        # the plant's continuous state is the 12 rigid-body states and the blown mass (none)
+        generic = rk4_advance(plant.derivatives, 0.0, np.array(list(x) + [0.0]), 0.1, inputs, plant.max_substep_s)
         plain = sixdof_compiled.advance(plant.model.coef, plant.model.ship, x, 10, 0.01,
                                *(v * RAD for v in inputs))
-        assert _relative(plain, generic) <= 1e-12
+        assert generic[12] == 0.0 and _relative(plain, generic[:12]) <= 1e-12
 
 
 def test_linear_plant_closed_form_rk4_is_the_generic_rk4():

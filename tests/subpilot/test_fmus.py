@@ -60,8 +60,9 @@ def _open(path: Path, name: str, instance: str = "u", params: dict | None = None
 #: inputs driving each unit through a varied, deterministic sequence (t in s)
 def _inputs(name: str, t: float) -> list[float]:
     cls = UNITS[name]
-    if name in ("SubmarinePlant", "LinearPlant"):
-        return [5.0 * math.sin(0.1 * t), -3.0 * math.cos(0.07 * t), 10.0 if t < 20 else 0.0][:len(cls.INPUTS)]
+    if name in ("SubmarinePlant", "LinearPlant"):   # planes, rudder (and the 6-DOF plant's speed command, blow)
+        return [5.0 * math.sin(0.1 * t), -3.0 * math.cos(0.07 * t), 10.0 if t < 20 else 0.0,
+                11.0 if t < 15 else 4.0, 200.0 if 5 <= t < 12 else 0.0][:len(cls.INPUTS)]
     if name in ("SteadyStateDecoupling", "TotalDecoupling"):
         return [10.0 if t >= 1.0 else 0.0, 0.0, 0.2 * t, 0.1 * math.sin(0.3 * t), 18.58 - 0.01 * t]
     if name == "PlaneActuators":   # stern, bow, rudder commands, speed
