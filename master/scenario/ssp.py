@@ -605,12 +605,14 @@ def _read_connections(system: ET.Element, infos: Mapping[str, ModelInfo], where:
 def _start_unconnected_inputs(units: dict[str, dict[str, Any]], infos: Mapping[str, ModelInfo],
                               connections: Mapping[str, str], signals: Mapping[str, Any], where: str) -> None:
     """Give every input that no connection, signal or binding sets its FMU's start
-    value as an explicit start (the master refuses unconnected inputs)."""
+    value as an explicit start (the master refuses unconnected inputs), but the FMU's
+    optional inputs: left alone, they keep the FMU's own default (the plant's command
+    speed follows its parameter, which a fixed start would not)."""
     for name, unit in units.items():
         info = infos[name]
         for inp in info.inputs:
             q = f"{name}.{inp}"
-            if q in connections or q in signals or inp in unit["start"]:
+            if q in connections or q in signals or inp in unit["start"] or inp in info.optional_inputs:
                 continue
             start = info.variables[inp].start
             if start is None:
