@@ -73,12 +73,16 @@ def _jam(*sets):
     return run_and_measure(load_scenario("jammed_stern_plane", list(sets)))
 
 
+#: the speeds of the envelope (python -m master soe's default --speeds 5:20:2.5)
+ENVELOPE_SPEEDS = (5.0, 7.5, 10.0, 12.5, 15.0, 17.5, 20.0)
+
+
 @pytest.fixture(scope="module")
 def pairs(built_fmus):
-    """With and without recovery at three speeds of the envelope (short runs)."""
+    """With and without recovery at every speed of the envelope (90 s runs)."""
     return {speed: (_jam(f"speed_kn={speed}", "stop_time_s=90"),
                     _jam(f"speed_kn={speed}", "stop_time_s=90", "recovery=false"))
-            for speed in (10.0, 15.0, 20.0)}
+            for speed in ENVELOPE_SPEEDS}
 
 
 def test_the_scenario_runs_with_and_without_recovery(pairs):
@@ -97,9 +101,16 @@ def test_the_scenario_runs_with_and_without_recovery(pairs):
 
 
 def test_recovery_cuts_the_depth_excursion_at_every_speed(pairs):
+    """At every speed of the envelope the jam takes the unrecovered boat below its start
+    within 90 s, and the recovery cuts that excursion by more than 30 %."""
+    cut = []
     for speed, (rec, none) in pairs.items():
         r, n = rec.metrics["max_depth_excursion_ft"], none.metrics["max_depth_excursion_ft"]
-        assert r < 0.7 * n, (speed, r, n)
+        assert r <= n, (speed, r, n)
+        if n > 1.0:
+            assert r < 0.7 * n, (speed, r, n)
+            cut.append(speed)
+    assert cut == list(ENVELOPE_SPEEDS), cut
 
 
 def test_a_run_at_the_plants_limit_is_unrecovered_with_its_time(built_fmus, tmp_path, capsys):
