@@ -17,6 +17,12 @@ the model):
 * outputs are computed in ``exit_initialization_mode`` (valid before the first
   step) and after every step; for units with direct feedthrough, when they are
   read after a step or after an input changed;
+* a unit's optional inputs (``INPUT_DEFAULTS``) are marked in the model
+  description (``<Annotations><Tool name="subpilot"><OptionalInput default=...>``);
+  one the host never sets takes the unit's default when initialization ends (a
+  number, or a parameter's value: the plant's command speed follows
+  ``command_speed_kn``), its declared start being that default for the default
+  parameters;
 * the FMU state holds every variable *and* the unit's internal state
   (integrators, filters), so a master can roll back;
 * every failure (invalid parameter, non-finite input, failed step, a copy of
