@@ -158,6 +158,17 @@ def test_soe_command_on_a_small_grid(built_fmus, tmp_path, capsys):
     assert "jam 20 deg" in capsys.readouterr().out
 
 
+def test_soe_marks_a_run_at_the_plants_limit_unrecovered_not_failed(built_fmus, tmp_path, capsys):
+    out = tmp_path / "soe"
+    code = main(["soe", "--speeds", "20", "--jam-deg", "30", "--set", "recovery=false", "--set", "stop_time_s=150",
+                 "--workers", "1", "--out", str(out), "--quiet"])
+    assert code == 0
+    (point,) = json.loads((out / "soe.json").read_text())["curves"][0]["points"]
+    assert point["unrecovered"] and not point["failed"] and not point["safe"]
+    assert 30.0 < point["limit_time_s"] < 150.0
+    assert "ftU" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize("argv, text", [(["--speeds", "a:b"], "--speeds"), (["--depth-limit-ft", "-5"], "depth"),
                                         (["--set", "speed_kn=5"], "speed_kn")])
 def test_soe_usage_errors(argv, text, tmp_path, capsys):
