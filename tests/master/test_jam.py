@@ -211,6 +211,9 @@ def test_stop_when_ends_the_zigzag_once_it_is_finished(built_fmus):
     finished = res["zigzag.finished"]
     assert finished[-1] == 1.0 and np.all(finished[:-1] == 0.0)     # the first record with it set is the last
     assert len(scenario_metrics(res)["reversal_times_s"]) == 4
+    adaptive = run(sc, adaptive=True)          # adaptive: it ends at the record point it is seen at
+    assert adaptive.info["stopped_by_stop_when"] and adaptive["zigzag.finished"][-1] == 1.0
+    assert end <= adaptive.info["end_time_s"] <= end + sc.record_interval_s + 1e-9
 
 
 def test_stop_when_that_is_not_an_output_is_refused_before_the_run(built_fmus, tmp_path):
