@@ -46,6 +46,8 @@ DRIVES = {
     "PlaneActuators": ({"stern_plane_command_deg": 0.0, "bow_plane_command_deg": 0.0, "rudder_command_deg": 0.0,
                         "speed_fps": 18.5778}, "rudder_command_deg", -20.0),
     "SignalGenerator": ({}, None, None),
+    # before the jam (at 10 s) the stern plane angle passes through
+    "JamRecovery": ({"stern_plane_in_deg": 0.0, "bow_plane_command_in_deg": 0.0}, "stern_plane_in_deg", 5.0),
     # a response ramping past the trigger: the first execute at 10 s, a reversal after it
     "ZigZag": ({"response_deg": 0.0}, "response_deg", -15.0),
 }
