@@ -246,6 +246,42 @@ def _draw_guides(ax, panel: Panel) -> None:
             ax.fill_between(g.time, g.lower, g.upper, color=GUIDE_COLOR, alpha=0.15, lw=0, label=g.label)
 
 
+#: the corners a sheet's legend may take, in order of preference, and the share of the
+#: axes (width, height) a legend of a few entries covers there
+CORNERS = ("upper right", "upper left", "lower left", "lower right")
+LEGEND_BOX = (0.42, 0.34)
+#: at most this many points of each line are looked at to place the legend
+LEGEND_SAMPLES = 600
+
+
+def legend_corner(ax, results, panel: Panel) -> str:
+    """The corner of ``ax`` (its limits final) whose legend-sized box holds the fewest
+    points of the panel's lines and bands: matplotlib's ``loc="best"`` in effect, from
+    a sample of each line instead of every vertex (``best`` over 40 000-point lines
+    costs more than drawing them)."""
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    fx, fy = [], []
+    t = results.time if panel.x is None else results[panel.x]
+    take = np.unique(np.linspace(0, t.size - 1, min(t.size, LEGEND_SAMPLES)).astype(int)) if t.size else []
+    curves = [(t[take], results[s.name][take]) if s.data is None else s.data for s in panel.series]
+    curves += [(g.time, y) for g in panel.guides for y in (g.lower, g.upper)]
+    for xs, ys in curves:
+        fx.append((np.asarray(xs, float) - x0) / ((x1 - x0) or 1.0))
+        fy.append((np.asarray(ys, float) - y0) / ((y1 - y0) or 1.0))
+    if not fx:
+        return CORNERS[0]
+    fx, fy = np.concatenate(fx), np.concatenate(fy)
+    w, h = LEGEND_BOX
+
+    def covered(corner: str) -> int:
+        in_x = fx >= 1.0 - w if "right" in corner else fx <= w
+        in_y = fy >= 1.0 - h if "upper" in corner else fy <= h
+        return int(np.count_nonzero(in_x & in_y & (fx >= 0) & (fx <= 1) & (fy >= 0) & (fy <= 1)))
+
+    return min(CORNERS, key=covered)
+
+
 def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False) -> None:
     """Draw ``panel`` on ``ax``: a fresh axes, or one :func:`_reset` left empty
     (``styled``: :func:`_style` already applied); the legend right of the axes
@@ -273,7 +309,8 @@ def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False
         if outside:
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
         else:
-            ax.legend(fontsize=7, loc="best", frameon=True, framealpha=0.85, edgecolor="0.8")
+            ax.legend(fontsize=7, loc=legend_corner(ax, results, panel), frameon=True, framealpha=0.85,
+                      edgecolor="0.8")
 
 
 def plot_results(results, out_dir, title: str | None = None, *, reference=None,

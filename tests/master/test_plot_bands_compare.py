@@ -171,3 +171,20 @@ def test_sweep_plot_axes_name_metric_and_unit_and_count_whole_runs():
     ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
     assert ticks and all(float(t).is_integer() for t in ticks)
     plt.close(fig)
+
+
+def test_sheet_legends_take_a_corner_the_lines_leave_free(depth_change_9kn, tmp_path):
+    """The depth of a dive starts at the top left and settles along the bottom (depth
+    grows downwards): its legend goes upper right or lower left, never on the line."""
+    from master.outputs.plots import CORNERS, legend_corner
+    from master.studies.report.bands import spec_guides
+    res = depth_change_9kn
+    _, fig = _overview(res, tmp_path / "sheet.png", guides=spec_guides(res))
+    depth = fig.axes[0]
+    codes = {"upper right": 1, "upper left": 2, "lower left": 3, "lower right": 4}
+    assert depth.get_legend()._loc in (codes["upper right"], codes["lower left"])
+    ps = with_guides(panels(res), spec_guides(res))
+    for ax, panel in zip(fig.axes, ps):
+        if ax.get_legend() is not None:
+            assert ax.get_legend()._loc == codes[legend_corner(ax, res, panel)]
+    assert len(CORNERS) == 4
