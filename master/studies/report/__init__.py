@@ -45,8 +45,8 @@ from master.studies.report.runs import execute, run_suite
 from master.studies.report.suite import CLOSED_LOOP_GROUPS, GROUPS, QUICK_STEP_S, RunSpec, thesis_suite
 
 __all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
-           "compare_runs", "compare_roots", "build_report", "write_report", "write_html", "markdown_to_html", "verdict", "GROUPS", "CLOSED_LOOP_GROUPS",
-           "QUICK_STEP_S"]
+           "compare_runs", "compare_roots", "build_report", "write_report", "write_html", "markdown_to_html",
+           "verdict", "GROUPS", "CLOSED_LOOP_GROUPS", "QUICK_STEP_S"]
 
 
 def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,

@@ -67,8 +67,8 @@ def _decimals_of(printed) -> int:
 
 #: the decimals our values are shown with, by the end of their name (the thesis prints
 #: depths to 0.1 ft, angles to 0.1 deg, times to 0.1 s; overshoots to 0.01 ft, pitch to 0.01 deg)
-DECIMALS = (("overshoot_ft", 2), ("max_pitch_deg", 2), ("_ft", 1), ("_deg", 1), ("_s", 1), ("_kn", 2), ("_fps", 2), ("_pct", 1),
-            ("_lb", 0))
+DECIMALS = (("overshoot_ft", 2), ("max_pitch_deg", 2), ("_ft", 1), ("_deg", 1), ("_s", 1), ("_kn", 2),
+            ("_fps", 2), ("_pct", 1), ("_lb", 0))
 
 
 def _metric(key: str, x) -> str:
