@@ -233,8 +233,8 @@ def _style(ax) -> None:
     ax.grid(True, lw=0.4, color="0.8")
 
 
-#: the colour of the specification bands and lines
-GUIDE_COLOR = "tab:green"
+#: the colour of the specification bands and lines (the rudder is green)
+GUIDE_COLOR = "tab:purple"
 
 
 def _draw_guides(ax, panel: Panel) -> None:

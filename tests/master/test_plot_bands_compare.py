@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from master import load_scenario, run
-from master.outputs.plots import _draw, _overview, panels, plot_results, with_guides, with_reference
+from master.outputs.plots import GUIDE_COLOR, _draw, _overview, panels, plot_results, with_guides, with_reference
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -73,7 +73,7 @@ def test_run_plots_are_150_dpi_with_bands_and_the_legend_off_the_axes(depth_chan
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["PLANE SCHEDULE", "FAIRWATER (BOW)", "STERN"]
     assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1  # right of the data
-    dashed = [line for line in ax.lines if line.get_linestyle() == "--" and line.get_color() == "tab:green"]
+    dashed = [line for line in ax.lines if line.get_linestyle() == "--" and line.get_color() == GUIDE_COLOR]
     assert len(dashed) == 2                                                    # + and - schedule
     plt.close(fig)
 
