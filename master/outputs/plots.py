@@ -9,7 +9,11 @@ puts the same panels on one sheet (one PNG per run, for ``report``).
 
 Closed-loop runs plot the signals named by :data:`master.metrics.CLOSED_LOOP_DEFAULTS`;
 the open-loop comparison runs (Tables 01-05) plot the non-linear and the linear
-plant on the same axes.
+plant on the same axes.  The caller may add :class:`Guide` s (the specification
+bands of section III, which :mod:`master.studies.report.bands` makes: this layer
+knows no specification) and, to :func:`plot_results`, the monolithic reference's
+results, drawn beside the co-simulation's.  A run's PNGs are :data:`DPI` (150),
+the report's sheets :data:`SHEET_DPI`.
 """
 from __future__ import annotations
 
