@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from master import load_scenario, run
-from master.outputs.plots import _draw, _overview, panels, plot_results, with_guides, with_reference
+from master.outputs.plots import GUIDE_COLOR, _draw, _overview, panels, plot_results, with_guides, with_reference
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -73,7 +73,7 @@ def test_run_plots_are_150_dpi_with_bands_and_the_legend_off_the_axes(depth_chan
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == ["PLANE SCHEDULE", "FAIRWATER (BOW)", "STERN"]
     assert ax.get_legend().get_window_extent().x0 >= ax.get_window_extent().x1  # right of the data
-    dashed = [line for line in ax.lines if line.get_linestyle() == "--" and line.get_color() == "tab:green"]
+    dashed = [line for line in ax.lines if line.get_linestyle() == "--" and line.get_color() == GUIDE_COLOR]
     assert len(dashed) == 2                                                    # + and - schedule
     plt.close(fig)
 
@@ -171,3 +171,20 @@ def test_sweep_plot_axes_name_metric_and_unit_and_count_whole_runs():
     ticks = [t for t in ax.get_yticks() if ax.get_ylim()[0] <= t <= ax.get_ylim()[1]]
     assert ticks and all(float(t).is_integer() for t in ticks)
     plt.close(fig)
+
+
+def test_sheet_legends_take_a_corner_the_lines_leave_free(depth_change_9kn, tmp_path):
+    """The depth of a dive starts at the top left and settles along the bottom (depth
+    grows downwards): its legend goes upper right or lower left, never on the line."""
+    from master.outputs.plots import CORNERS, legend_corner
+    from master.studies.report.bands import spec_guides
+    res = depth_change_9kn
+    _, fig = _overview(res, tmp_path / "sheet.png", guides=spec_guides(res))
+    depth = fig.axes[0]
+    codes = {"upper right": 1, "upper left": 2, "lower left": 3, "lower right": 4}
+    assert depth.get_legend()._loc in (codes["upper right"], codes["lower left"])
+    ps = with_guides(panels(res), spec_guides(res))
+    for ax, panel in zip(fig.axes, ps):
+        if ax.get_legend() is not None:
+            assert ax.get_legend()._loc == codes[legend_corner(ax, res, panel)]
+    assert len(CORNERS) == 4
