@@ -63,13 +63,13 @@ def test_usage_errors_are_exit_2_with_one_line(argv, words, built_fmus, capsys):
     assert all(w in err for w in words), err
 
 
-def test_designed_until_it_exists_is_one_line_exit_2(built_fmus, capsys):
-    from subpilot.registry import FMUS
-    if "DesignedCompensator" in FMUS:
-        pytest.skip("DesignedCompensator exists in this branch")
-    assert main(["specs", "--compensator", "designed"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "DesignedCompensator" in err
+def test_designed_runs_its_own_fmu_with_its_own_defaults_and_passes_a_fast_run(built_fmus, capsys):
+    assert main(["specs", "--compensator", "designed", "--only", "depth_change_10ft_9kn", "--json", "--quiet"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["compensator"] == "designed" and doc["fmu"] == "DesignedCompensator"
+    assert doc["parameters"] == {} and doc["runs"] == 1 and doc["passed"] == 1
+    (row,) = doc["results"]
+    assert row["passed"] and row["failed"] == [] and row["depth_reached_s"] <= 60.0   # 10 ft at 9 kn: 60 s
 
 
 def test_an_fmu_without_the_compensator_interface_is_exit_2_naming_what_is_missing(
