@@ -1,117 +1,123 @@
 """Robustness of the compensators to the hydrodynamic derivatives: the 100 ft depth
-change (``scenarios/depth_change.toml``, the physical boat) at 7, 11 and 15 kn, each
-with draws of the plant's hydrodynamic derivatives (every X', Y', Z', K', M', N'
-coefficient of Appendix A scaled by its own factor, uniform in 0.8-1.2; mass, inertia,
-BG and the propulsion law as they are; the neutral trim recomputed for the perturbed
-boat: ``plant.derivative_seed`` = 1..N, ``plant.derivative_spread``), judged by the
-design specifications of section III.  A benchmark, not a test::
+change of the specification suite (``python -m master specs``, run
+``depth_change_100ft_<v>kn``: ``scenarios/depth_change.toml``, the physical boat) at 7, 11
+and 15 kn, each with draws of the plant's hydrodynamic derivatives (every X', Y', Z', K',
+M', N' coefficient of Appendix A scaled by its own factor, uniform in 0.8-1.2; mass,
+inertia, BG and the propulsion law as they are; the neutral trim recomputed for the
+perturbed boat: ``plant.derivative_seed`` = 1..N, ``plant.derivative_spread``), judged by
+the design specifications of section III.  A benchmark, not a test::
 
     python benchmarks/robustness.py --out runs/robustness [--draws 50] [--speeds 7,11,15]
-        [--compensator steady_state --compensator total_decoupling] [--workers 2] [--step 0.01]
+        [--compensator steady_state --compensator total_decoupling --compensator designed]
+        [--workers 2] [--step 0.01] [--keep-runs]
 
-The runs go through the Dask sweep (:func:`master.studies.sweep.run_sweep`, one sweep per
-compensator over speed x seed, ``--keep-runs`` so that each run's signals can be judged;
-an interrupted benchmark resumes).  Each run is judged with
-:func:`master.studies.report.checks.spec_check`, the report's section-III check (time to
-depth: below 9 kn 100 ft in 240 s, from 9 kn on in 100 s; overshoot at most 5 ft; pitch
-within 2 deg; the planes within the speed schedule at the measured speed from 5 s after
-the order), the same function that judges the report's runs.
+Each run is the specification suite's run with the seed and spread as ``--set`` values:
+a :class:`master.studies.specs.runs.SpecJob` (the compensator swapped by
+:func:`master.studies.specs.compensators.swap_compensator`: the unit and its whole
+parameter block, total decoupling's ramp start from the order time), run by
+:func:`master.studies.specs.runs.execute_job` in the report's worker processes and judged
+by :func:`master.studies.specs.judge_result`, i.e. :func:`master.studies.criteria.judge`
+(time to depth: below 9 kn 100 ft in 240 s, from 9 kn on in 100 s; overshoot at most
+5 ft; pitch within 2 deg; the compensator's plane commands within the speed schedule at
+the measured speed from 5 s after the order and within 35 deg).  The compensator names
+are those of :data:`subpilot.registry.COMPENSATORS`.
 
-Compensators: ``steady_state`` is ``depth_change.toml`` as shipped; ``total_decoupling``
-the same file with the ``TotalDecoupling`` unit (its depth-error limit is scheduled in
-absolute time for an order at 2 s, the DSL's ``STEP(2.)``, so the order is at 2 s);
-``designed`` the ``DesignedCompensator`` unit when this build has it.  Prints the
-fraction of passing runs per compensator and speed and writes ``OUT/robustness.json``
-(every run's verdict) and ``OUT/robustness.png``.  Each speed also runs seed 0, the
-nominal boat, shown apart (the fractions count the draws 1..N only).
+Prints the passing draws per compensator and speed and the failed criteria, and writes
+``OUT/robustness.json`` (every run's verdict) and ``OUT/robustness.png``.  Each speed also
+runs seed 0, the nominal boat, shown apart (the fractions count the draws 1..N only).
+Every judged run is appended to ``OUT/runs.jsonl`` as its speed finishes: an interrupted
+benchmark resumes.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENARIO = ROOT / "scenarios" / "depth_change.toml"
-#: the compensator block of depth_change.toml, replaced for the other compensators
-STEADY_STATE_BLOCK = '''[units.compensator]
-fmu = "SteadyStateDecoupling"
-[units.compensator.parameters]
-K1 = 1.5
-K2 = 60.0
-error_limit_on = true
-limit_speed_source = "measured"                # LIM(U) of the actual speed
-'''
-VARIANTS = {
-    "steady_state": (None, {}),
-    "total_decoupling": ('[units.compensator]\nfmu = "TotalDecoupling"\nparameters = { error_limit_on = true }\n',
-                         {"order_time_s": 2.0}),
-    "designed": ('[units.compensator]\nfmu = "DesignedCompensator"\n', {}),
-}
-SIGNALS = ("plant.u_fps", "actuators.bow_plane_deg", "actuators.stern_plane_deg")
+#: the criteria of a 100 ft depth change (master.studies.criteria.CRITERIA that apply), in table order
+CRITERIA = ("time", "overshoot", "pitch", "plane_schedule", "plane_limit")
+JOURNAL = "runs.jsonl"
 
 
-def scenario_file(name: str, folder: Path) -> Path:
-    """The scenario of compensator ``name``: depth_change.toml, or a copy with its unit."""
-    block, _ = VARIANTS[name]
-    if block is None:
-        return SCENARIO
-    text = SCENARIO.read_text(encoding="utf-8")
-    if STEADY_STATE_BLOCK not in text:
-        raise SystemExit(f"{SCENARIO}: its compensator block is not the expected one; update {__file__}")
-    path = folder / f"depth_change_{name}.toml"
-    path.write_text(text.replace(STEADY_STATE_BLOCK, block).replace('name = "depth_change"',
-                                                                   f'name = "depth_change_{name}"'), encoding="utf-8")
-    return path
+def suite_run(speed_kn: float):
+    """The specification suite's 100 ft depth change at ``speed_kn`` (limited planes)."""
+    from master.errors import UsageError
+    from master.studies.specs.suite import select, spec_suite
+    try:
+        return select(spec_suite("limited"), [f"depth_change_100ft_{speed_kn:g}kn"])[0]
+    except UsageError:
+        raise UsageError(f"--speeds {speed_kn:g}: the specification suite has no 100 ft change at it; "
+                         "allowed: 3, 5, 7, 9, 11, 13, 15") from None
 
 
-def judge(row: dict, run_dir: Path, fixed: dict) -> dict:
-    """The section-III verdict of one sweep row (its metrics and its results.csv)."""
-    from master.outputs.files import read_csv
-    from master.studies.report.checks import spec_check
-    signals = {}
-    csv = run_dir / "results.csv"
-    if csv.is_file():
-        header, data = read_csv(csv)
-        names = [h.split(" [")[0] for h in header]
-        signals = {"time": data[:, 0], **{n: data[:, names.index(n)] for n in SIGNALS if n in names}}
-    parameters = {"depth_change_ft": 100.0, "speed_kn": row["speed_kn"], **fixed}
-    result = {"metrics": row, "signals": signals, "parameters": parameters, "status": row.get("status")}
-    return spec_check(None, result)
+def job(name: str, speed_kn: float, seed: int, spread: float, step_s: float | None = None):
+    """The run of compensator ``name`` at ``speed_kn`` with derivative draw ``seed``: the
+    suite's job with the draw (and the step) as ``--set`` values."""
+    from master.studies.specs.compensators import resolve_compensator
+    from master.studies.specs.runs import SpecJob
+    overrides = (("plant.derivative_seed", int(seed)), ("plant.derivative_spread", float(spread)))
+    if step_s:
+        overrides += (("step_s", float(step_s)),)
+    return SpecJob(suite_run(speed_kn), resolve_compensator(name), overrides)
 
 
-def run_compensator(name: str, args, out: Path, client) -> list[dict]:
-    from master.studies.sweep import Design, run_sweep
-    folder = out / name
-    folder.mkdir(parents=True, exist_ok=True)
-    _, fixed = VARIANTS[name]
-    options = {"step_s": args.step} if args.step else {}
-    # seed 0, the nominal boat, beside the draws 1..N: the reference of each speed
-    design = Design(str(scenario_file(name, out)), {**fixed, "plant.derivative_spread": args.spread},
-                    {"speed_kn": args.speeds, "plant.derivative_seed": list(range(0, args.draws + 1))},
-                    options=options)
-    outcome = run_sweep(design, folder / "sweep", client=client, keep_runs=True, progress=not args.quiet)
-    if outcome.interrupted:
-        raise KeyboardInterrupt
+def _key(name: str, speed_kn: float, seed: int, spread: float, step_s) -> str:
+    """A run's key in the journal: compensator, speed, seed, spread and step."""
+    return f"{name}/{speed_kn:g}kn/seed{seed}/spread{spread:g}" + (f"/step{step_s:g}s" if step_s else "")
+
+
+def verdict(name: str, speed_kn: float, seed: int, job_, result: dict) -> dict:
+    """One run's row: its verdict by the suite's judgement and the criteria's values."""
+    from master.studies.specs import judge_result
+    row = judge_result(job_.run, result)
+    return {"compensator": name, "speed_kn": float(speed_kn), "seed": int(seed), "status": row["status"],
+            "message": row["message"], "pass": row["passed"], "failed": row["failed"],
+            "checks": {k: {"pass": c["pass"], "value": c["value"], "required": c["required"]}
+                       for k, c in row["criteria"].items()}}
+
+
+def run_compensator(name: str, args, out: Path) -> list[dict]:
+    """Every run of compensator ``name``, one speed at a time (each in the report's
+    worker processes); the runs already in ``OUT/runs.jsonl`` are not rerun."""
+    from master.studies.report.runs import map_in_workers
+    from master.studies.specs.runs import execute_job
+    journal = out / JOURNAL
+    done = {}
+    if journal.is_file():
+        for line in journal.read_text(encoding="utf-8").splitlines():
+            if line.strip():
+                r = json.loads(line)
+                done[r["key"]] = r
     verdicts = []
-    for row in outcome.rows:
-        run_dir = folder / "sweep" / "runs" / row["run_id"]
-        v = judge(row, run_dir, fixed)
-        verdicts.append({"speed_kn": row["speed_kn"], "seed": int(row["plant.derivative_seed"]),
-                         "status": row.get("status"), "message": row.get("message"), "pass": v["pass"],
-                         "checks": {k: v[k] for k in ("time", "overshoot", "pitch", "planes") if k in v}})
-        if not args.keep_runs:
-            shutil.rmtree(run_dir, ignore_errors=True)
+    for v in args.speeds:
+        jobs = {}
+        for seed in range(0, args.draws + 1):   # seed 0, the nominal boat, beside the draws 1..N
+            key = _key(name, v, seed, args.spread, args.step)
+            if key not in done:
+                jobs[key] = (seed, job(name, v, seed, args.spread, args.step))
+        if jobs:
+            tasks = [(key, (j, str(out / name / f"{v:g}kn_seed{seed}") if args.keep_runs else None))
+                     for key, (seed, j) in jobs.items()]
+            if not args.quiet:
+                print(f"{name} at {v:g} kn: {len(tasks)} runs", file=sys.stderr, flush=True)
+            results = map_in_workers(execute_job, tasks, args.workers, progress=not args.quiet,
+                                     prefix="subpilot-robustness-fmus-")
+            with journal.open("a", encoding="utf-8") as f:
+                for key, (seed, j) in jobs.items():
+                    done[key] = {"key": key, **verdict(name, v, seed, j, results[key])}
+                    f.write(json.dumps(done[key], default=float) + "\n")
+        verdicts += [done[_key(name, v, seed, args.spread, args.step)] for seed in range(0, args.draws + 1)]
     return verdicts
 
 
 def summary(results: dict[str, list[dict]], speeds) -> tuple[list[str], dict]:
+    """The printed table (passing draws per speed, the nominal boat apart, the draws
+    failing each criterion) and its numbers."""
     lines = [f"{'compensator':18s} " + "  ".join(f"{v:>5g} kn" for v in speeds)
-             + "   failing checks (time/overshoot/pitch/planes/run failed)"]
+             + "   draws failing (time/overshoot/pitch/schedule/35 deg/run failed) at each speed"]
     table = {}
     for name, verdicts in results.items():
         cells, fails, nominal = [], [], []
@@ -124,12 +130,12 @@ def summary(results: dict[str, list[dict]], speeds) -> tuple[list[str], dict]:
             table[name][f"{v:g}"] = {"runs": len(runs), "passed": passed,
                                      "fraction": passed / len(runs) if runs else None,
                                      **{k: sum(1 for r in runs if k in r["checks"] and not r["checks"][k]["pass"])
-                                        for k in ("time", "overshoot", "pitch", "planes")},
+                                        for k in CRITERIA},
                                      "failed_runs": sum(r["status"] != "ok" for r in runs),
                                      "nominal_pass": base[0]["pass"] if base else None}
             t = table[name][f"{v:g}"]
             cells.append(f"{passed:>3d}/{len(runs):<3d}")
-            fails.append(f"{t['time']}/{t['overshoot']}/{t['pitch']}/{t['planes']}/{t['failed_runs']}")
+            fails.append("/".join(str(t[k]) for k in (*CRITERIA, "failed_runs")))
         lines.append(f"{name:18s} " + "  ".join(f"{c:>8s}" for c in cells) + "   " + "  ".join(fails))
         lines.append(f"{'  nominal (seed 0)':18s} " + "  ".join(f"{c:>8s}" for c in nominal))
     return lines, table
@@ -155,41 +161,50 @@ def plot(table: dict, speeds, path: Path) -> None:
 
 
 def main(argv=None) -> int:
+    from subpilot.registry import COMPENSATORS, FMUS
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, help="output folder (an interrupted benchmark resumes)")
     p.add_argument("--draws", type=int, default=50, help="draws per speed: seeds 1..N (default 50)")
-    p.add_argument("--speeds", default="7,11,15", help="speeds, kn (default 7,11,15)")
+    p.add_argument("--speeds", default="7,11,15", help="speeds, kn, of the suite's 100 ft runs (default 7,11,15)")
     p.add_argument("--spread", type=float, default=0.2, help="factors uniform in 1 +- spread (default 0.2)")
-    p.add_argument("--compensator", action="append", default=[], choices=list(VARIANTS),
-                   help="repeatable (default: steady_state, total_decoupling, and designed if built)")
-    p.add_argument("--workers", type=int, default=None, help="local Dask workers (default: one per core)")
+    p.add_argument("--compensator", action="append", default=[], choices=list(COMPENSATORS),
+                   help="repeatable (default: every one this build has)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
     p.add_argument("--step", type=float, default=None, help="communication step, s (default the scenario's 0.01)")
-    p.add_argument("--keep-runs", action="store_true", help="keep every run's results.csv")
+    p.add_argument("--keep-runs", action="store_true", help="keep every run's results.csv and metrics.json "
+                   "(OUT/<compensator>/<v>kn_seed<n>/)")
     p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    args.speeds = [float(v) for v in args.speeds.split(",")]
-    if args.draws < 1:
-        p.error("--draws must be at least 1")
-    from subpilot import compensators
-    names = args.compensator or ["steady_state", "total_decoupling"] + (
-        ["designed"] if hasattr(compensators, "DesignedCompensator") else [])
-    if "designed" in names and not hasattr(compensators, "DesignedCompensator"):
-        p.error("--compensator designed: subpilot.compensators has no DesignedCompensator in this build")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    from master.studies.sweep import close_client, open_client
-    client, cluster = open_client(args.workers, None)
     try:
-        results = {name: run_compensator(name, args, out, client) for name in names}
+        args.speeds = [float(v) for v in args.speeds.split(",")]
+    except ValueError:
+        p.error(f"--speeds {args.speeds!r}: comma-separated numbers, kn")
+    if args.draws < 1:
+        p.error(f"--draws {args.draws}: must be at least 1")
+    names = args.compensator or [n for n, model in COMPENSATORS.items() if model in FMUS]
+    out = Path(args.out)
+    from master.cosim.system import SystemCheckError
+    from master.errors import UsageError
+    from master.scenario.document import build_system
+    from master.scenario.schema import ScenarioError
+    try:
+        for name in names:   # every compensator, speed and value checked before anything runs
+            for v in args.speeds:
+                build_system(job(name, v, 1, args.spread, args.step).scenario())
+        out.mkdir(parents=True, exist_ok=True)
+        results = {name: run_compensator(name, args, out) for name in names}
+    except (UsageError, ScenarioError, SystemCheckError) as exc:
+        p.exit(2, f"robustness: {exc}\n")
     except KeyboardInterrupt:
-        print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
+        print("interrupted: every finished speed is kept; run the same command again to resume", file=sys.stderr)
         return 130
-    finally:
-        close_client(client, cluster)
     lines, table = summary(results, args.speeds)
     print("\n".join(lines))
-    doc = {"scenario": "depth_change", "speeds_kn": args.speeds, "draws": args.draws, "seeds": [1, args.draws],
-           "spread": args.spread, "step_s": args.step, "criteria": "master.studies.report.checks.spec_check",
+    doc = {"scenario": "depth_change", "suite_runs": [suite_run(v).run for v in args.speeds],
+           "speeds_kn": args.speeds, "draws": args.draws, "seeds": [1, args.draws], "spread": args.spread,
+           "step_s": args.step, "criteria": "master.studies.criteria.judge (master.studies.specs.judge_result)",
+           "compensators": {n: {"fmu": c.fmu, "parameters": dict(c.parameters)}
+                            for n, c in ((n, job(n, args.speeds[0], 0, args.spread).compensator) for n in names)},
            "table": table, "runs": results}
     (out / "robustness.json").write_text(json.dumps(doc, indent=2, default=float) + "\n", encoding="utf-8")
     plot(table, args.speeds, out / "robustness.png")

@@ -72,6 +72,11 @@ FMUS: dict[str, FmuRow] = {row.name: row for row in (
            "blow; between the actuators and the plant (stern plane), the compensator and the actuators (bow plane)"),
 )}
 
+#: the compensators by the name the studies give them (``--compensator NAME`` of ``python -m
+#: master specs`` and ``analyze``, ``benchmarks/robustness.py``) -> the model name of their row
+COMPENSATORS: dict[str, str] = {"steady_state": "SteadyStateDecoupling", "total_decoupling": "TotalDecoupling",
+                                "designed": "DesignedCompensator"}
+
 #: model name -> unit class, for everything that builds units without FMI
 UNITS: dict[str, type[Unit]] = {name: row.unit for name, row in FMUS.items()}
 

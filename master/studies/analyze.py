@@ -46,9 +46,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-#: compensator name -> the unit class name in :mod:`subpilot.compensators`
-COMPENSATORS = {"steady_state": "SteadyStateDecoupling", "total_decoupling": "TotalDecoupling",
-                "designed": "DesignedCompensator"}
+from subpilot.registry import COMPENSATORS  # compensator name -> model name, the one table (for the CLI too)
+
 PLANTS = ("linear", "linearized")
 DESIGN_SPEED_KN = 9.0
 TABLE_SPEEDS_KN = tuple(float(v) for v in range(3, 21))
@@ -75,22 +74,25 @@ def _control():
 
 # -- the units -------------------------------------------------------------------------
 def compensator_class(name: str) -> type:
-    """The unit class of compensator ``name`` (:data:`COMPENSATORS`)."""
+    """The unit class of compensator ``name``: its model's row of
+    :data:`subpilot.registry.FMUS` (names: :data:`COMPENSATORS`)."""
     if name not in COMPENSATORS:
         raise AnalysisError(f"--compensator {name!r}: must be one of {', '.join(COMPENSATORS)}")
-    from subpilot import compensators
-    cls = getattr(compensators, COMPENSATORS[name], None)
-    if cls is None:
-        raise AnalysisError(f"--compensator {name}: subpilot.compensators has no {COMPENSATORS[name]} in this "
-                            f"build (available: {', '.join(available_compensators())})")
-    if not callable(getattr(cls, "feedback_lti", None)):
-        raise AnalysisError(f"--compensator {name}: {cls.__name__} has no feedback_lti(speed_kn, **parameters)")
-    return cls
+    from subpilot.registry import FMUS
+    row = FMUS.get(COMPENSATORS[name])
+    if row is None:
+        raise AnalysisError(f"--compensator {name}: this build has no {COMPENSATORS[name]} (no row in "
+                            f"subpilot.registry.FMUS; available: {', '.join(available_compensators())})")
+    if not callable(getattr(row.unit, "feedback_lti", None)):
+        raise AnalysisError(f"--compensator {name}: {row.unit.__name__} has no feedback_lti(speed_kn, **parameters)")
+    return row.unit
 
 
 def available_compensators() -> list[str]:
-    from subpilot import compensators
-    return [n for n, c in COMPENSATORS.items() if hasattr(getattr(compensators, c, None), "feedback_lti")]
+    """The names of :data:`COMPENSATORS` whose model this build has, with a ``feedback_lti``."""
+    from subpilot.registry import FMUS
+    return [n for n, model in COMPENSATORS.items()
+            if model in FMUS and callable(getattr(FMUS[model].unit, "feedback_lti", None))]
 
 
 def actuator_lag_s() -> float:

@@ -13,7 +13,7 @@ from master.cli import main
 from master.studies import analyze as an
 from master.studies import thesis_tables as thesis
 from master.studies.report import checks
-from subpilot import analysis, compensators
+from subpilot import analysis
 
 
 @pytest.fixture(autouse=True)
@@ -121,11 +121,40 @@ def test_command_writes_figures_and_json(tmp_path, capsys):
     assert "steady_state: closed loop stable" in printed
 
 
-@pytest.mark.skipif(hasattr(compensators, "DesignedCompensator"), reason="the designed compensator is in this build")
-def test_designed_absent_is_one_line_exit_2(tmp_path, capsys):
+def test_every_named_compensator_is_looked_up_in_the_registry():
+    """One table of the names (subpilot.registry.COMPENSATORS): analyze's unit class is the
+    registry row's, so the designed compensator (subpilot.designed) is found too."""
+    from subpilot.registry import COMPENSATORS, FMUS
+    assert an.COMPENSATORS is COMPENSATORS
+    for name, model in COMPENSATORS.items():
+        assert an.compensator_class(name) is FMUS[model].unit
+    assert an.available_compensators() == ["steady_state", "total_decoupling", "designed"]
+
+
+def test_a_compensator_absent_from_the_build_is_one_line_exit_2(tmp_path, capsys, monkeypatch):
+    from subpilot.registry import FMUS
+    monkeypatch.delitem(FMUS, "DesignedCompensator")
+    assert "designed" not in an.available_compensators()
     assert main(["analyze", "--compensator", "designed", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "DesignedCompensator" in err[0]
+
+
+def test_analyze_designed_from_the_command_line(tmp_path, capsys):
+    """python -m master analyze --compensator designed --out DIR: exit 0, its figures and
+    the plant's roots at 9 kn (Table 06, whatever the compensator)."""
+    out = tmp_path / "an"
+    assert main(["analyze", "--compensator", "designed", "--out", str(out)]) == 0
+    doc = json.loads((out / "analysis.json").read_text())
+    assert list(doc["compensators"]) == ["designed"]
+    assert {"designed_bode.png", "designed_poles.png", "margins_vs_speed.png"} <= set(doc["figures"])
+    real, re, im = thesis.TABLE_06[9]
+    key = lambda z: (round(z.real, 9), z.imag)
+    roots = sorted((complex(*z) for z in doc["plant_roots"][0]["characteristic_roots"]), key=key)
+    assert np.allclose(roots, sorted([complex(real), complex(re, im), complex(re, -im)], key=key), rtol=0.01)
+    printed = capsys.readouterr().out
+    assert "designed: closed loop stable, dominant pole -0.006669 +- j0 1/s" in printed
+    assert "stern loop: gain margin 10.7 dB, phase margin 41.8 deg" in printed
 
 
 def test_speed_outside_the_envelope_is_exit_2(tmp_path, capsys):

@@ -12,12 +12,14 @@ from __future__ import annotations
 import copy
 import inspect
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from master.cosim.system import model_info
 from master.errors import UsageError, nearest
 from master.scenario.document import Scenario, fmu_dir, from_document
+from subpilot.registry import COMPENSATORS, FMUS
 
 #: the unit every closed-loop scenario names its compensator
 UNIT = "compensator"
@@ -42,19 +44,28 @@ class Compensator:
         return Path(self.fmu) if self.fmu.endswith(".fmu") else fmu_dir() / f"{self.fmu}.fmu"
 
 
-def _total_decoupling() -> Compensator:
+def _total_decoupling_block() -> tuple[tuple[str, Any], ...]:
     from subpilot.compensators import TotalDecoupling
     ramp_s = inspect.signature(TotalDecoupling).parameters["limit_ramp_start_s"].default
     delay = ramp_s - TOTAL_DECOUPLING_DSL_ORDER_TIME_S
-    return Compensator("total_decoupling", "TotalDecoupling", (("limit_ramp_start_s", f"= order_time_s + {delay!r}"),))
+    return (("limit_ramp_start_s", f"= order_time_s + {delay!r}"),)
 
 
-#: the named compensators: name -> its maker (total decoupling reads its ramp default)
-NAMED = {
-    "steady_state": lambda: Compensator("steady_state", "SteadyStateDecoupling"),
-    "total_decoupling": _total_decoupling,
-    "designed": lambda: Compensator("designed", "DesignedCompensator"),
-}
+#: model name -> its parameter block's maker, for a compensator with parameters scheduled
+#: from the order time (total decoupling reads its ramp default); the others get an empty block
+SCHEDULED_BLOCKS = {"TotalDecoupling": _total_decoupling_block}
+
+
+def named(name: str) -> Compensator:
+    """The compensator of name ``name`` of :data:`subpilot.registry.COMPENSATORS` (the one
+    table of the names): its model and its parameter block."""
+    model = COMPENSATORS[name]
+    block = SCHEDULED_BLOCKS.get(model)
+    return Compensator(name, model, block() if block else ())
+
+
+#: the named compensators: name -> its maker (the names of :data:`subpilot.registry.COMPENSATORS`)
+NAMED = {name: partial(named, name) for name in COMPENSATORS}
 
 
 def resolve_compensator(name: str) -> Compensator:
@@ -62,8 +73,9 @@ def resolve_compensator(name: str) -> Compensator:
     an FMU with the inputs and outputs of :data:`REFERENCE_MODEL`; raises
     :class:`UsageError` (one line) for anything else."""
     if name in NAMED:
-        if name == "designed":
-            _check_designed()
+        if COMPENSATORS[name] not in FMUS:
+            raise UsageError(f"--compensator {name}: this build has no {COMPENSATORS[name]} "
+                             "(fmus/subpilot/registry.py has no row for it)")
         comp = NAMED[name]()
     elif name.endswith(".fmu"):
         path = Path(name).resolve()
@@ -75,13 +87,6 @@ def resolve_compensator(name: str) -> Compensator:
                          + f"; allowed: {', '.join(NAMED)} or a path to a .fmu")
     check_interface(comp)
     return comp
-
-
-def _check_designed() -> None:
-    from subpilot.registry import FMUS
-    if "DesignedCompensator" not in FMUS:
-        raise UsageError("--compensator designed: this build has no DesignedCompensator "
-                         "(fmus/subpilot/registry.py has no row for it yet)")
 
 
 def check_interface(comp: Compensator) -> None:
