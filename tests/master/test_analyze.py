@@ -140,6 +140,75 @@ def test_a_compensator_absent_from_the_build_is_one_line_exit_2(tmp_path, capsys
     assert len(err) == 1 and "DesignedCompensator" in err[0]
 
 
+#: the designed compensator's margins, the linear plant, as analyze prints them (dB, deg):
+#: speed -> stern (GM+, PM), bow (GM+, GM-, PM); GM- is None without an open-loop RHP pole
+DESIGNED_MARGINS = {3.0: ((19.2, 55.0), (24.9, None, 61.8)),
+                    9.0: ((10.7, 41.8), (15.6, -46.8, 53.0)),
+                    15.0: ((9.6, 40.5), (14.1, -47.8, 54.6))}
+
+
+@pytest.mark.parametrize("speed_kn", sorted(DESIGNED_MARGINS))
+def test_designed_is_stable_with_positive_margins(speed_kn):
+    """DesignedCompensator (30 of the suite's 31 runs pass) at 3, 9 and 15 kn on the
+    thesis's linear plant: the closed loop is stable, both loops have positive gain and
+    phase margins.  From 5 kn on, the bow loop (stern loop closed) has one open-loop RHP
+    pole: it is conditionally stable, its gain may also not fall by more than its
+    gain-reduction margin (-46.8 dB at 9 kn).  Its slowest pole, -0.00667 1/s (150 s),
+    is a real one at every speed."""
+    point = an.operating_point(speed_kn, "designed")
+    cl = point["closed_loop"]
+    assert cl["stable"] and all(p["re"] < 0.0 for p in cl["poles"])
+    assert len(cl["poles"]) == 4 + 2 + 10 - len(cl["hidden_modes"])   # plant, actuators, compensator
+    assert cl["dominant"]["re"] == pytest.approx(-0.00667, abs=2e-5) and cl["dominant"]["im"] == 0.0
+    (s_gm, s_pm), (b_gm, b_gm_minus, b_pm) = DESIGNED_MARGINS[speed_kn]
+    stern, bow = point["loops"]["stern"], point["loops"]["bow"]
+    for m, key, want in ((stern, "gain_increase_margin_db", s_gm), (stern, "phase_margin_deg", s_pm),
+                         (bow, "gain_increase_margin_db", b_gm), (bow, "phase_margin_deg", b_pm)):
+        assert m[key] > 0.0 and m[key] == pytest.approx(want, abs=0.05), (key, m)
+    if b_gm_minus is None:
+        assert bow["gain_reduction_margin_db"] is None and bow["open_loop_rhp_poles"] == 0
+    else:
+        assert bow["gain_reduction_margin_db"] < 0.0
+        assert bow["gain_reduction_margin_db"] == pytest.approx(b_gm_minus, abs=0.05)
+        assert bow["open_loop_rhp_poles"] == 1
+    assert point["thesis_loci"] is None          # not diagonal: the thesis's loci are not its
+
+
+def test_designed_margins_vs_speed_are_positive_from_3_to_20_kn():
+    """The margins-vs-speed table of the designed compensator: stable at every speed
+    3-20 kn, gain-increase margins at least 9.5 dB (the least, 9.5 dB in the stern loop
+    at 13-14 kn), phase margins at least 39.6 deg (stern, 13 kn); where a loop has an
+    open-loop RHP pole (bow 5-16 kn, stern from 14 kn) its gain-reduction margin is
+    negative, at most -35 dB (stern, 20 kn)."""
+    rows = an.speed_table("designed")
+    assert [r["speed_kn"] for r in rows] == list(range(3, 21))
+    assert all(r["stable"] for r in rows)
+    loops = [(r["speed_kn"], loop, r[f"{loop}_loop"]) for r in rows for loop in an.LOOPS]
+    assert min(m["gain_increase_margin_db"] for _, _, m in loops) == pytest.approx(9.5, abs=0.05)
+    assert min(m["phase_margin_deg"] for _, _, m in loops) == pytest.approx(39.6, abs=0.05)
+    for v, loop, m in loops:
+        assert m["gain_increase_margin_db"] > 0.0 and m["phase_margin_deg"] > 0.0, (v, loop, m)
+        if m["open_loop_rhp_poles"]:
+            assert m["gain_reduction_margin_db"] <= -35.0, (v, loop, m)
+        else:
+            assert m["gain_reduction_margin_db"] is None, (v, loop, m)
+    rhp = {loop: [v for v, lp, m in loops if lp == loop and m["open_loop_rhp_poles"]] for loop in an.LOOPS}
+    assert rhp == {"stern": list(range(14, 21)), "bow": list(range(5, 17))}
+
+
+def test_designed_closed_loop_is_the_design_studys(monkeypatch):
+    """analyze's loop of the designed compensator on the linearised plant has the poles
+    master.studies.design.closed_loop_poles computes by its own closure."""
+    from master.studies import design
+    for v in (3.0, 9.0, 15.0):
+        cl = an.operating_point(v, "designed", plant="linearized")["closed_loop"]
+        ours = [complex(p["re"], p["im"]) for p in cl["poles"]] + [complex(*h) for h in cl["hidden_modes"]]
+        theirs = design.closed_loop_poles(v)
+        assert len(ours) == len(theirs)
+        for p in theirs:
+            assert min(abs(p - q) for q in ours) < 1e-6 * max(1.0, abs(p)), (v, p)
+
+
 def test_analyze_designed_from_the_command_line(tmp_path, capsys):
     """python -m master analyze --compensator designed --out DIR: exit 0, its figures and
     the plant's roots at 9 kn (Table 06, whatever the compensator)."""
