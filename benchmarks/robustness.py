@@ -39,6 +39,8 @@ import numpy as np
 
 #: the criteria of a 100 ft depth change (master.studies.criteria.CRITERIA that apply), in table order
 CRITERIA = ("time", "overshoot", "pitch", "plane_schedule", "plane_limit")
+#: the criteria on the boat's response (the others judge the plane commands)
+RESPONSE = ("time", "overshoot", "pitch")
 JOURNAL = "runs.jsonl"
 
 
@@ -131,30 +133,42 @@ def summary(results: dict[str, list[dict]], speeds) -> tuple[list[str], dict]:
                                      "fraction": passed / len(runs) if runs else None,
                                      **{k: sum(1 for r in runs if k in r["checks"] and not r["checks"][k]["pass"])
                                         for k in CRITERIA},
+                                     "response_passed": sum(all(r["checks"][k]["pass"] for k in RESPONSE
+                                                                if k in r["checks"]) for r in runs),
                                      "failed_runs": sum(r["status"] != "ok" for r in runs),
                                      "nominal_pass": base[0]["pass"] if base else None}
             t = table[name][f"{v:g}"]
             cells.append(f"{passed:>3d}/{len(runs):<3d}")
             fails.append("/".join(str(t[k]) for k in (*CRITERIA, "failed_runs")))
         lines.append(f"{name:18s} " + "  ".join(f"{c:>8s}" for c in cells) + "   " + "  ".join(fails))
+        response = [f"{table[name][f'{v:g}']['response_passed']:>3d}/{table[name][f'{v:g}']['runs']:<3d}"
+                    for v in speeds]
+        lines.append(f"{'  response only':18s} " + "  ".join(f"{c:>8s}" for c in response)
+                     + "   (time, overshoot and pitch; the plane commands not judged)")
         lines.append(f"{'  nominal (seed 0)':18s} " + "  ".join(f"{c:>8s}" for c in nominal))
     return lines, table
 
 
-def plot(table: dict, speeds, path: Path) -> None:
+def plot(table: dict, speeds, path: Path, spread: float = 0.2) -> None:
+    """Bars of the passing draws per speed: every criterion (left) and the response's
+    alone, time, overshoot and pitch (right: the plane commands not judged)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6.5, 4.0))
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.0), sharey=True)
     width = 0.8 / max(1, len(table))
-    for i, (name, cells) in enumerate(table.items()):
-        x = np.arange(len(speeds)) + (i - (len(table) - 1) / 2) * width
-        ax.bar(x, [100.0 * (cells[f"{v:g}"]["fraction"] or 0.0) for v in speeds], width, label=name)
-    ax.set_xticks(np.arange(len(speeds)), [f"{v:g} kn" for v in speeds])
-    ax.set_ylabel("runs meeting section III, %")
-    ax.set_ylim(0, 105)
-    ax.set_title("100 ft depth change, hydrodynamic derivatives x U(0.8, 1.2)", fontsize=9)
-    ax.legend(fontsize=8)
+    for ax, key, title in ((axes[0], "passed", "every criterion of section III"),
+                           (axes[1], "response_passed", "time, overshoot and pitch only")):
+        for i, (name, cells) in enumerate(table.items()):
+            x = np.arange(len(speeds)) + (i - (len(table) - 1) / 2) * width
+            ax.bar(x, [100.0 * cells[f"{v:g}"][key] / max(1, cells[f"{v:g}"]["runs"]) for v in speeds],
+                   width, label=name)
+        ax.set_xticks(np.arange(len(speeds)), [f"{v:g} kn" for v in speeds])
+        ax.set_ylim(0, 115)
+        ax.set_title(title, fontsize=9)
+    axes[0].set_ylabel("draws passing, %")
+    axes[1].legend(fontsize=8, loc="upper left", ncols=3)
+    fig.suptitle(f"100 ft depth change, hydrodynamic derivatives x U({1 - spread:g}, {1 + spread:g})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -207,7 +221,7 @@ def main(argv=None) -> int:
                             for n, c in ((n, job(n, args.speeds[0], 0, args.spread).compensator) for n in names)},
            "table": table, "runs": results}
     (out / "robustness.json").write_text(json.dumps(doc, indent=2, default=float) + "\n", encoding="utf-8")
-    plot(table, args.speeds, out / "robustness.png")
+    plot(table, args.speeds, out / "robustness.png", args.spread)
     print(f"robustness: {out / 'robustness.json'}, {out / 'robustness.png'}")
     return 0
 

@@ -103,4 +103,6 @@ def test_summary_counts_draws_and_shows_the_nominal_apart(bench):
         (3, 1, 2, 1, 1, False)
     assert table["steady_state"]["11"]["fraction"] == 1.0
     assert "1/3" in lines[1] and "1/2/0/0/1/0" in lines[1]
-    assert "FAIL" in lines[2] and "pass" in lines[2]
+    assert t7["response_passed"] == 1 and "1/3" in lines[2]
+    assert table["steady_state"]["11"]["response_passed"] == 1
+    assert "FAIL" in lines[3] and "pass" in lines[3]
