@@ -39,8 +39,15 @@ from the linearisation of the non-linear plant at each speed of the table
 
 Anti-windup: while either command is clamped the two integrators hold (conditional
 integration) and the reference rate is driven toward the estimated depth rate of the
-boat instead of the order (``v_r' = 2 zeta_r omega_r (z_dot_hat - v_r)``), so the
-reference never runs away from a boat whose planes are at their limit.
+boat instead of the order (``v_r' = 2 zeta_r omega_r (v_g - v_r)``), so the reference
+never runs away from a boat whose planes are at their limit.  The governor's rate
+``v_g`` is the boat's rate toward the order only, within the same braking limit:
+``v_g = s min(max(s z_dot_hat, 0), min(v_max, sqrt(2 a_max |z_order - z_r|)))``,
+``s`` the sign of ``z_order - z_r``.  So the reference stops at the order even if the
+clamp never lets go (following the boat's rate unbraked, it went on past the order
+with a boat whose planes could not hold the designed rate within the schedule: the
+feedforward of that rate and the reference's lead kept the command on its limit, and
+the boat dived on).
 
 The compensator's dynamics (reference, observers, actuator model, integrators: ten
 states) are linear and depend on speed only through the reference bandwidth of the
@@ -309,13 +316,15 @@ class DesignedCompensator(Unit):
         tracking = False
         band = self.band(u)
         factor = self._ref_factors[band]
-        if clamped:   # the planes cannot do more: the reference rate follows the boat's (governor)
-            r = factor * zd
+        e = z_o - z_r
+        # braking: the rate toward the order at most sqrt(2 a_max |e|), the rate from
+        # which the planes can still stop the boat at the order
+        v_cap = min(v_max, math.sqrt(2.0 * a_max * abs(e)))
+        if clamped:   # the planes cannot do more: the reference rate follows the boat's (governor),
+            # toward the order only and within the braking limit, so it stops at the order
+            s = 1.0 if e >= 0.0 else -1.0
+            r = factor * s * min(max(s * zd, 0.0), v_cap)
         else:
-            e = z_o - z_r
-            # braking: the rate toward the order at most sqrt(2 a_max |e|), the rate from
-            # which the planes can still stop the boat at the order
-            v_cap = min(v_max, math.sqrt(2.0 * a_max * abs(e)))
             tracking = abs(e) <= factor * v_max and not (v_r * e > 0.0 and abs(v_r) > v_cap)
             r = z_o if tracking else math.copysign(factor * v_cap, e)
         return (r, z, th, th_ref, cs, cb), (cs, cb), (band, not clamped, tracking)

@@ -162,6 +162,52 @@ def test_no_wind_up_a_long_saturated_run_recovers(built_fmus):
     assert np.max(bow - sched) <= 1e-6
 
 
+def test_governor_while_clamped_follows_the_boat_toward_the_order_only_and_brakes():
+    """While a command is clamped, the reference rate follows the boat's estimated depth
+    rate toward the order, at most the braking rate sqrt(2 a_max |order - z_r|), and not
+    past the order nor away from it: with the boat at 1 ft/s and the reference 0.1 ft
+    above a 100 ft order (a 20 ft depth error holding the bow plane at the schedule) the
+    reference rate falls toward about 0.05 ft/s; at the order and beyond it falls toward
+    zero; far above the order it follows the boat.  (It used to follow the boat past the
+    order: seed 21 at 7 kn dived on to 380 ft.)"""
+    unit = DesignedCompensator()
+    u = kn_to_fps(7.0)
+    row = unit.scheduled(u)
+    v_max, a_max = row[19], row[20]
+    w, zeta = unit.table.reference_omega_rad_s[unit.band(u)], unit.table.reference_damping[unit.band(u)]
+    for z_r, boat_rate, target in ((99.9, 1.0, math.sqrt(2.0 * a_max * 0.1)), (100.0, 1.0, 0.0),
+                                   (100.5, 1.0, 0.0), (50.0, 0.6, 0.6), (50.0, -0.3, 0.0)):
+        x = np.array([z_r, 1.0, z_r - 20.0, boat_rate, 0.0, 0.0, 0.0, math.radians(-30.0), 0.0, 0.0])
+        inputs = [100.0, 0.0, z_r - 20.0, 0.0, u]
+        bow = unit.outputs_at(0.0, x, inputs)[1]
+        assert bow == pytest.approx(-_schedule_deg(u), abs=1e-9)          # clamped at the schedule
+        assert target <= v_max
+        v_dot = unit.derivatives(0.0, x, inputs)[1]
+        assert v_dot == pytest.approx(2.0 * zeta * w * (target - 1.0), rel=1e-9, abs=1e-12)
+        assert unit.derivatives(0.0, x, inputs)[8:].tolist() == [0.0, 0.0]   # integrators hold
+
+
+def test_a_perturbed_boat_whose_bow_plane_saturates_stops_at_the_order(built_fmus):
+    """The robustness benchmark's seed 21 at 7 kn (hydrodynamic derivatives scaled by
+    factors in 0.8-1.2): the bow plane command sits at the schedule from the order on
+    for some 90 s, and the boat stops at 100 ft within 5 ft (measured 2.16 ft, reached
+    in 130.1 s); before the governor braked while clamped it dived on at about 1 ft/s
+    (233 ft at 250 s) with the bow command at the schedule throughout."""
+    from master import run
+    from master.outputs.metrics import scenario_metrics
+    res = run(_swapped("depth_change", speed_kn=7.0, depth_change_ft=100.0, stop_time_s=250.0,
+                       **{"plant.derivative_seed": 21}))
+    assert res.status == "ok"
+    depth = np.asarray(res["plant.depth_ft"])
+    bow = np.abs(res["compensator.bow_plane_command_deg"])
+    sched = np.array([_schedule_deg(float(u)) for u in res["plant.u_fps"]])
+    assert np.count_nonzero(bow >= sched - 1e-6) * 0.1 > 60.0        # the clamp held over a minute
+    assert depth.max() < 105.0
+    assert abs(depth[-1] - 100.0) < 1.0
+    m = scenario_metrics(res)
+    assert m["depth_reached_s"] is not None and m["depth_reached_s"] < 240.0 and m["overshoot_ft"] < 5.0
+
+
 def test_design_cli_refuses_an_unwritable_out_with_exit_2(tmp_path, capsys):
     from master.cli import main
     code = main(["design", "--out", str(tmp_path / "missing" / "gains.json"), "--quiet"])
