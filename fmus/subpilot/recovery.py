@@ -29,16 +29,14 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
-
 from .checks import Range, check_bool, check_range
-from .unit import ModelError, Unit
+from .unit import ModelError, StatelessUnit
 
 #: phase output values
 NORMAL, JAMMED, RECOVERING = 0.0, 1.0, 2.0
 
 
-class JamRecovery(Unit):
+class JamRecovery(StatelessUnit):
     """Stern-plane jam and recovery sequence (module docstring)."""
 
     INPUTS = ("stern_plane_in_deg", "bow_plane_command_in_deg")
@@ -111,20 +109,3 @@ class JamRecovery(Unit):
 
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         pass   # no state: the outputs are functions of the time and the inputs
-
-    def get_state(self) -> list[float]:
-        return []
-
-    def set_state(self, state: Sequence[float]) -> None:
-        if len(state):
-            raise ValueError(f"state of length {len(state)}; allowed: 0 (JamRecovery has no state)")
-
-    # -- continuous-time form (no state) -------------------------------------------------
-    def state_vector(self) -> np.ndarray:
-        return np.zeros(0)
-
-    def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        return np.zeros(0)
-
-    def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
-        return self.outputs(t, inputs)

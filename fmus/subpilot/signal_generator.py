@@ -41,10 +41,8 @@ import math
 import re
 from typing import Sequence
 
-import numpy as np
-
 from .checks import check_number
-from .unit import ModelError, Unit
+from .unit import ModelError, StatelessUnit
 
 #: communication points are k*h; a jump at T is taken at the point within this of T
 TIME_TOLERANCE_S = 1e-9
@@ -88,7 +86,7 @@ def format_numbers(values: Sequence[float]) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
-class SignalGenerator(Unit):
+class SignalGenerator(StatelessUnit):
     """A function of time given by its parameters (see the module doc for the kinds).
 
     Parameters
@@ -224,20 +222,3 @@ class SignalGenerator(Unit):
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         if not dt >= 0.0:
             raise ModelError(f"SignalGenerator: step dt = {dt!r} at t = {t:g} s must be >= 0")
-
-    def get_state(self) -> list[float]:
-        return []
-
-    def set_state(self, state: Sequence[float]) -> None:
-        if len(state):
-            raise ModelError(f"SignalGenerator: has no state, got {list(state)!r}")
-
-    # -- continuous form (monolithic reference) ----------------------------------------
-    def state_vector(self) -> np.ndarray:
-        return np.zeros(0)
-
-    def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        return np.zeros(0)
-
-    def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
-        return self.outputs(t, inputs)

@@ -110,3 +110,24 @@ class Unit(abc.ABC):
         """Map an integrated state back onto the admissible set (e.g. an actuator
         clamped at its limit).  Identity by default."""
         return x
+
+
+class StatelessUnit(Unit):
+    """A unit whose outputs are functions of the time and the inputs only (a signal
+    source, a switch): no state to get, set or integrate."""
+
+    def get_state(self) -> list[float]:
+        return []
+
+    def set_state(self, state: Sequence[float]) -> None:
+        if len(state):
+            raise ModelError(f"{type(self).__name__}: has no state, got {list(state)!r}")
+
+    def state_vector(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
+        return np.zeros(0)
+
+    def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
+        return self.outputs(t, inputs)
