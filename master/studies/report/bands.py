@@ -53,9 +53,8 @@ def spec_guides(results) -> list[Guide]:
     else:
         from subpilot.conversions import kn_to_fps
         u = np.full(tt.shape, kn_to_fps(float(sc.parameters.get("speed_kn", 0.0) or 0.0)))
-    try:
-        limit = plane_schedule_deg(u)
-    except Exception:  # a speed the schedule does not cover (LIM(u) <= 0): no band
+    limit = plane_schedule_deg(u)
+    if not np.all(limit > 0.0):   # a speed the schedule does not cover (LIM(u) <= 0, or not finite): no band
         return guides
     guides.append(Guide("planes", "PLANE SCHEDULE", tt, -limit, limit, dashed=True))
     return guides
