@@ -144,6 +144,9 @@ def test_the_report_shows_saved_specs_side_by_side_without_rerunning(built_fmus,
     assert "report: 0 runs" in capsys.readouterr().out              # nothing rerun
     md = (report / "report.md").read_text()
     assert "## Specification suite: the compensators side by side" in md
+    verdict = md.index("## Verdict")   # the saved suite's counts open the report; no empty timing table
+    assert verdict < md.index("**steady_state: 1 of 1 runs of the specification suite pass**") < md.index("## Specification")
+    assert "## Where the time goes" not in md and "0 runs (0 failed)" not in md
     assert "steady_state: 1/1 runs pass" in md and "total_decoupling: 0/1 runs pass" in md
     assert "| turn_rudder10 |" in md and "FAIL depth" in md
     figure = report / "figures" / "specs_turn_rudder10.png"

@@ -42,7 +42,7 @@ from master.studies.report.checks import compare_roots, compare_runs, spec_check
 from master.studies.report.html import markdown_to_html, write_html
 from master.studies.report.markdown import build_report, verdict
 from master.studies.report.runs import execute, run_suite
-from master.studies.report.specs_section import specs_section
+from master.studies.report.specs_section import specs_section, specs_verdict_lines
 from master.studies.report.suite import CLOSED_LOOP_GROUPS, GROUPS, QUICK_STEP_S, RunSpec, thesis_suite
 
 __all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
@@ -69,11 +69,12 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
     wall0 = time.perf_counter()
     results = run_suite(specs, step_s, figure_dir if figures else None, workers, progress=progress)
     wall = time.perf_counter() - wall0
+    specs_md, specs_doc = specs_section(saved_specs, figure_dir if figures else None)
     text, doc = build_report(specs, results, step_s=step_s, quick=quick, wall_s=wall, workers=workers,
-                             groups=groups, load_average=(load0, _load_average()))
+                             groups=groups, load_average=(load0, _load_average()),
+                             saved=(specs_verdict_lines(saved_specs), specs_md))
     if saved_specs:   # the specification suite, from saved results
-        md, doc["specification_suite"] = specs_section(saved_specs, figure_dir if figures else None)
-        text += "\n" + "\n".join(md)
+        doc["specification_suite"] = specs_doc
     (out / "report.md").write_text(text, encoding="utf-8")
     write_html(text, out / "report.html", title="The thesis suite by co-simulation")
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")

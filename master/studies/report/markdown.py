@@ -102,8 +102,11 @@ COLUMN_TITLES = {"depth_reached_s": "depth reached (s)", "overshoot_ft": "oversh
 
 def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *, step_s: float | None,
                  quick: bool, wall_s: float, workers: int, groups: Sequence[str],
-                 load_average: tuple[float | None, float | None] = (None, None)) -> tuple[str, dict[str, Any]]:
-    """The Markdown text and the JSON document of a finished suite."""
+                 load_average: tuple[float | None, float | None] = (None, None),
+                 saved: tuple[Sequence[str], Sequence[str]] = ((), ())) -> tuple[str, dict[str, Any]]:
+    """The Markdown text and the JSON document of a finished suite; ``saved``: the
+    verdict lines and the section of saved ``specs`` results (:mod:`.specs_section`),
+    shown after the suite's own verdict and tables."""
     checks = {s.key: spec_check(s, results[s.key]) for s in specs if s.closed_loop and s.key in results}
     run_rows = compare_runs(results)
     roots = compare_roots() if {"table11", "table12", "table13"} & set(groups) else []
@@ -116,10 +119,14 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
         md += [f"> **QUICK RUN: communication step {QUICK_STEP_S:g} s instead of 0.01 s.** The numbers are "
                "coarser than the default's (the coupling error grows with the step); do not quote them.", ""]
     cpu = sum(r.get("total_wall_s", 0.0) for r in results.values())
-    md += _verdict_section(specs, roots, run_rows, checks)
-    md += [f"{len(results)} runs ({len(failed)} failed) from the shipped scenario files with overrides, "
-           f"communication step {step_text}, {workers} worker processes; wall time **{wall_s:.1f} s** "
-           f"(sum of the runs' own times {cpu:.1f} s; where it goes: the last section).", ""]
+    verdict_md = _verdict_section(specs, roots, run_rows, checks)
+    if saved[0]:
+        verdict_md = (verdict_md[:-1] if verdict_md else ["## Verdict", ""]) + list(saved[0]) + [""]
+    md += verdict_md
+    if results:
+        md += [f"{len(results)} runs ({len(failed)} failed) from the shipped scenario files with overrides, "
+               f"communication step {step_text}, {workers} worker processes; wall time **{wall_s:.1f} s** "
+               f"(sum of the runs' own times {cpu:.1f} s; where it goes: the last section).", ""]
     if failed:
         md += ["## Failed runs", ""] + _table(["run", "message"], [(k, results[k]["message"]) for k in failed])
     if roots:
@@ -133,6 +140,7 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
     if checks:
         md += _spec_section(specs, results, checks)
         md += _clamp_section(specs, results)
+    md += list(saved[1])
     if any(r.get("figure") for r in results.values()):
         md += ["## Figures", "", "One sheet per run (depth going down, pitch, plane deflections, speed, track).", ""]
     for s in specs:
@@ -141,7 +149,8 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
             md.append(f"- [{s.key}](figures/{r['figure']}): {s.group}, {s.label}"
                       + (", planes limited" if s.limited else ""))
     md.append("")
-    md += _timing_section(specs, results, wall_s, workers, load_average)
+    if results:
+        md += _timing_section(specs, results, wall_s, workers, load_average)
     doc = {
         "quick": quick, "step_s": step_s, "workers": workers, "wall_time_s": wall_s, "groups": list(groups),
         "cpu_count": os.cpu_count(), "load_average_start_end": list(load_average),

@@ -109,6 +109,12 @@ def plot_run(docs: Sequence[dict[str, Any]], run: str, path: Path) -> Path | Non
     return path
 
 
+def specs_verdict_lines(docs: Sequence[dict[str, Any]]) -> list[str]:
+    """One verdict line per saved ``specs`` document: how many of its runs pass."""
+    return [f"- **{d['compensator']}: {d['passed']} of {d['runs']} runs of the specification suite pass** "
+            f"(planes {d['planes']}; saved `python -m master specs` results)" for d in docs]
+
+
 def specs_section(docs: Sequence[dict[str, Any]], figure_dir: Path | None) -> tuple[list[str], dict[str, Any]]:
     """The Markdown lines of the section and its JSON part (the documents as saved)."""
     if not docs:
