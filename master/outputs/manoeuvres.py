@@ -232,6 +232,19 @@ def jam_metrics(t, depth_ft, pitch_deg, z_dot_fps, *, jam_time_s: float) -> tupl
     return out, notes
 
 
+def _save_manoeuvre(fig, results, kind: str, out_dir, dpi: int) -> Path:
+    """Title ``fig`` with the scenario's name (``kind`` without one), write it as
+    ``out_dir/manoeuvre.png`` and close it."""
+    import matplotlib.pyplot as plt
+    title = results.scenario.name if results.scenario else kind
+    fig.suptitle(title.replace("_", " "), fontsize=10)
+    fig.tight_layout()
+    path = Path(out_dir) / "manoeuvre.png"
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_manoeuvre(results, metrics: Mapping[str, Any], kind: str, out_dir, dpi: int = 150):
     """``manoeuvre.png``: for a turning circle the track (x-y, equal axes) with the
     advance, transfer and tactical diameter marked; for a zig-zag the response and the
@@ -300,13 +313,7 @@ def plot_manoeuvre(results, metrics: Mapping[str, Any], kind: str, out_dir, dpi:
     ax2.legend(fontsize=7, loc="best")
     for a in axes:
         a.grid(True, lw=0.3)
-    title = results.scenario.name if results.scenario else kind
-    fig.suptitle(title.replace("_", " "), fontsize=10)
-    fig.tight_layout()
-    path = Path(out_dir) / "manoeuvre.png"
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    return _save_manoeuvre(fig, results, kind, out_dir, dpi)
 
 
 def plot_jam(results, metrics: Mapping[str, Any], out_dir, dpi: int = 150):
@@ -352,10 +359,4 @@ def plot_jam(results, metrics: Mapping[str, Any], out_dir, dpi: int = 150):
         a.set_xlabel("time (s)  (red dashed: the jam; blue dashed: the recovery)")
         a.grid(True, lw=0.3)
         a.legend(fontsize=7, loc="best")
-    title = results.scenario.name if results.scenario else "jammed_stern_plane"
-    fig.suptitle(title.replace("_", " "), fontsize=10)
-    fig.tight_layout()
-    path = Path(out_dir) / "manoeuvre.png"
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
+    return _save_manoeuvre(fig, results, "jammed_stern_plane", out_dir, dpi)
