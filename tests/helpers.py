@@ -26,3 +26,28 @@ def free_instance(slave: FMU2Slave, generation_tool: str | None) -> None:
         slave.fmi2FreeInstance(slave.component)
     else:
         slave.freeInstance()
+
+
+def read_terminal(process, master_fd: int, timeout: float, on_output=None) -> tuple[bytes, bool]:
+    """What ``process`` writes to the pseudo-terminal ``master_fd`` until it exits
+    or ``timeout`` s pass; ``on_output(seen)`` is called after each poll with all
+    that was read so far.  Returns (what was read, whether the time ran out)."""
+    import os
+    import select
+    import time
+    seen, deadline = b"", time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([master_fd], [], [], 0.2)
+        if ready:
+            try:
+                chunk = os.read(master_fd, 4096)
+            except OSError:  # the child closed its end
+                chunk = b""
+            seen += chunk
+            if not chunk and process.poll() is not None:
+                return seen, False
+        elif process.poll() is not None:
+            return seen, False
+        if on_output is not None:
+            on_output(seen)
+    return seen, True

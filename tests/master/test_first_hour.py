@@ -154,27 +154,14 @@ def _on_a_terminal(args: list[str], timeout: float = 120) -> tuple[int, str]:
     """Run ``python -m master ARGS`` with stderr on a pseudo-terminal; its stderr."""
     import os
     import pty
-    import select
     import subprocess
     import sys
-    import time
+    from tests.helpers import read_terminal
     master_fd, slave_fd = pty.openpty()
     p = subprocess.Popen([sys.executable, "-m", "master", *args], stdout=subprocess.DEVNULL, stderr=slave_fd)
     os.close(slave_fd)
-    seen, deadline = b"", time.monotonic() + timeout
     try:
-        while time.monotonic() < deadline:
-            ready, _, _ = select.select([master_fd], [], [], 0.2)
-            if ready:
-                try:
-                    chunk = os.read(master_fd, 4096)
-                except OSError:  # the child closed its end
-                    chunk = b""
-                seen += chunk
-                if not chunk and p.poll() is not None:
-                    break
-            elif p.poll() is not None:
-                break
+        seen, _ = read_terminal(p, master_fd, timeout)
     finally:
         os.close(master_fd)
     return p.wait(timeout=30), seen.decode(errors="replace")

@@ -22,7 +22,6 @@ import json
 import math
 import os
 import re
-import select
 import signal
 import subprocess
 import sys
@@ -32,6 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+
+from tests.helpers import read_terminal
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE = Path(__file__).resolve().parent / "ROBUSTNESS.md"
@@ -416,25 +417,15 @@ def run_interrupted(args: list[str], cwd: Path, timeout: float = 120) -> tuple[i
     p = subprocess.Popen([sys.executable, "-m", "master", *args], cwd=cwd, stdout=subprocess.PIPE,
                          stderr=slave_fd, env=_env())
     os.close(slave_fd)
-    seen, sent = b"", False
-    deadline = time.monotonic() + timeout
+    sent = []   # the SIGINT, once the run has reported progress
+
+    def interrupt(seen: bytes) -> None:
+        if not sent and b"t = " in seen:
+            p.send_signal(signal.SIGINT)
+            sent.append(True)
     try:
-        while time.monotonic() < deadline:
-            ready, _, _ = select.select([master_fd], [], [], 0.2)
-            if ready:
-                try:
-                    chunk = os.read(master_fd, 4096)
-                except OSError:  # the child closed its end
-                    chunk = b""
-                seen += chunk
-                if not chunk and p.poll() is not None:
-                    break
-            elif p.poll() is not None:
-                break
-            if not sent and b"t = " in seen:
-                p.send_signal(signal.SIGINT)
-                sent = True
-        else:
+        seen, timed_out = read_terminal(p, master_fd, timeout, interrupt)
+        if timed_out:
             p.kill()
     finally:
         os.close(master_fd)
