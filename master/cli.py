@@ -720,7 +720,9 @@ def cmd_design(args) -> int:
     try:
         shipped = json.loads(TABLE_FILE.read_text(encoding="utf-8"))
         diff = design.table_difference(doc, shipped)
-        print(f"largest relative difference from the shipped {TABLE_FILE.name}: {diff:.3g}")
+        verdict = "the same table" if diff <= design.TABLE_TOLERANCE else "a different table"
+        print(f"largest relative difference from the shipped {TABLE_FILE.name}: {diff:.3g} "
+              f"(tolerance {design.TABLE_TOLERANCE:.3g}: {verdict})")
     except (OSError, ValueError) as exc:
         print(f"no shipped table to compare with: {exc}")
     return EXIT_OK

@@ -165,6 +165,14 @@ def write_table(doc: dict, path: str | Path) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+#: how far a table designed on another machine may be from the shipped one and still be
+#: the same design: the largest relative difference measured under every OpenBLAS core
+#: type of an AVX-512 machine (Haswell 1.61e-12, Sandybridge 4.9e-12, Nehalem 5.12e-12,
+#: Katmai 4.81e-12; numpy's SIMD groups and glibc's libm paths change nothing: ``python
+#: -m master design --quiet`` under the settings of ``benchmarks/cpu_paths.py``), times 1000
+TABLE_TOLERANCE = 5e-9
+
+
 def table_difference(a: dict, b: dict) -> float:
     """The largest relative difference (scale: max(|x|, 1e-12)) between the numbers
     of two tables' speed rows (structure and speeds must agree)."""

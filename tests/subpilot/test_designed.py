@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -21,11 +22,12 @@ def _schedule_deg(u_fps: float) -> float:
 
 
 def test_design_command_reproduces_the_shipped_table():
+    from master.studies import design as design_module
     from master.studies.design import design, table_difference
     shipped = json.loads(TABLE_FILE.read_text())
     doc = design(shipped["provenance"]["speeds_kn"], shipped["provenance"]["weights"], shipped["structure"],
                  shipped["provenance"]["reference"])
-    assert table_difference(doc, shipped) <= 1e-6
+    assert table_difference(doc, shipped) <= design_module.TABLE_TOLERANCE
     from subpilot.coefficients import coefficient_file_sha256
     assert shipped["provenance"]["coefficients_sha256"] == coefficient_file_sha256()
     assert shipped["provenance"]["speeds_kn"][0] <= 3.0 and shipped["provenance"]["speeds_kn"][-1] >= 20.0
@@ -37,7 +39,12 @@ def test_design_cli_writes_the_table_with_provenance(tmp_path, capsys):
     assert main(["design", "--out", str(out), "--quiet"]) == 0
     doc = json.loads(out.read_text())
     assert set(doc["provenance"]) >= {"coefficients_sha256", "method", "weights", "speeds_kn", "subpilot_version"}
-    assert "largest relative difference from the shipped designed_gains.json: 0" in capsys.readouterr().out
+    from master.studies.design import TABLE_TOLERANCE
+    printed = capsys.readouterr().out
+    match = re.search(r"largest relative difference from the shipped designed_gains.json: (\S+) "
+                      r"\(tolerance (\S+): the same table\)", printed)
+    assert match, printed
+    assert float(match.group(1)) <= TABLE_TOLERANCE == float(match.group(2))
 
 
 @pytest.mark.parametrize("speed_kn", [3.0, 4.2, 5.0, 9.0, 11.0, 15.0, 20.0])
