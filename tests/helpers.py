@@ -51,3 +51,14 @@ def read_terminal(process, master_fd: int, timeout: float, on_output=None) -> tu
         if on_output is not None:
             on_output(seen)
     return seen, True
+
+
+def assert_png(path, figsize_in: tuple[float, float], dpi: float) -> None:
+    """``path`` is a PNG that decodes, ``figsize_in`` (width, height, in) at ``dpi``
+    in pixels (matplotlib truncates a fraction of a pixel: within 1 px)."""
+    import matplotlib.image
+    image = matplotlib.image.imread(path, format="png")
+    height_px, width_px = image.shape[:2]
+    want = (figsize_in[0] * dpi, figsize_in[1] * dpi)
+    assert abs(width_px - want[0]) < 1.0 and abs(height_px - want[1]) < 1.0, \
+        f"{path}: {width_px} x {height_px} px, expected {want[0]:g} x {want[1]:g} ({figsize_in} in at {dpi:g} dpi)"
