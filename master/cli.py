@@ -218,10 +218,17 @@ def _summary(scenario, res, metrics, status, message, out) -> None:
     print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
 
 
+#: set (to anything but ``""`` or ``0``) to let a plot that fails fail the run (exit 3)
+#: instead of being skipped with a warning; tests/conftest.py sets it, so that a bug in
+#: the plots fails every test that runs ``run`` with plots, not only a test of the PNGs
+STRICT_PLOTS_ENV = "SUBPILOT_STRICT_PLOTS"
+
+
 def _plots(res, staging: Path, debug: bool, reference=None) -> None:
     """PNG plots (with the specification bands, and the reference if it ran), drawn
     in a sub-folder and moved up only when all are done (an interrupted plot leaves
-    no half-written PNG)."""
+    no half-written PNG).  A plot that fails is skipped with a warning (the results
+    are kept), or, with :data:`STRICT_PLOTS_ENV` set, raises."""
     tmp = staging / ".plots"
     try:
         tmp.mkdir()
@@ -231,6 +238,8 @@ def _plots(res, staging: Path, debug: bool, reference=None) -> None:
     except KeyboardInterrupt:
         print("interrupted: plots skipped", file=sys.stderr)
     except Exception as exc:  # a plot is not worth losing the results for
+        if os.environ.get(STRICT_PLOTS_ENV, "") not in ("", "0"):
+            raise
         if debug:
             traceback.print_exc()
         print(f"warning: plots skipped: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -4,10 +4,14 @@ native actuator FMU, the master's test FMUs; the tests under ``tests/hosts/`` ge
 
 Layout: ``subpilot/`` the model package and its FMUs, ``master/`` the co-simulation
 master, ``thesis/`` the comparisons with the thesis's tables, ``hosts/`` our FMUs in
-other FMI hosts (fmpy's CLI, C hosts, libcosim, Ecos, FMU containers)."""
+other FMI hosts (fmpy's CLI, C hosts, libcosim, Ecos, FMU containers).
+
+The tests run with ``master.cli.STRICT_PLOTS_ENV`` set (for the processes they start
+too): a plot of ``run`` that fails fails the run, instead of the warning a user gets."""
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
@@ -58,6 +62,11 @@ def master_test_fmus(tmp_path_factory) -> dict[str, Path]:
     built once per session: model name -> FMU path."""
     from master.testfmus import build_test_fmus
     return build_test_fmus(tmp_path_factory.mktemp("master_test_fmus"))
+
+
+def pytest_configure(config):
+    from master.cli import STRICT_PLOTS_ENV
+    os.environ.setdefault(STRICT_PLOTS_ENV, "1")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from master.cli import main
+from master.cli import STRICT_PLOTS_ENV, main
 from master.outputs.files import read_csv
 from tests.helpers import assert_png
 
@@ -62,3 +62,24 @@ def test_each_promised_plot_is_a_png_of_its_size(run_dirs, name):
     assert pngs == RUNS[name][1]
     for stem in sorted(pngs):
         assert_png(run_dirs[name] / f"{stem}.png", SIZE_IN[stem], DPI)
+
+
+def _broken_plot(*args, **kwargs):
+    raise NameError("name 'Path' is not defined")
+
+
+def test_a_plot_that_fails_fails_the_run_under_the_tests_flag(built_fmus, tmp_path, monkeypatch, capsys):
+    """Under STRICT_PLOTS_ENV (which tests/conftest.py sets) a broken plot is exit 3
+    with its error and no run folder; a user (the flag unset) keeps the results, and
+    the plots are skipped with a warning."""
+    import master.cli
+    monkeypatch.setattr(master.cli, "plot_results", _broken_plot)
+    monkeypatch.setenv(STRICT_PLOTS_ENV, "1")
+    argv = ["run", "linear_depth_change", "--set", "stop_time_s=5", "--quiet"]
+    assert main(argv + ["--out", str(tmp_path / "strict")]) == 3
+    assert "NameError: name 'Path' is not defined" in capsys.readouterr().err
+    assert not (tmp_path / "strict").exists()
+    monkeypatch.delenv(STRICT_PLOTS_ENV)
+    assert main(argv + ["--out", str(tmp_path / "user")]) == 0
+    assert "warning: plots skipped: NameError: name 'Path' is not defined" in capsys.readouterr().err
+    assert (tmp_path / "user" / "results.csv").is_file() and not list((tmp_path / "user").glob("*.png"))
