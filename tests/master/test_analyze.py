@@ -14,6 +14,7 @@ from master.studies import analyze as an
 from master.studies import thesis_tables as thesis
 from master.studies.report import checks
 from subpilot import analysis
+from tests.helpers import assert_png
 
 
 @pytest.fixture(autouse=True)
@@ -111,10 +112,15 @@ def test_command_writes_figures_and_json(tmp_path, capsys):
     doc = json.loads((out / "analysis.json").read_text())
     assert set(doc["compensators"]) == {"steady_state", "total_decoupling"}
     assert [r["speed_kn"] for r in doc["compensators"]["steady_state"]["speed_table"]] == list(range(3, 21))
+    # each figure decodes, its figsize (in) at 110 dpi: the diagonal compensator's loci
+    # are the thesis's six panels, the total decoupling's two
+    sizes = {"steady_state_root_locus.png": (13.0, 8.4), "total_decoupling_root_locus.png": (10.0, 4.8),
+             "steady_state_bode.png": (11.0, 6.8), "total_decoupling_bode.png": (11.0, 6.8),
+             "steady_state_poles.png": (11.0, 4.6), "total_decoupling_poles.png": (11.0, 4.6),
+             "margins_vs_speed.png": (14.0, 4.2)}
+    assert sorted(doc["figures"]) == sorted(sizes)
     for name in doc["figures"]:
-        assert (out / name).stat().st_size > 10_000
-    assert {"steady_state_root_locus.png", "steady_state_bode.png", "steady_state_poles.png",
-            "total_decoupling_bode.png", "margins_vs_speed.png"} <= set(doc["figures"])
+        assert_png(out / name, sizes[name], 110)
     poles = doc["compensators"]["steady_state"]["at_speed"]["closed_loop"]["poles"]
     assert len(poles) == 4 + 2 + 3 and all(p["re"] < 0 for p in poles)   # plant, actuators, compensator
     printed = capsys.readouterr().out

@@ -16,6 +16,7 @@ from master.outputs.metrics import scenario_metrics
 from master.scenario.schema import ScenarioError
 from master.studies.runner import run_and_measure
 from master.studies.soe import envelope
+from tests.helpers import assert_png
 
 
 # -- the metrics on synthetic trajectories with known answers ------------------------------
@@ -154,7 +155,8 @@ def test_soe_command_on_a_small_grid(built_fmus, tmp_path, capsys):
     assert curve["jam_deg"] == 20.0 and [p["speed_kn"] for p in curve["points"]] == [10.0, 15.0]
     slow, fast = (p["max_depth_excursion_ft"] for p in curve["points"])
     assert fast > slow                                  # the faster boat dives further before it is stopped
-    assert (out / "soe.png").stat().st_size > 10_000 and (out / "sweep.csv").is_file()
+    assert_png(out / "soe.png", (7.5, 5.0), 150)
+    assert (out / "sweep.csv").is_file()
     assert "jam 20 deg" in capsys.readouterr().out
 
 

@@ -14,6 +14,7 @@ import pytest
 
 from master import load_scenario, run
 from master.outputs.plots import GUIDE_COLOR, _draw, _overview, panels, plot_results, with_guides, with_reference
+from tests.helpers import assert_png
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -135,11 +136,13 @@ def test_compare_overlays_runs_with_legend_from_scenario_and_parameters(built_fm
                             "depth_change, speed_kn = 15"]
     proc = _master("compare", *dirs, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "compare.png").is_file() and _png_dpi(tmp_path / "compare.png") == pytest.approx(150, abs=0.5)
+    assert _png_dpi(tmp_path / "compare.png") == pytest.approx(150, abs=0.5)
+    assert_png(tmp_path / "compare.png", (10.0, 0.6 + 2.4 * 4), 150)     # four signals: 2.4 in each
     assert "depth_change, speed_kn = 11" in proc.stdout
     out = tmp_path / "depth.png"
     proc = _master("compare", *dirs, "--signal", "plant.depth_ft", "--out", str(out))
-    assert proc.returncode == 0 and out.is_file(), proc.stderr
+    assert proc.returncode == 0, proc.stderr
+    assert_png(out, (10.0, 0.6 + 2.4), 150)
     proc = _master("compare", *dirs, "--signal", "plant.depth")
     assert proc.returncode == 2 and "plant.depth_ft" in proc.stderr and "Traceback" not in proc.stderr
     proc = _master("compare", str(tmp_path / "nowhere"))

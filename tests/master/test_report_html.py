@@ -14,6 +14,7 @@ import pytest
 from master.studies.report import markdown as md
 from master.studies.report.html import markdown_to_html
 from master.studies.report.suite import RunSpec
+from tests.helpers import assert_png
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -90,6 +91,8 @@ def test_report_writes_html_with_verdict_first_and_every_figure_embedded(built_f
     embedded = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
     figures = sorted(p.name for p in (out / "figures").iterdir())
     assert len(embedded) == len(figures) == 12
+    for f in figures:   # a sheet of three panels (depth, pitch, planes): two rows of 2.9 in, the title 0.6 in
+        assert_png(out / "figures" / f, (10.0, 2 * 2.9 + 0.6), 90)
     assert sorted(base64.b64decode(s) for s in embedded) == sorted((out / "figures" / f).read_bytes()
                                                                     for f in figures)
     assert not re.search(r'(src|href)="(?!data:|#)[^"]*\.(png|css|js)"', page)   # self-contained

@@ -12,6 +12,7 @@ from master.studies.specs import spec_suite
 from master.studies.specs.compensators import resolve_compensator
 from master.studies.specs.runs import SpecJob
 from master.studies.specs.suite import select
+from tests.helpers import assert_png
 
 
 def test_the_suite_has_its_31_runs_on_either_planes():
@@ -150,7 +151,8 @@ def test_the_report_shows_saved_specs_side_by_side_without_rerunning(built_fmus,
     assert "steady_state: 1/1 runs pass" in md and "total_decoupling: 0/1 runs pass" in md
     assert "| turn_rudder10 |" in md and "FAIL depth" in md
     figure = report / "figures" / "specs_turn_rudder10.png"
-    assert figure.read_bytes().startswith(b"\x89PNG") and "figures/specs_turn_rudder10.png" in md
+    assert_png(figure, (10.0, 6.5), 90)
+    assert "figures/specs_turn_rudder10.png" in md
     doc = json.loads((report / "report.json").read_text())
     assert [d["compensator"] for d in doc["specification_suite"]["documents"]] == ["steady_state", "total_decoupling"]
 

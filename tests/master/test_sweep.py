@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from master.studies.sweep import Design, Distribution, SweepError, parse_random, parse_range, parse_vary, scenario_digest
+from tests.helpers import assert_png
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -144,7 +145,7 @@ def test_failing_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_pat
         kept = json.loads((out / "runs" / x["run_id"] / "metrics.json").read_text())
         assert kept["max_pitch_deg"] == float(x["max_pitch_deg"])
         assert (out / "runs" / x["run_id"] / "results.csv").stat().st_size > 0
-    assert (out / "sweep.png").stat().st_size > 0
+    assert_png(out / "sweep.png", (9.0, 3.0), 150)          # 3 in of height per metric
     assert "failed" in r.stdout and "depth_pole_rad_s=0" in r.stdout
     retry = cli("sweep", "linear_depth_change", "--vary", vary, "--set", "stop_time_s=10",
                 "--workers", "1", "--out", str(out), "--retry-failed", "--quiet")
@@ -200,7 +201,8 @@ def test_monte_carlo_sweep_is_reproducible_and_extends(built_fmus, tmp_path):
     rows_a, rows_b = read_rows(tmp_path / "a" / "sweep.csv"), read_rows(tmp_path / "b" / "sweep.csv")
     assert strip(rows_a) == strip(rows_b) and [r["sample"] for r in rows_a] == ["0", "1", "2", "3"]
     assert len({r["weight_error_lb"] for r in rows_a}) == 4
-    assert (tmp_path / "a" / "sweep.png").stat().st_size > 0 and "max_pitch_deg" in a.stdout
+    assert_png(tmp_path / "a" / "sweep.png", (9.0, 6.0), 150)     # two metrics
+    assert "max_pitch_deg" in a.stdout
     more = cli("sweep", *mc, "--samples", "6", "--out", str(tmp_path / "a"), "--quiet")
     assert more.returncode == 0 and "2 to do" in more.stderr, more.stderr
     assert strip(read_rows(tmp_path / "a" / "sweep.csv"))[:4] == strip(rows_a)
