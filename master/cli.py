@@ -298,21 +298,23 @@ def cmd_critical_speed(args) -> int:
     from subpilot import analysis
     found = [analysis.critical_speed_kn(plane) for plane in analysis.PLANES]
     for f in found:   # confirmed by simulation: the plane held at 5 deg for 300 s
-        v = f["speed_kn"]
-        f["simulated_speed_kn"] = None if v is None else analysis.simulated_critical_speed_kn(f["plane"], v)
-        f["depth_rate_fps_at"] = {} if v is None else {
-            f"{s:g}": analysis.held_plane_depth_rate(s, f["plane"]) for s in (max(0.5, v - 1.0), v + 1.0)}
+        sim = analysis.simulated_critical_speed(f["plane"], f["speed_kn"]) if f["speed_kn"] is not None else None
+        f["simulated_speed_kn"] = sim["speed_kn"] if sim else None
+        f["simulated_bracket"] = sim["bracket"] if sim else []
     if args.json:
         print(json.dumps(found, indent=2))
     else:
         for f in found:
             speed = "none in 0.5-20 kn" if f["speed_kn"] is None else f"{f['speed_kn']:.3f} kn"
             sim = f["simulated_speed_kn"]
-            print(f"{f['plane']:6s} plane: critical speed {speed} in the linear model (steady depth-rate gain "
-                  f"{f['gain_below']:+.4g} below, {f['gain_above']:+.4g} above, ft/s per rad); "
-                  f"{'%.2f kn' % sim if sim is not None else 'no reversal within 4 kn'} in the non-linear plant "
-                  f"(plane held at 5 deg for 300 s; final depth rate "
-                  + ", ".join(f"{z:+.3f} ft/s at {float(s):.2f} kn" for s, z in f["depth_rate_fps_at"].items()) + ")")
+            line = (f"{f['plane']:6s} plane: critical speed {speed} in the linear model (steady depth-rate gain "
+                    f"{f['gain_below']:+.4g} below, {f['gain_above']:+.4g} above, ft/s per rad)")
+            if f["simulated_bracket"]:
+                rates = ", ".join(f"{b['depth_rate_fps']:+.2g} ft/s at {b['speed_kn']:.2f} kn"
+                                  for b in f["simulated_bracket"])
+                line += (f"; {'%.2f kn' % sim if sim is not None else 'no reversal within 4 kn'} in the non-linear "
+                         f"plant (plane held at 5 deg for 300 s; final depth rate {rates})")
+            print(line)
     return EXIT_OK
 
 

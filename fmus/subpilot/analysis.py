@@ -134,22 +134,25 @@ def held_plane_depth_rate(speed_kn: float, plane: str, plane_deg: float = 5.0, d
     return float(outs["z_dot_fps"])
 
 
-def simulated_critical_speed_kn(plane: str, around_kn: float, plane_deg: float = 5.0, span_kn: float = 4.0,
-                                tol_kn: float = 0.05) -> float | None:
+def simulated_critical_speed(plane: str, around_kn: float, plane_deg: float = 5.0, span_kn: float = 4.0,
+                             tol_kn: float = 0.05) -> dict:
     """The critical speed the non-linear plant shows: where the sign of
     :func:`held_plane_depth_rate` (``plane`` held at ``plane_deg`` for 300 s) changes,
-    found by bisection within ``around_kn`` +- ``span_kn`` (to ``tol_kn``); None if
-    the sign does not change there."""
+    found by bisection within ``around_kn`` +- ``span_kn`` (to ``tol_kn``).  Returns
+    ``{"speed_kn", "bracket"}``: the middle of the last interval, and that interval's
+    two ends, ``[{"speed_kn", "depth_rate_fps"}, ...]`` in order of speed, the evidence
+    (rates of opposite signs); if the sign does not change within the span, ``speed_kn``
+    is None and the bracket the span's ends (rates of one sign)."""
     lo, hi = max(0.5, around_kn - span_kn), min(20.0, around_kn + span_kn)
     f_lo = held_plane_depth_rate(lo, plane, plane_deg)
     f_hi = held_plane_depth_rate(hi, plane, plane_deg)
-    if f_lo * f_hi > 0.0:
-        return None
-    while hi - lo > tol_kn:
+    found = f_lo * f_hi <= 0.0
+    while found and hi - lo > tol_kn:
         mid = 0.5 * (lo + hi)
         f_mid = held_plane_depth_rate(mid, plane, plane_deg)
         if f_mid * f_lo > 0.0:
             lo, f_lo = mid, f_mid
         else:
-            hi = mid
-    return 0.5 * (lo + hi)
+            hi, f_hi = mid, f_mid
+    return {"speed_kn": 0.5 * (lo + hi) if found else None,
+            "bracket": [{"speed_kn": lo, "depth_rate_fps": f_lo}, {"speed_kn": hi, "depth_rate_fps": f_hi}]}

@@ -44,9 +44,28 @@ def test_critical_speed_prints_both_planes_and_both_figures(capsys):
     found = {f["plane"]: f for f in json.loads(capsys.readouterr().out)}
     stern = found["stern"]
     assert abs(stern["simulated_speed_kn"] - stern["speed_kn"]) < 0.5
-    below, above = stern["depth_rate_fps_at"].values()
+    below, above = (b["depth_rate_fps"] for b in stern["simulated_bracket"])
     assert below < 0.0 < above
     assert found["bow"]["speed_kn"] > 10.0 and found["bow"]["simulated_speed_kn"] > 10.0
+
+
+def test_critical_speed_prints_the_bracket_its_non_linear_answer_rests_on(capsys):
+    """Each plane's non-linear critical speed is printed with the two speeds either
+    side of it and their final depth rates, of opposite signs (they were the rates
+    1 kn either side of the linear model's speed: -0.137 and -0.056 ft/s for the bow
+    plane, which bracket nothing)."""
+    import re
+    assert main(["critical-speed"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[0] for ln in lines] == ["stern", "bow"]
+    number = r"([-+]?\d+\.?\d*(?:e[-+]?\d+)?)"
+    for line in lines:
+        m = re.search(rf"; {number} kn in the non-linear plant \(.*final depth rate {number} ft/s at {number} kn, "
+                      rf"{number} ft/s at {number} kn\)$", line)
+        assert m, line
+        answer, rate_lo, lo, rate_hi, hi = map(float, m.groups())
+        assert lo < answer < hi and hi - lo <= 0.06, line
+        assert rate_lo * rate_hi < 0.0, line
 
 
 def test_a_failed_run_says_so_once_with_unit_variable_value_and_time(tmp_path, built_fmus):
