@@ -131,6 +131,7 @@ def summary_lines(env: dict[str, Any]) -> list[str]:
             x = p["max_depth_excursion_ft"]
             mark = "U" if p["unrecovered"] else ("" if p["arrested"] else "S")
             cells.append(f"{p['speed_kn']:g} kn: " + ("failed" if x is None else f"{x:.0f} ft{mark}"))
-        safe = ", ".join(f"{s:g}" for s in curve["safe_speeds_kn"]) or "none"
-        lines.append(f"  jam {curve['jam_deg']:g} deg: " + "; ".join(cells) + f"; safe at {safe} kn")
+        safe = ", ".join(f"{s:g}" for s in curve["safe_speeds_kn"])
+        lines.append(f"  jam {curve['jam_deg']:g} deg: " + "; ".join(cells)
+                     + (f"; safe at {safe} kn" if safe else "; no speed was safe"))
     return lines

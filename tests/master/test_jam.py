@@ -168,7 +168,10 @@ def test_soe_marks_a_run_at_the_plants_limit_unrecovered_not_failed(built_fmus, 
     (point,) = json.loads((out / "soe.json").read_text())["curves"][0]["points"]
     assert point["unrecovered"] and not point["failed"] and not point["safe"]
     assert 30.0 < point["limit_time_s"] < 150.0
-    assert "ftU" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "ftU" in out
+    (line,) = [x for x in out.splitlines() if x.startswith("  jam 30 deg: 20 kn: ")]
+    assert line.endswith("ftU; no speed was safe") and "none kn" not in out, out      # was "safe at none kn"
 
 
 @pytest.mark.parametrize("argv, text", [(["--speeds", "a:b"], "--speeds"), (["--depth-limit-ft", "-5"], "depth"),
