@@ -99,10 +99,13 @@ class RunFolder:
         parent = self.target.parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:   # names the folder on the way that is in the way
+            raise OutputError(f"--out {self.given}: cannot create: {exc}") from None
+        try:
             self.path = Path(tempfile.mkdtemp(prefix=f".{self.target.name}.partial-", dir=parent))
             os.chmod(self.path, 0o777 & ~_umask())
-        except OSError as exc:
-            raise OutputError(f"--out {self.given}: cannot create: {exc}") from None
+        except OSError as exc:   # its text names the staging folder, which the user never gave
+            raise OutputError(f"--out {self.given}: cannot create: {exc.strerror or exc}") from None
         return self.path
 
     def __exit__(self, exc_type, exc, tb) -> None:

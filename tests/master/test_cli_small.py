@@ -1,5 +1,6 @@
 """Small things users expect of the command line: --version, list, the speed
-envelope of linearize and roots, critical-speed."""
+envelope of linearize and roots, critical-speed, messages that name what the user
+gave."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -97,3 +98,13 @@ def test_an_unknown_scenario_kind_is_named(tmp_path, capsys):
     assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "kind = 'trun'" in err and "did you mean 'turn'" in err
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc (Linux), a folder nothing can be made in")
+def test_an_out_that_cannot_be_created_is_named_as_the_user_gave_it(built_fmus, capsys):
+    """The run is staged in .<name>.partial-XXXX beside --out: the error named that
+    (/proc/.x.partial-yikfdvu6), not the user's --out /proc/x."""
+    assert main(["run", "linear_depth_change", "--set", "stop_time_s=1", "--out", "/proc/x", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --out /proc/x: cannot create: ") and err.count("\n") == 1, err
+    assert ".partial" not in err and "/proc/." not in err, err
