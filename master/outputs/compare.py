@@ -36,10 +36,13 @@ class RunFolderData:
 
 
 def load_run(path: str | Path) -> RunFolderData:
-    """The results and scenario of a run folder; a folder without ``results.csv``
-    is a :class:`master.errors.UsageError` naming it."""
+    """The results and scenario of a run folder; a folder that does not exist or
+    holds no ``results.csv`` is a :class:`master.errors.UsageError` naming it."""
     path = Path(path)
     csv = path / "results.csv"
+    if not path.is_dir():
+        what = "is not a folder" if path.exists() else "folder does not exist"
+        raise UsageError(f"compare: {path}: {what} (give folders written by python -m master run)")
     if not csv.is_file():
         raise UsageError(f"compare: {path}: no results.csv (give folders written by python -m master run)")
     header, data = read_csv(csv)

@@ -108,3 +108,14 @@ def test_an_out_that_cannot_be_created_is_named_as_the_user_gave_it(built_fmus, 
     err = capsys.readouterr().err
     assert err.startswith("error: --out /proc/x: cannot create: ") and err.count("\n") == 1, err
     assert ".partial" not in err and "/proc/." not in err, err
+
+
+def test_compare_of_a_folder_that_does_not_exist_says_so(tmp_path, capsys):
+    """It said 'no results.csv' of a folder that is not there."""
+    missing, file = tmp_path / "nonexistent", tmp_path / "a.txt"
+    file.write_text("not a run\n")
+    assert main(["compare", str(missing)]) == 2
+    assert capsys.readouterr().err == (f"error: compare: {missing}: folder does not exist "
+                                       "(give folders written by python -m master run)\n")
+    assert main(["compare", str(file)]) == 2
+    assert f"error: compare: {file}: is not a folder" in capsys.readouterr().err

@@ -145,8 +145,9 @@ def test_compare_overlays_runs_with_legend_from_scenario_and_parameters(built_fm
     assert_png(out, (10.0, 0.6 + 2.4), 150)
     proc = _master("compare", *dirs, "--signal", "plant.depth")
     assert proc.returncode == 2 and "plant.depth_ft" in proc.stderr and "Traceback" not in proc.stderr
-    proc = _master("compare", str(tmp_path / "nowhere"))
-    assert proc.returncode == 2 and "no results.csv" in proc.stderr
+    (tmp_path / "empty").mkdir()
+    proc = _master("compare", str(tmp_path / "empty"))
+    assert proc.returncode == 2 and "empty: no results.csv" in proc.stderr
 
 
 def test_sweep_plot_axes_name_metric_and_unit_and_count_whole_runs():
