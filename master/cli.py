@@ -421,7 +421,7 @@ def cmd_report(args) -> int:
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
     results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
-                                        figures=not args.no_figures, progress=not args.quiet,
+                                        figures=not args.no_figures, progress=not args.quiet and sys.stderr.isatty(),
                                         saved_specs=saved)
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}, "
@@ -660,7 +660,7 @@ def cmd_specs(args) -> int:
             raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
     docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
                            overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
-                           progress=not args.quiet and not args.json)
+                           progress=not args.quiet and not args.json and sys.stderr.isatty())
     if out is not None:
         specs.table.write_outputs(out, docs)
     print(specs.table.dumps(docs) if args.json else specs.table.console_table(docs))

@@ -184,6 +184,25 @@ def test_run_progress_shows_per_cent_and_time_left_on_a_terminal_only(tmp_path, 
     assert plain.returncode == 0 and plain.stderr == "", plain.stderr
 
 
+#: the cheapest specs and report: one run (steady_state fails it: exit 1); 14 short
+#: open-loop runs at the quick step, no figures
+SPECS_ONE_RUN = ["specs", "--only", "depth_change_10ft_9kn", "--workers", "1"]
+REPORT_QUICK = ["report", "--only", "initial_pitch", "--quick", "--no-figures", "--workers", "1", "--force"]
+
+
+def test_specs_and_report_progress_on_a_terminal_only(tmp_path, built_fmus, capsys):
+    """A line per finished run on stderr on a terminal, as run and sweep; nothing when
+    stderr is not one (they printed it into a pipe or a log as well)."""
+    code, err = _on_a_terminal(SPECS_ONE_RUN)
+    assert code == 1 and "[  1/1 100 %, about 0:00:00 left] steady_state/depth_change_10ft_9kn" in err, err
+    code, err = _on_a_terminal(REPORT_QUICK + ["--out", str(tmp_path / "tty")])
+    assert code == 0 and "report: 14 runs on 1 worker processes (QUICK" in err and "[ 14/14 100 %" in err, err
+    assert cli_main(SPECS_ONE_RUN) == 1
+    assert capsys.readouterr().err == ""
+    assert cli_main(REPORT_QUICK + ["--out", str(tmp_path / "pipe")]) == 0
+    assert capsys.readouterr().err == ""
+
+
 class _Stream:
     def __init__(self, tty: bool):
         self.tty, self.text = tty, ""
