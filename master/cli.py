@@ -19,7 +19,8 @@ from pathlib import Path
 
 from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
-from master.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError
+from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError,
+                           UsageErrors)
 from master.outputs.files import OutputError, RunFolder, write_csv, write_json
 from master.outputs.plots import plot_results
 from master.scenario.document import build_system
@@ -35,6 +36,8 @@ from master.studies.runner import run_and_measure
 from master.studies.sweep.progress import duration_text
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
+#: the errors of a user (exit 2, one line each, no traceback)
+USER_ERRORS = (UsageError, ScenarioError, SystemCheckError, OutputError, FileNotFoundError)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -131,17 +134,52 @@ class _Progress:
         print(text.ljust(60), end="", file=sys.stderr, flush=True)
 
 
+class _Checks:
+    """Checks that need no run, each made whatever the others found: call one as
+    ``checks(function, *args)`` (its result, or None if it raised a user error), then
+    :meth:`done` raises what they found, every error at once."""
+
+    def __init__(self):
+        self.errors: list[Exception] = []
+
+    def __call__(self, check, *args, **kwargs):
+        try:
+            return check(*args, **kwargs)
+        except USER_ERRORS as exc:
+            self.errors.append(exc)
+            return None
+
+    def done(self) -> None:
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            raise UsageErrors(self.errors)
+
+
+def _run_inputs(args):
+    """The scenario, run folder and system of ``run``, each checked before anything is
+    said: the scenario's values (--step, --set against the FMUs), then --out."""
+    checks = _Checks()
+    scenario = checks(load_scenario, args.scenario, args.overrides)
+    system = None
+    if scenario is not None:
+        if args.step is not None:
+            where = str(scenario.path) if scenario.path else scenario.name
+            checks(check_timing, scenario.start_time_s, scenario.stop_time_s, args.step, where, "--step")
+            checks(check_sampling, scenario.signals, args.step, where)
+        system = checks(build_system, scenario)
+    folder = None
+    if args.out or scenario is not None:
+        folder = checks(RunFolder, Path(args.out) if args.out else Path("runs") / scenario.name, force=args.force)
+    checks.done()
+    return scenario, folder, system
+
+
 def cmd_run(args) -> int:
     """Validate everything, run (:func:`master.studies.runner.run_and_measure`), and
     write the run folder whole (or not at all): results.csv, metrics.json (with
     status and message), reference.csv, plots."""
-    scenario = load_scenario(args.scenario, args.overrides)
-    where = str(scenario.path) if scenario.path else scenario.name
-    if args.step is not None:
-        check_timing(scenario.start_time_s, scenario.stop_time_s, args.step, where, "--step")
-        check_sampling(scenario.signals, args.step, where)
-    folder = RunFolder(Path(args.out) if args.out else Path("runs") / scenario.name, force=args.force)
-    system = build_system(scenario)
+    scenario, folder, system = _run_inputs(args)
     show = not args.quiet and sys.stderr.isatty()
     with deferred_sigint() as interrupted, folder as staging:
         measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
@@ -683,10 +721,11 @@ def main(argv=None) -> int:
     debug = getattr(args, "debug", False)
     try:
         return args.handler(args)
-    except (UsageError, ScenarioError, SystemCheckError, OutputError, FileNotFoundError) as exc:
+    except USER_ERRORS as exc:
         if debug:
             traceback.print_exc()
-        print(f"error: {exc}", file=sys.stderr)
+        for error in getattr(exc, "errors", [exc]):
+            print(f"error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         if debug:

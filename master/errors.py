@@ -19,6 +19,15 @@ class UsageError(Exception):
     """A command line that cannot be carried out (exit code 2)."""
 
 
+class UsageErrors(UsageError):
+    """Several usage errors found together, so that a user fixes them in one go
+    (``python -m master`` prints each on its own ``error:`` line, in order)."""
+
+    def __init__(self, errors: Iterable[Exception]):
+        self.errors = list(errors)
+        super().__init__("; ".join(str(e) for e in self.errors))
+
+
 class SimulationError(RuntimeError):
     """A run failed (exit code 3)."""
 

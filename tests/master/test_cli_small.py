@@ -1,6 +1,6 @@
 """Small things users expect of the command line: --version, list, the speed
 envelope of linearize and roots, critical-speed, messages that name what the user
-gave."""
+gave, and every problem found before a run said at once."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -119,3 +119,22 @@ def test_compare_of_a_folder_that_does_not_exist_says_so(tmp_path, capsys):
                                        "(give folders written by python -m master run)\n")
     assert main(["compare", str(file)]) == 2
     assert f"error: compare: {file}: is not a folder" in capsys.readouterr().err
+
+
+def test_a_bad_value_and_a_taken_out_are_both_reported_the_value_first(built_fmus, tmp_path, capsys):
+    """Everything that needs no run is checked before anything is said: the --out that
+    is taken was reported alone, and the user who fixed it met the bad --set on the
+    second try."""
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "thesis.tex").write_text("keep me\n")
+    assert main(["run", "depth_change", "--out", str(taken), "--set", "compensator.K2=-60"]) == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if line.startswith("error: ")]
+    assert len(errors) == 2, err
+    assert "system check failed" in errors[0] and err.index("--set compensator.K2=-60: ") < err.index(errors[1])
+    assert errors[1] == f"error: --out {taken}: folder exists and is not empty (use --force to overwrite)"
+    assert sorted(p.name for p in taken.iterdir()) == ["thesis.tex"]
+    # either alone is still its own one error
+    assert main(["run", "depth_change", "--out", str(taken)]) == 2
+    assert capsys.readouterr().err == errors[1] + "\n"
