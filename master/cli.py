@@ -19,7 +19,8 @@ from pathlib import Path
 
 from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
-from master.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError
+from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError,
+                           UsageErrors)
 from master.outputs.files import OutputError, RunFolder, write_csv, write_json
 from master.outputs.plots import plot_results
 from master.scenario.document import build_system
@@ -35,6 +36,8 @@ from master.studies.runner import run_and_measure
 from master.studies.sweep.progress import duration_text
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
+#: the errors of a user (exit 2, one line each, no traceback)
+USER_ERRORS = (UsageError, ScenarioError, SystemCheckError, OutputError, FileNotFoundError)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -131,17 +134,52 @@ class _Progress:
         print(text.ljust(60), end="", file=sys.stderr, flush=True)
 
 
+class _Checks:
+    """Checks that need no run, each made whatever the others found: call one as
+    ``checks(function, *args)`` (its result, or None if it raised a user error), then
+    :meth:`done` raises what they found, every error at once."""
+
+    def __init__(self):
+        self.errors: list[Exception] = []
+
+    def __call__(self, check, *args, **kwargs):
+        try:
+            return check(*args, **kwargs)
+        except USER_ERRORS as exc:
+            self.errors.append(exc)
+            return None
+
+    def done(self) -> None:
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            raise UsageErrors(self.errors)
+
+
+def _run_inputs(args):
+    """The scenario, run folder and system of ``run``, each checked before anything is
+    said: the scenario's values (--step, --set against the FMUs), then --out."""
+    checks = _Checks()
+    scenario = checks(load_scenario, args.scenario, args.overrides)
+    system = None
+    if scenario is not None:
+        if args.step is not None:
+            where = str(scenario.path) if scenario.path else scenario.name
+            checks(check_timing, scenario.start_time_s, scenario.stop_time_s, args.step, where, "--step")
+            checks(check_sampling, scenario.signals, args.step, where)
+        system = checks(build_system, scenario)
+    folder = None
+    if args.out or scenario is not None:
+        folder = checks(RunFolder, Path(args.out) if args.out else Path("runs") / scenario.name, force=args.force)
+    checks.done()
+    return scenario, folder, system
+
+
 def cmd_run(args) -> int:
     """Validate everything, run (:func:`master.studies.runner.run_and_measure`), and
     write the run folder whole (or not at all): results.csv, metrics.json (with
     status and message), reference.csv, plots."""
-    scenario = load_scenario(args.scenario, args.overrides)
-    where = str(scenario.path) if scenario.path else scenario.name
-    if args.step is not None:
-        check_timing(scenario.start_time_s, scenario.stop_time_s, args.step, where, "--step")
-        check_sampling(scenario.signals, args.step, where)
-    folder = RunFolder(Path(args.out) if args.out else Path("runs") / scenario.name, force=args.force)
-    system = build_system(scenario)
+    scenario, folder, system = _run_inputs(args)
     show = not args.quiet and sys.stderr.isatty()
     with deferred_sigint() as interrupted, folder as staging:
         measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
@@ -218,10 +256,17 @@ def _summary(scenario, res, metrics, status, message, out) -> None:
     print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
 
 
+#: set (to anything but ``""`` or ``0``) to let a plot that fails fail the run (exit 3)
+#: instead of being skipped with a warning; tests/conftest.py sets it, so that a bug in
+#: the plots fails every test that runs ``run`` with plots, not only a test of the PNGs
+STRICT_PLOTS_ENV = "SUBPILOT_STRICT_PLOTS"
+
+
 def _plots(res, staging: Path, debug: bool, reference=None) -> None:
     """PNG plots (with the specification bands, and the reference if it ran), drawn
     in a sub-folder and moved up only when all are done (an interrupted plot leaves
-    no half-written PNG)."""
+    no half-written PNG).  A plot that fails is skipped with a warning (the results
+    are kept), or, with :data:`STRICT_PLOTS_ENV` set, raises."""
     tmp = staging / ".plots"
     try:
         tmp.mkdir()
@@ -231,6 +276,8 @@ def _plots(res, staging: Path, debug: bool, reference=None) -> None:
     except KeyboardInterrupt:
         print("interrupted: plots skipped", file=sys.stderr)
     except Exception as exc:  # a plot is not worth losing the results for
+        if os.environ.get(STRICT_PLOTS_ENV, "") not in ("", "0"):
+            raise
         if debug:
             traceback.print_exc()
         print(f"warning: plots skipped: {type(exc).__name__}: {exc}", file=sys.stderr)
@@ -289,21 +336,23 @@ def cmd_critical_speed(args) -> int:
     from subpilot import analysis
     found = [analysis.critical_speed_kn(plane) for plane in analysis.PLANES]
     for f in found:   # confirmed by simulation: the plane held at 5 deg for 300 s
-        v = f["speed_kn"]
-        f["simulated_speed_kn"] = None if v is None else analysis.simulated_critical_speed_kn(f["plane"], v)
-        f["depth_rate_fps_at"] = {} if v is None else {
-            f"{s:g}": analysis.held_plane_depth_rate(s, f["plane"]) for s in (max(0.5, v - 1.0), v + 1.0)}
+        sim = analysis.simulated_critical_speed(f["plane"], f["speed_kn"]) if f["speed_kn"] is not None else None
+        f["simulated_speed_kn"] = sim["speed_kn"] if sim else None
+        f["simulated_bracket"] = sim["bracket"] if sim else []
     if args.json:
         print(json.dumps(found, indent=2))
     else:
         for f in found:
             speed = "none in 0.5-20 kn" if f["speed_kn"] is None else f"{f['speed_kn']:.3f} kn"
             sim = f["simulated_speed_kn"]
-            print(f"{f['plane']:6s} plane: critical speed {speed} in the linear model (steady depth-rate gain "
-                  f"{f['gain_below']:+.4g} below, {f['gain_above']:+.4g} above, ft/s per rad); "
-                  f"{'%.2f kn' % sim if sim is not None else 'no reversal within 4 kn'} in the non-linear plant "
-                  f"(plane held at 5 deg for 300 s; final depth rate "
-                  + ", ".join(f"{z:+.3f} ft/s at {float(s):.2f} kn" for s, z in f["depth_rate_fps_at"].items()) + ")")
+            line = (f"{f['plane']:6s} plane: critical speed {speed} in the linear model (steady depth-rate gain "
+                    f"{f['gain_below']:+.4g} below, {f['gain_above']:+.4g} above, ft/s per rad)")
+            if f["simulated_bracket"]:
+                rates = ", ".join(f"{b['depth_rate_fps']:+.2g} ft/s at {b['speed_kn']:.2f} kn"
+                                  for b in f["simulated_bracket"])
+                line += (f"; {'%.2f kn' % sim if sim is not None else 'no reversal within 4 kn'} in the non-linear "
+                         f"plant (plane held at 5 deg for 300 s; final depth rate {rates})")
+            print(line)
     return EXIT_OK
 
 
@@ -410,7 +459,7 @@ def cmd_report(args) -> int:
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
     results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
-                                        figures=not args.no_figures, progress=not args.quiet,
+                                        figures=not args.no_figures, progress=not args.quiet and sys.stderr.isatty(),
                                         saved_specs=saved)
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}, "
@@ -649,7 +698,7 @@ def cmd_specs(args) -> int:
             raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
     docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
                            overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
-                           progress=not args.quiet and not args.json)
+                           progress=not args.quiet and not args.json and sys.stderr.isatty())
     if out is not None:
         specs.table.write_outputs(out, docs)
     print(specs.table.dumps(docs) if args.json else specs.table.console_table(docs))
@@ -672,10 +721,11 @@ def main(argv=None) -> int:
     debug = getattr(args, "debug", False)
     try:
         return args.handler(args)
-    except (UsageError, ScenarioError, SystemCheckError, OutputError, FileNotFoundError) as exc:
+    except USER_ERRORS as exc:
         if debug:
             traceback.print_exc()
-        print(f"error: {exc}", file=sys.stderr)
+        for error in getattr(exc, "errors", [exc]):
+            print(f"error: {error}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         if debug:
