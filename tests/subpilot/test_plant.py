@@ -1,5 +1,6 @@
 """The plant units: trim, symmetry, agreement of the non-linear and linear models,
 and the unit contract (state round trip, errors)."""
+import dataclasses
 import math
 
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 from subpilot.coefficients import load_coefficients
 from subpilot.conversions import kn_to_fps
 from subpilot.plant import LinearPlant, SixDofPlant
+from subpilot.sixdof import P, PHI, R, V, Y0, Z0, SixDofModel
 from subpilot.trim import TankLoad, neutral_trim, solve_neutral_trim
 from subpilot.unit import ModelError
 
@@ -85,6 +87,42 @@ def test_positive_rudder_turns_to_port():
     assert all(b < a for a, b in zip(yaw[5:], yaw[6:]))
     assert history[-1]["r_deg_s"] < 0.0 and history[-1]["y_ft"] < 0.0
     assert history[-1]["speed_kn"] < 11.0          # the turn costs speed
+
+
+def test_vertical_plane_motion_does_not_depend_on_Xrr_or_Zrp():
+    """X'rr r^2 and Z'rp r p vanish with r = 0: with v = p = r = 0, level roll and the
+    rudder at zero (every vertical-plane scenario) the derivatives, and a 120 s run
+    with the planes moving, are the same bit for bit whatever the two coefficients
+    are, and the lateral states stay exactly 0.  With a yaw rate they differ."""
+    nominal = load_coefficients()
+    variants = [dataclasses.replace(nominal, Xrr=k * nominal.Xrr, Zrp=k * nominal.Zrp)
+                for k in (0.1, 10.0, -1.0, 0.0)]
+    u_c = kn_to_fps(11.0)
+    tanks = neutral_trim(u_c)
+    models = [SixDofModel(u_c, tanks, c) for c in (nominal, *variants)]
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        u, w, q, theta, depth = rng.uniform([10.0, -3.0, -0.02, -0.3, 0.0], [25.0, 3.0, 0.02, 0.3, 500.0])
+        x = [u, 0.0, w, 0.0, q, 0.0, 0.0, theta, rng.uniform(-3.0, 3.0), rng.uniform(-1e3, 1e3), 0.0, depth]
+        ds, db = rng.uniform(-0.6, 0.6, size=2)
+        reference = models[0].derivatives(x, ds, db, 0.0)
+        for model in models[1:]:
+            assert model.derivatives(x, ds, db, 0.0) == reference
+    start = [u_c, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 100.0]
+    planes_deg = [(10.0, -5.0), (-10.0, 5.0), (3.0, 20.0), (0.0, 0.0)]      # stern, bow; 30 s each
+    runs = []
+    for model in models:
+        x, states = tuple(start), []
+        for ds_deg, db_deg in planes_deg:
+            x = model.advance(x, 3000, 0.01, math.radians(ds_deg), math.radians(db_deg), 0.0)
+            states.append(x)
+        runs.append(np.array(states))
+    assert abs(runs[0][0, Z0] - 100.0) > 10.0                              # the planes moved the boat
+    assert not runs[0][:, [V, P, R, PHI, Y0]].any()                         # lateral states exactly 0
+    for states in runs[1:]:
+        assert np.array_equal(states, runs[0])
+    turning = [u_c, 0.5, 0.0, 0.01, 0.0, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 100.0]
+    assert models[1].derivatives(turning, 0.0, 0.0, 0.0) != models[0].derivatives(turning, 0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize("speed_kn,initial_pitch_deg", [(9.0, 0.5), (15.0, 0.5)])
