@@ -13,7 +13,7 @@ from subpilot.coefficients import (COEFFICIENT_FILE, coefficient_file_sha256, en
 from subpilot.linear import LINEAR_CONSTANT_NAMES, linear_constants_from_coefficients, printed_constants
 
 RECONSTRUCTED = {"Xvr": (0.011, -0.011), "Ydr": (0.0062, -0.0062), "Yr": (0.003, -0.003),
-                 "Nr": (-0.0037, -0.0002)}
+                 "Nr": (-0.0037, -0.0002), "Xrr": (-0.00009, -0.0009), "Zrp": (-0.00009, -0.0009)}
 VERIFIED = {"m", "Iy", "BZB", "Zwdot", "Zqdot", "Zw", "Zq", "Zds", "Zdb",
             "Mqdot", "Mwdot", "Mw", "Mq", "Mds", "Mdb"}
 NOT_PRINTED = {"Ystar", "Kstar", "Nstar", "Yardr", "Nardr", "Zaqds", "Maqds", "Ypap"}
@@ -27,6 +27,76 @@ def test_reconstructed_coefficients_carry_ocr_value_and_reason():
         assert table[name]["value"] == value
         assert table[name]["ocr_value"] == ocr
         assert table[name]["reason"]
+
+
+def test_sign_of_xrr_is_an_open_question():
+    """X'rr keeps the OCR's negative sign; potential flow would give it the other."""
+    xrr = entries()["Xrr"]
+    assert xrr["value"] < 0.0 and "sign" in xrr["open_question"]
+    assert {n for n, e in entries().items() if "open_question" in e} == {"Xrr"}
+
+
+# -- the added-mass relations (coefficients.md, section 3) -----------------------------------
+# Potential flow (the added-mass Coriolis and centripetal forces -C_A(nu) nu; C_A's force
+# rows take Y'pdot, Y'rdot, Z'qdot, its moment rows K'vdot, M'wdot, N'vdot) gives each of
+# these coefficients as a sum of added-mass terms, {term: factor}; the last four rows are
+# the symmetry of the added-mass matrix.
+ADDED_MASS_RELATIONS = {
+    "Xwq": {"Zwdot": 1.0}, "Xqq": {"Zqdot": 1.0}, "Xvr": {"Yvdot": -1.0}, "Xrr": {"Yrdot": -1.0},
+    "Xrp": {"Ypdot": -1.0},
+    "Ywp": {"Zwdot": -1.0}, "Ypq": {"Zqdot": -1.0},
+    "Zvp": {"Yvdot": 1.0}, "Zrp": {"Yrdot": 1.0},
+    "Kvw": {"Zwdot": 1.0, "Yvdot": -1.0}, "Kwp": {"Ypdot": -1.0}, "Kqr": {"Nrdot": 1.0, "Mqdot": -1.0},
+    "Mvp": {"Nvdot": -1.0}, "Mvr": {"Kvdot": 1.0}, "Mrr": {"Krdot": 1.0}, "Mrp": {"Kpdot": 1.0, "Nrdot": -1.0},
+    "Nwp": {"Mwdot": 1.0}, "Npq": {"Mqdot": 1.0, "Kpdot": -1.0},
+    "Zqdot": {"Mwdot": 1.0}, "Krdot": {"Npdot": 1.0}, "Yrdot": {"Nvdot": 1.0}, "Ypdot": {"Kvdot": 1.0},
+}
+#: the relations that hold (coefficient = its potential-flow value, to 1 %: N'pq is
+#: printed -0.0004 for -0.000397), those that hold in size with the opposite sign, and
+#: the exceptions with their ratio coefficient / potential-flow value
+HOLD = {"Xwq", "Xqq", "Xvr", "Zrp", "Kqr", "Nwp", "Npq", "Zqdot", "Krdot"}
+HOLD_OPPOSITE_SIGN = {"Xrr", "Ywp", "Ypq", "Kvw"}
+EXCEPTIONS = {"Xrp": -0.00025 / 0.00003, "Kwp": 0.00025 / 0.00003, "Zvp": 0.007 / 0.011,
+              "Mvp": 3.0, "Mvr": 16.0, "Mrr": 0.00055 / 7.0e-6, "Mrp": -0.0015 / 0.000497,
+              "Yrdot": 0.3, "Ypdot": 0.12}
+
+
+def potential_flow_value(name: str, coefficients=None) -> float:
+    c = load_coefficients() if coefficients is None else coefficients
+    return sum(factor * getattr(c, term) for term, factor in ADDED_MASS_RELATIONS[name].items())
+
+
+@pytest.mark.parametrize("name", sorted(ADDED_MASS_RELATIONS))
+def test_added_mass_relation_holds_or_is_a_named_exception(name):
+    """Each relation of coefficients.md's table against coefficients.toml: a re-reading
+    that breaks one (or mends an exception) fails here."""
+    expected = 1.0 if name in HOLD else -1.0 if name in HOLD_OPPOSITE_SIGN else EXCEPTIONS[name]
+    ratio = getattr(load_coefficients(), name) / potential_flow_value(name)
+    assert ratio == pytest.approx(expected, rel=0.01)
+
+
+def test_added_mass_relations_are_classified_once():
+    groups = (HOLD, HOLD_OPPOSITE_SIGN, set(EXCEPTIONS))
+    assert set.union(*groups) == set(ADDED_MASS_RELATIONS)
+    assert sum(map(len, groups)) == len(ADDED_MASS_RELATIONS)
+    assert all(abs(abs(r) - 1.0) > 0.1 for r in EXCEPTIONS.values())
+
+
+def test_xrr_and_zrp_were_ten_times_their_partner_in_the_listing():
+    """The reason for their reconstruction: with the OCR values both are ten times
+    Y'rdot's potential-flow value (X'rr with the OCR's sign, opposite to it)."""
+    table = entries()
+    assert table["Xrr"]["ocr_value"] / potential_flow_value("Xrr") == pytest.approx(-10.0)
+    assert table["Zrp"]["ocr_value"] / potential_flow_value("Zrp") == pytest.approx(10.0)
+
+
+def test_coefficients_md_tables_every_relation():
+    """The doc's relation table has one row per relation here, by the thesis symbol."""
+    text = (COEFFICIENT_FILE.parent / "coefficients.md").read_text()
+    section = text.split("### The added-mass relations", 1)[1].split("\n#", 1)[0]
+    rows = [line.split("|")[1].strip() for line in section.splitlines() if line.startswith("| ") and "=" in line]
+    symbols = [row.split(" = ")[0] for row in rows]
+    assert sorted(symbols) == sorted(entries()[n]["symbol"] for n in ADDED_MASS_RELATIONS)
 
 
 def test_verified_set_is_the_vertical_plane_set():
