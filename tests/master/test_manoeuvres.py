@@ -50,6 +50,16 @@ def test_the_mirror_run_mirrors_the_track(circles, built_fmus):
         assert mm[key] == pytest.approx(m[key], rel=1e-6)
 
 
+def test_a_manoeuvre_run_draws_its_figure(built_fmus, tmp_path):
+    """plot_results writes manoeuvre.png beside the run's other plots (it raised a
+    NameError instead, and the command line skipped every plot of the run)."""
+    from master.outputs.plots import plot_results
+    res, _ = _run("turning_circle", "stop_time_s=60")
+    paths = plot_results(res, tmp_path)
+    assert tmp_path / "manoeuvre.png" in paths
+    assert (tmp_path / "manoeuvre.png").read_bytes().startswith(b"\x89PNG")
+
+
 def test_a_heading_change_never_reached_is_null_with_its_reason(built_fmus):
     _, m = _run("turning_circle", "stop_time_s=60")
     assert m["tactical_diameter_ft"] is None and m["steady_turning_diameter_ft"] is None
