@@ -10,6 +10,7 @@ The tests run with ``master.cli.STRICT_PLOTS_ENV`` set (for the processes they s
 too): a plot of ``run`` that fails fails the run, instead of the warning a user gets."""
 from __future__ import annotations
 
+import fcntl
 import importlib.util
 import os
 import sys
@@ -36,8 +37,16 @@ def build_module():
 
 @pytest.fixture(scope="session")
 def built_fmus(build_module) -> Path:
-    """``build/fmus`` with every FMU up to date (``python build.py`` if needed)."""
-    build_module.build(quiet=True)
+    """``build/fmus`` with every FMU up to date (``python build.py`` if needed); one
+    test process builds at a time (pytest-xdist's workers each ask), the others then
+    find every FMU up to date."""
+    build_module.OUT_DIR.mkdir(parents=True, exist_ok=True)
+    with open(build_module.OUT_DIR.parent / ".build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            build_module.build(quiet=True)
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
     return build_module.OUT_DIR
 
 
