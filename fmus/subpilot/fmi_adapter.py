@@ -74,6 +74,7 @@ UNITS: dict[str, tuple[str, dict[str, int], float]] = {
     "rad/ft": ("AngleGradient", {"rad": 1, "m": -1}, 1.0 / 0.3048),
     "ft/s2": ("Acceleration", {"m": 1, "s": -2}, 0.3048),
     "lb": ("Force", {"kg": 1, "m": 1, "s": -2}, 4.4482216152605),
+    "lb/s": ("ForceRate", {"kg": 1, "m": 1, "s": -3}, 4.4482216152605),
     "s": ("Time", {"s": 1}, 1.0),
     "1": ("Dimensionless", {}, 1.0),
 }
@@ -81,7 +82,8 @@ UNITS: dict[str, tuple[str, dict[str, int], float]] = {
 #: name suffix -> unit, longest first
 _SUFFIX_UNITS = (
     ("_rad_per_ft", "rad/ft"), ("_deg_s", "deg/s"), ("_rad_s", "rad/s"), ("_ft_s", "ft/s"),
-    ("_fps", "ft/s"), ("_ft", "ft"), ("_kn", "kn"), ("_deg", "deg"), ("_lb", "lb"), ("_s", "s"),
+    ("_fps", "ft/s"), ("_ft", "ft"), ("_kn", "kn"), ("_deg", "deg"), ("_lb_s", "lb/s"),
+    ("_lb", "lb"), ("_s", "s"),
 )
 
 

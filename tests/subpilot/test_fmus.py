@@ -387,6 +387,18 @@ def test_a_state_the_unit_cannot_take_is_refused_not_raised():
     assert slave.do_step(0.01, 0.01) is False
 
 
+def test_a_rate_in_lb_per_second_is_declared_lb_per_s_not_seconds(built_fmus):
+    """``blow_lb_s`` (the plant's input, JamRecovery's output) is a mass flow in lb/s:
+    its suffix ``_lb_s`` is read before ``_s`` (it was declared "s", a time)."""
+    from subpilot.fmi_adapter import declared_unit
+    assert declared_unit(UNITS["SubmarinePlant"], "blow_lb_s") == "lb/s"
+    assert declared_unit(UNITS["JamRecovery"], "blow_lb_s") == "lb/s"
+    for model in ("SubmarinePlant", "JamRecovery"):
+        md = read_model_description(str(built_fmus / f"{model}.fmu"))
+        (var,) = [v for v in md.modelVariables if v.name == "blow_lb_s"]
+        assert var.unit == "lb/s" and "lb/s" in [u.name for u in md.unitDefinitions]
+
+
 @pytest.mark.parametrize("name", PYTHON_FMUS)
 def test_every_unit_variable_and_parameter_is_described_and_every_real_has_a_unit(name):
     """Each unit class declares its variables and constructor parameters next to it:
