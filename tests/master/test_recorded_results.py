@@ -144,16 +144,18 @@ def scenario_runs(request, built_fmus, tmp_path_factory) -> dict[str, ScenarioRu
     """The runs of the scenarios selected in this session (all of them when recording),
     the slower-path runs and the second run of :data:`TWICE`, two processes at a time;
     when recording, the reference file is rewritten here."""
-    selected = {item.callspec.params["scenario"] for item in request.session.items
-                if getattr(item, "path", None) == Path(__file__)
-                and "scenario" in getattr(getattr(item, "callspec", None), "params", {})}
-    names = SCENARIOS if recording() else sorted(selected)
+    mine = [item for item in request.session.items if getattr(item, "path", None) == Path(__file__)]
+    selected = {(item.originalname, item.callspec.params.get("scenario")) for item in mine
+                if hasattr(item, "callspec")}
+    names = SCENARIOS if recording() else sorted(s for test, s in selected if test == "test_recorded_results")
     base = tmp_path_factory.mktemp("scenario_runs")
     jobs = {name: (name, base / name, built_fmus, None) for name in names}
-    jobs[f"{TWICE} again"] = (TWICE, base / f"{TWICE}.again", built_fmus, None)
+    if any(item.originalname == "test_a_scenario_run_twice_is_byte_identical" for item in mine):
+        jobs.setdefault(TWICE, (TWICE, base / TWICE, built_fmus, None))
+        jobs[f"{TWICE} again"] = (TWICE, base / f"{TWICE}.again", built_fmus, None)
     for name in PERTURBED:
-        jobs[f"{name} slower paths"] = (name, base / f"{name}.slower", built_fmus, SLOWER_PATHS)
-    # the longest first, so that two workers finish together
+        if ("test_slower_paths_stay_within_the_tolerance", name) in selected:
+            jobs[f"{name} slower paths"] = (name, base / f"{name}.slower", built_fmus, SLOWER_PATHS)
     with concurrent.futures.ThreadPoolExecutor(max_workers=WORKERS) as pool:
         futures = {key: pool.submit(run_scenario, *args) for key, args in jobs.items()}
         runs = {key: f.result() for key, f in futures.items()}
@@ -207,9 +209,7 @@ def test_slower_paths_stay_within_the_tolerance(scenario, scenario_runs):
 def test_a_scenario_run_twice_is_byte_identical(scenario_runs):
     """One machine, two processes, the same scenario: the same bytes of results.csv and
     the same metric values."""
-    a, b = scenario_runs.get(TWICE), scenario_runs[f"{TWICE} again"]
-    if a is None:   # TWICE not selected in this session: run it here
-        pytest.skip(f"{TWICE} itself was not selected")
+    a, b = scenario_runs[TWICE], scenario_runs[f"{TWICE} again"]
     assert a.problem() is None and b.problem() is None
     assert (a.out / "results.csv").read_bytes() == (b.out / "results.csv").read_bytes()
     docs = [json.loads((r.out / "metrics.json").read_text(encoding="utf-8")) for r in (a, b)]
