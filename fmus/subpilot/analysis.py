@@ -14,7 +14,8 @@ import numpy as np
 
 from .conversions import kn_to_fps
 from .linear import characteristic_roots, transfer_function
-from .sixdof import Q, THETA, U, W, SixDofModel
+from .sixdof import Q, THETA, U, W
+from .sixdof_compiled import SixDofModel
 from .trim import neutral_trim
 
 

@@ -82,21 +82,31 @@ def _numba_usable() -> tuple[bool, str]:
 
 
 # -- compiling a module's functions -----------------------------------------------------
-def compile_functions(module_globals: Mapping[str, Any], names: Iterable[str]) -> dict[str, Callable]:
-    """numba-compiled twins of the functions ``names`` of a module (given by its
-    globals): the same code objects, with a namespace in which those names are the
-    compiled twins, so they call each other compiled.  Raises what numba raises."""
-    import numba
-    namespace = dict(module_globals)
-    compiled = {}
+def rebound(module_globals: Mapping[str, Any], names: Iterable[str], bindings: Mapping[str, Any] = {},
+            wrap: Callable[[Callable], Any] = lambda fn: fn) -> dict[str, Any]:
+    """Twins of the functions ``names`` of a module (given by its globals): the same
+    code objects, run in one namespace that is the module's with ``bindings`` over it
+    (e.g. ``{"sin": sympy.sin}``: what :data:`subpilot.sixdof.ELEMENTARY` names) and in
+    which ``names`` are the twins, ``wrap(twin)`` each (a compiler), so they call one
+    another.  The way a tracer or a compiler runs the model's own functions on its
+    own numbers; the module itself is not touched."""
+    namespace = {**module_globals, **bindings}
+    twins = {}
     for name in names:
         fn = module_globals[name]
         twin = types.FunctionType(fn.__code__, namespace, fn.__name__, fn.__defaults__, fn.__closure__)
         twin.__qualname__ = fn.__qualname__
         twin.__module__ = fn.__module__
-        compiled[name] = numba.njit(cache=True, nogil=True)(twin)
-    namespace.update(compiled)
-    return compiled
+        twins[name] = wrap(twin)
+    namespace.update(twins)
+    return twins
+
+
+def compile_functions(module_globals: Mapping[str, Any], names: Iterable[str]) -> dict[str, Callable]:
+    """numba-compiled twins of the functions ``names`` of a module (given by its
+    globals, :func:`rebound`): they call each other compiled.  Raises what numba raises."""
+    import numba
+    return rebound(module_globals, names, wrap=numba.njit(cache=True, nogil=True))
 
 
 def record(values: Mapping[str, Any]) -> np.ndarray:

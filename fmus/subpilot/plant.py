@@ -1,6 +1,6 @@
 """The submarine plant as units: the non-linear 6-DOF model and the linear model.
 
-:class:`SixDofPlant` wraps :class:`subpilot.sixdof.SixDofModel` (Appendix A) with
+:class:`SixDofPlant` wraps :class:`subpilot.sixdof_compiled.SixDofModel` (Appendix A) with
 the tank load of :mod:`subpilot.trim`; :class:`LinearPlant` integrates the linear
 vertical-plane model of section II.B (:mod:`subpilot.linear`) as the DSL does, with
 the printed constants A11...B22.  Inputs are plane and rudder angles in degrees;
@@ -22,7 +22,8 @@ from .coefficients import check_draw, perturbed_coefficients
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn, kn_to_fps
 from .integrate import rk4_advance, substeps
 from .linear import state_matrices
-from .sixdof import PSI, STATE_NAMES, THETA, U, Z0, SixDofModel, depth_rate
+from .sixdof import PSI, STATE_NAMES, THETA, U, Z0, depth_rate
+from .sixdof_compiled import SixDofModel
 from .trim import TankLoad, neutral_trim
 from .unit import ModelError, Unit
 

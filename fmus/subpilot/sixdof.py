@@ -27,12 +27,20 @@ Terms with v/|v| use sign(v) with sign(0) = 0.  Planes and rudder are in rad her
 
 This module is the physics: :func:`forces` (sections A-F), :func:`derivatives`
 (the mass matrix and section G) and the constants they read
-(:class:`ShipConstants`).  Their integration on floats and its optional numba
-compilation are :mod:`subpilot.sixdof_compiled`.
+(:class:`ShipConstants`).  It imports no compiler: their integration on floats,
+:class:`subpilot.sixdof_compiled.SixDofModel` and the optional numba compilation
+are :mod:`subpilot.sixdof_compiled`.
+
+Backend-neutral: the equations call their elementary functions by the module-level
+names of :data:`ELEMENTARY` (``sin``, ``cos``, ``sqrt``, ``fabs``, ``sign``), floats'
+here.  A compiler or a tracer runs these very code objects with those names bound
+to its own (:func:`subpilot.compiled.rebound`): numba its intrinsics, the native
+build (``fmus/native/generate.py``) sympy's, so that one source gives the floats,
+the compiled floats and the generated C.
 """
 from __future__ import annotations
 
-import math
+from math import cos, sin, sqrt
 from typing import Sequence
 
 import numpy as np
@@ -45,9 +53,17 @@ STATE_NAMES = ("u_fps", "v_fps", "w_fps", "p_rad_s", "q_rad_s", "r_rad_s",
 U, V, W, P, Q, R, PHI, THETA, PSI, X0, Y0, Z0 = range(12)
 
 
-def _sign(x: float) -> float:
+fabs = abs   # |x| (the name C and sympy's printer give it)
+
+
+def sign(x: float) -> float:
     """sign(x) with sign(0) = 0 (the v/|v|, w/|w| factors of Appendix A)."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+#: the elementary functions the equations call, by their module-level names: what a
+#: tracer or a compiler binds to its own (subpilot.compiled.rebound)
+ELEMENTARY = ("sin", "cos", "sqrt", "fabs", "sign")
 
 
 class ShipConstants:
@@ -108,67 +124,10 @@ def mass_matrix(coef, ship: ShipConstants) -> np.ndarray:
     return M
 
 
-class SixDofModel:
-    """Right-hand side of Appendix A for one command speed and one tank load.
-
-    Parameters
-    ----------
-    command_speed_fps:
-        u_c, the command speed (ft/s) of the propulsion law.
-    tanks:
-        object with ``aux_lb``, ``forward_lb``, ``aft_lb`` (lb), e.g.
-        :class:`subpilot.trim.TankLoad`.
-    coefficients:
-        the values of ``coefficients.toml`` (default: the package's data file).
-
-    ``coef`` (the coefficients) and ``ship`` (:class:`ShipConstants`) are what the
-    equations read: :func:`forces` and :func:`derivatives` here, integrated by
-    :func:`subpilot.sixdof_compiled.advance` on the path
-    :func:`subpilot.compiled.backend` chose (numba-compiled or pure Python).
-    """
-
-    def __init__(self, command_speed_fps: float, tanks, coefficients=None):
-        self.coef = load_coefficients() if coefficients is None else coefficients
-        self.ship = ShipConstants.of(self.coef, command_speed_fps, tanks)
-        self._path = None   # (coef, ship, derivatives, advance) as the backend takes them, made on first use
-
-    def _run_path(self) -> tuple:
-        if self._path is None:
-            from .sixdof_compiled import run_path   # that module builds on this one
-            self._path = run_path(self.coef, self.ship)
-        return self._path
-
-    def forces(self, x: Sequence[float], ds: float, db: float, dr: float) -> tuple[float, ...]:
-        """:func:`forces` of this model (pure Python)."""
-        return forces(self.coef, self.ship, x, ds, db, dr)
-
-    def derivatives(self, x: Sequence[float], ds: float, db: float, dr: float) -> list[float]:
-        """d/dt of the 12 states (order :data:`STATE_NAMES`); planes and rudder in rad."""
-        coef, ship, rhs, _ = self._run_path()
-        return list(rhs(coef, ship, tuple(x), ds, db, dr))
-
-    def set_operating_point(self, command_speed_fps: float, tank_weight_lb: float, tank_moment_lb_ft: float) -> None:
-        """Hold the propulsion's command speed u_c (ft/s) and the tanks' weight W_t (lb)
-        and moment W_m (lb ft) at these values from now on (constants of the
-        equations over a step: the plant changes them between steps when its command
-        speed or its ballast blow input changes).  The mass matrix does not depend on
-        them."""
-        ship = self.ship
-        ship.u_c, ship.W_t, ship.W_m = float(command_speed_fps), float(tank_weight_lb), float(tank_moment_lb_ft)
-        if self._path is not None and self._path[1] is not ship:   # the compiled path's record
-            rec = self._path[1][0]
-            rec["u_c"], rec["W_t"], rec["W_m"] = ship.u_c, ship.W_t, ship.W_m
-
-    def advance(self, x: Sequence[float], n: int, h: float, ds: float, db: float, dr: float) -> tuple[float, ...]:
-        """``n`` RK4 steps of ``h`` s, planes and rudder held (rad)
-        (:func:`subpilot.sixdof_compiled.advance`); returns the 12 states as a tuple."""
-        coef, ship, _, run = self._run_path()
-        return run(coef, ship, tuple(x), n, h, ds, db, dr)
-
-
 # -- the equations ----------------------------------------------------------------------
 # Plain functions of (coefficients, ship constants, state, planes), so that the
-# compiled path (subpilot.sixdof_compiled) compiles this very code.
+# compiled path (subpilot.sixdof_compiled) compiles this very code and the native
+# build traces it (fmus/native/generate.py); elementary functions by ELEMENTARY's names.
 
 def forces(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, ...]:
     """Forces X, Y, Z (lb) and moments K, M, N (lb ft) of Appendix A A-F without
@@ -183,9 +142,9 @@ def forces(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, ...]:
     m = ship.mass
     u, v, w, p, q, r, phi, theta = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     uu = u * u
-    cross_flow = math.sqrt(v * v + w * w)          # (v^2 + w^2)^(1/2), the cross-flow speed
-    s_th, c_th = math.sin(theta), math.cos(theta)
-    s_ph, c_ph = math.sin(phi), math.cos(phi)
+    cross_flow = sqrt(v * v + w * w)          # (v^2 + w^2)^(1/2), the cross-flow speed
+    s_th, c_th = sin(theta), cos(theta)
+    s_ph, c_ph = sin(phi), cos(phi)
     W_t, W_m = ship.W_t, ship.W_m
 
     # A. AXIAL FORCE:  m (u_dot - v r + w q) = ...
@@ -198,9 +157,9 @@ def forces(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, ...]:
     X += m * (v * r - w * q)
 
     # B. LATERAL FORCE:  m (v_dot - w p + u r) = ...
-    Y = (k4 * (coef.Ypq * p * q + coef.Ypap * p * abs(p))
-         + k3 * (coef.Ywp * w * p + coef.Yvar * _sign(v) * cross_flow * abs(r))
-         + k3 * (coef.Yr * u * r + coef.Yardr * u * abs(r) * dr + coef.Yp * u * p)
+    Y = (k4 * (coef.Ypq * p * q + coef.Ypap * p * fabs(p))
+         + k3 * (coef.Ywp * w * p + coef.Yvar * sign(v) * cross_flow * fabs(r))
+         + k3 * (coef.Yr * u * r + coef.Yardr * u * fabs(r) * dr + coef.Yp * u * p)
          + k2 * (coef.Ystar * uu + coef.Yv * u * v + coef.Yvav * v * cross_flow)
          + k2 * uu * coef.Ydr * dr
          + k2 * coef.Ywv * w * v
@@ -210,15 +169,15 @@ def forces(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, ...]:
     # C. NORMAL FORCE:  m (w_dot - u q + v p) = ...
     Z = (k4 * (coef.Zrr * r * r + coef.Zrp * r * p)
          + k3 * (coef.Zvr * v * r + coef.Zvp * v * p)
-         + k3 * (coef.Zq * u * q + coef.Zaqds * u * abs(q) * ds + coef.Zwaq * _sign(w) * cross_flow * abs(q))
+         + k3 * (coef.Zq * u * q + coef.Zaqds * u * fabs(q) * ds + coef.Zwaq * sign(w) * cross_flow * fabs(q))
          + k2 * (coef.Zstar * uu + coef.Zw * u * w + coef.Zwaw * w * cross_flow)
-         + k2 * (coef.Zaw * u * abs(w) + coef.Zww * abs(w * cross_flow) + coef.Zvv * v * v)
+         + k2 * (coef.Zaw * u * fabs(w) + coef.Zww * fabs(w * cross_flow) + coef.Zvv * v * v)
          + k2 * uu * (coef.Zds * ds + coef.Zdb * db)
          + W_t * c_th * c_ph)
     Z += m * (u * q - v * p)
 
     # D. ROLLING MOMENT:  I_x p_dot + (I_z - I_y) q r = ...
-    K = (k5 * (coef.Kqr * q * r + coef.Kpap * p * abs(p))
+    K = (k5 * (coef.Kqr * q * r + coef.Kpap * p * fabs(p))
          + k4 * (coef.Kp * u * p + coef.Kr * u * r + coef.Kwp * w * p)
          + k3 * (coef.Kstar * uu + coef.Kv * u * v + coef.Kvav * v * cross_flow)
          + k3 * coef.Kvw * v * w
@@ -228,10 +187,10 @@ def forces(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, ...]:
 
     # E. PITCHING MOMENT:  I_y q_dot + (I_x - I_z) r p = ...
     M = (k5 * (coef.Mrr * r * r + coef.Mrp * r * p)
-         + k4 * (coef.Mq * u * q + coef.Maqds * u * abs(q) * ds + coef.Mawq * cross_flow * q)
+         + k4 * (coef.Mq * u * q + coef.Maqds * u * fabs(q) * ds + coef.Mawq * cross_flow * q)
          + k4 * (coef.Mvr * v * r + coef.Mvp * v * p)
          + k3 * (coef.Mstar * uu + coef.Mw * u * w + coef.Mwaw * w * cross_flow)
-         + k3 * (coef.Maw * u * abs(w) + coef.Mww * abs(w * cross_flow) + coef.Mvv * v * v)
+         + k3 * (coef.Maw * u * fabs(w) + coef.Mww * fabs(w * cross_flow) + coef.Mvv * v * v)
          + k3 * uu * (coef.Mds * ds + coef.Mdb * db)
          - ship.BGW * s_th                         # hydrostatic: +B z_B sin(theta)
          - W_m * c_th * c_ph)
@@ -239,7 +198,7 @@ def forces(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, ...]:
 
     # F. YAWING MOMENT:  I_z r_dot + (I_y - I_x) p q = ...
     N = (k5 * coef.Npq * p * q
-         + k4 * (coef.Nr * u * r + coef.Nardr * u * abs(r) * dr + coef.Navr * cross_flow * r)
+         + k4 * (coef.Nr * u * r + coef.Nardr * u * fabs(r) * dr + coef.Navr * cross_flow * r)
          + k4 * (coef.Np * u * p + coef.Nwp * w * p)
          + k3 * (coef.Nstar * uu + coef.Nv * u * v + coef.Nvav * v * cross_flow)
          + k3 * uu * coef.Ndr * dr
@@ -263,9 +222,9 @@ def derivatives(coef, ship, x, ds: float, db: float, dr: float) -> tuple[float, 
 
     # G. AUXILIARY EQUATIONS (standard Euler-angle kinematics)
     u, v, w, p, q, r, phi, theta, psi = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8]
-    s_ph, c_ph = math.sin(phi), math.cos(phi)
-    s_th, c_th = math.sin(theta), math.cos(theta)
-    s_ps, c_ps = math.sin(psi), math.cos(psi)
+    s_ph, c_ph = sin(phi), cos(phi)
+    s_th, c_th = sin(theta), cos(theta)
+    s_ps, c_ps = sin(psi), cos(psi)
     q_sin_r_cos = q * s_ph + r * c_ph
     phi_dot = p + q_sin_r_cos * s_th / c_th
     theta_dot = q * c_ph - r * s_ph
@@ -286,5 +245,5 @@ def _dot6(row, X: float, Y: float, Z: float, K: float, M: float, N: float) -> fl
 
 def depth_rate(u: float, v: float, w: float, phi: float, theta: float) -> float:
     """z_dot_0 of Appendix A, G (ft/s, positive down)."""
-    c_th = math.cos(theta)
-    return -u * math.sin(theta) + v * c_th * math.sin(phi) + w * c_th * math.cos(phi)
+    c_th = cos(theta)
+    return -u * sin(theta) + v * c_th * sin(phi) + w * c_th * cos(phi)

@@ -11,18 +11,21 @@ fast, and nothing else:
   of :mod:`subpilot.sixdof` and of this module (:data:`COMPILED_FUNCTIONS`),
   reading the constants from numpy records (:func:`coefficient_record`) through
   the ``*_records`` entry points;
-* :func:`run_path`: the constants and functions a :class:`subpilot.sixdof.SixDofModel`
-  runs, on the backend this process chose.
+* :func:`run_path`: the constants and functions a :class:`SixDofModel` runs, on the
+  backend this process chose, and :class:`SixDofModel`, the model the plant, the
+  trim and the analysis use (here, not in :mod:`subpilot.sixdof`: the physics
+  imports no compiler).
 """
 from __future__ import annotations
 
 import dataclasses
-import math  # noqa: F401  (read by the compiled twins of subpilot.sixdof's functions)
 from functools import lru_cache
+from typing import Sequence
 
 from . import sixdof
+from .coefficients import load_coefficients
 from .compiled import backend, compile_functions, record
-from .sixdof import derivatives
+from .sixdof import ShipConstants, derivatives
 
 
 def advance(coef, ship, x, n: int, h: float, ds: float, db: float, dr: float) -> tuple[float, ...]:
@@ -78,7 +81,7 @@ def derivatives_records(coef, ship, x, ds: float, db: float, dr: float) -> tuple
 
 
 #: the functions the compiled path compiles (they call each other): subpilot.sixdof's, then this module's
-COMPILED_FUNCTIONS = ("_sign", "depth_rate", "forces", "_dot6", "derivatives", "_axpy", "_rk4_sum", "advance",
+COMPILED_FUNCTIONS = ("sign", "depth_rate", "forces", "_dot6", "derivatives", "_axpy", "_rk4_sum", "advance",
                       "advance_records", "derivatives_records")
 
 
@@ -106,3 +109,60 @@ def run_path(coef, ship) -> tuple:
         return (coefficient_record(coef), record(ship.as_dict()),
                 functions["derivatives_records"], functions["advance_records"])
     return coef, ship, derivatives, advance
+
+
+class SixDofModel:
+    """Right-hand side of Appendix A for one command speed and one tank load.
+
+    Parameters
+    ----------
+    command_speed_fps:
+        u_c, the command speed (ft/s) of the propulsion law.
+    tanks:
+        object with ``aux_lb``, ``forward_lb``, ``aft_lb`` (lb), e.g.
+        :class:`subpilot.trim.TankLoad`.
+    coefficients:
+        the values of ``coefficients.toml`` (default: the package's data file).
+
+    ``coef`` (the coefficients) and ``ship`` (:class:`ShipConstants`) are what the
+    equations read: :func:`subpilot.sixdof.forces` and :func:`subpilot.sixdof.derivatives`,
+    integrated by :func:`advance` on the path :func:`subpilot.compiled.backend` chose
+    (numba-compiled or pure Python).
+    """
+
+    def __init__(self, command_speed_fps: float, tanks, coefficients=None):
+        self.coef = load_coefficients() if coefficients is None else coefficients
+        self.ship = ShipConstants.of(self.coef, command_speed_fps, tanks)
+        self._path = None   # (coef, ship, derivatives, advance) as the backend takes them, made on first use
+
+    def _run_path(self) -> tuple:
+        if self._path is None:
+            self._path = run_path(self.coef, self.ship)
+        return self._path
+
+    def forces(self, x: Sequence[float], ds: float, db: float, dr: float) -> tuple[float, ...]:
+        """:func:`subpilot.sixdof.forces` of this model (pure Python)."""
+        return sixdof.forces(self.coef, self.ship, x, ds, db, dr)
+
+    def derivatives(self, x: Sequence[float], ds: float, db: float, dr: float) -> list[float]:
+        """d/dt of the 12 states (order :data:`subpilot.sixdof.STATE_NAMES`); planes and rudder in rad."""
+        coef, ship, rhs, _ = self._run_path()
+        return list(rhs(coef, ship, tuple(x), ds, db, dr))
+
+    def set_operating_point(self, command_speed_fps: float, tank_weight_lb: float, tank_moment_lb_ft: float) -> None:
+        """Hold the propulsion's command speed u_c (ft/s) and the tanks' weight W_t (lb)
+        and moment W_m (lb ft) at these values from now on (constants of the
+        equations over a step: the plant changes them between steps when its command
+        speed or its ballast blow input changes).  The mass matrix does not depend on
+        them."""
+        ship = self.ship
+        ship.u_c, ship.W_t, ship.W_m = float(command_speed_fps), float(tank_weight_lb), float(tank_moment_lb_ft)
+        if self._path is not None and self._path[1] is not ship:   # the compiled path's record
+            rec = self._path[1][0]
+            rec["u_c"], rec["W_t"], rec["W_m"] = ship.u_c, ship.W_t, ship.W_m
+
+    def advance(self, x: Sequence[float], n: int, h: float, ds: float, db: float, dr: float) -> tuple[float, ...]:
+        """``n`` RK4 steps of ``h`` s, planes and rudder held (rad)
+        (:func:`advance`); returns the 12 states as a tuple."""
+        coef, ship, _, run = self._run_path()
+        return run(coef, ship, tuple(x), n, h, ds, db, dr)

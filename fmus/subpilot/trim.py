@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .coefficients import load_coefficients
-from .sixdof import SixDofModel
+from .sixdof_compiled import SixDofModel
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ import pytest
 from subpilot.coefficients import load_coefficients
 from subpilot.conversions import kn_to_fps
 from subpilot.plant import LinearPlant, SixDofPlant
-from subpilot.sixdof import P, PHI, R, V, Y0, Z0, SixDofModel
+from subpilot.sixdof import P, PHI, R, V, Y0, Z0
+from subpilot.sixdof_compiled import SixDofModel
 from subpilot.trim import TankLoad, neutral_trim, solve_neutral_trim
 from subpilot.unit import ModelError
 
