@@ -84,16 +84,7 @@ class ShipConstants:
     def of(cls, coef, command_speed_fps: float, tanks) -> "ShipConstants":
         """The constants for the coefficients ``coef``, the command speed u_c (ft/s)
         and the tank load ``tanks`` (``aux_lb``, ``forward_lb``, ``aft_lb``, lb)."""
-        L, half_rho = coef.L, 0.5 * coef.rho
-        k2, k3, k4, k5 = (half_rho * L ** k for k in (2, 3, 4, 5))   # rho/2 L^k: force and moment scales
-        ship = cls(k2=k2, k3=k3, k4=k4, k5=k5,
-                   mass=coef.m * k3,                                  # m = m' rho/2 L^3 (slug)
-                   Ix=coef.Ix * k5, Iy=coef.Iy * k5, Iz=coef.Iz * k5,
-                   BGW=coef.BZB * k4,                                 # BG W (lb ft)
-                   # tanks: total weight W_t and moment W_m about the CG
-                   W_t=tanks.aux_lb + tanks.forward_lb + tanks.aft_lb,
-                   W_m=coef.x_aux * tanks.aux_lb + coef.x_F * tanks.forward_lb + coef.x_A * tanks.aft_lb,
-                   u_c=float(command_speed_fps), mass_inverse=())
+        ship = cls(**dimensional_constants(coef, float(command_speed_fps), tanks), mass_inverse=())
         inverse = np.linalg.inv(mass_matrix(coef, ship))
         ship.mass_inverse = tuple(tuple(float(a) for a in row) for row in inverse)
         return ship
@@ -102,25 +93,41 @@ class ShipConstants:
         return {name: getattr(self, name) for name in self.__slots__}
 
 
-def mass_matrix(coef, ship: ShipConstants) -> np.ndarray:
+def dimensional_constants(coef, command_speed_fps: float, tanks) -> dict:
+    """The constants of :class:`ShipConstants` but the inverse mass matrix, by name:
+    the scales rho/2 L^k, mass and inertias, BG W, the tanks' weight and moment, u_c."""
+    L, half_rho = coef.L, 0.5 * coef.rho
+    k2, k3, k4, k5 = (half_rho * L ** k for k in (2, 3, 4, 5))   # rho/2 L^k: force and moment scales
+    return dict(k2=k2, k3=k3, k4=k4, k5=k5,
+                mass=coef.m * k3,                                  # m = m' rho/2 L^3 (slug)
+                Ix=coef.Ix * k5, Iy=coef.Iy * k5, Iz=coef.Iz * k5,
+                BGW=coef.BZB * k4,                                 # BG W (lb ft)
+                # tanks: total weight W_t and moment W_m about the CG
+                W_t=tanks.aux_lb + tanks.forward_lb + tanks.aft_lb,
+                W_m=coef.x_aux * tanks.aux_lb + coef.x_F * tanks.forward_lb + coef.x_A * tanks.aft_lb,
+                u_c=command_speed_fps)
+
+
+def mass_matrix(coef, ship: ShipConstants) -> list[list[float]]:
     """Rigid-body mass and inertia plus the added-mass terms of Appendix A,
-    rows X, Y, Z, K, M, N; columns u_dot, v_dot, w_dot, p_dot, q_dot, r_dot."""
+    rows X, Y, Z, K, M, N; columns u_dot, v_dot, w_dot, p_dot, q_dot, r_dot
+    (nested lists: the same code builds the floats and the generated C)."""
     k3, k4, k5, m = ship.k3, ship.k4, ship.k5, ship.mass
-    M = np.zeros((6, 6))
-    M[0, U] = m - k3 * coef.Xudot
-    M[1, V] = m - k3 * coef.Yvdot
-    M[1, P] = -k4 * coef.Ypdot
-    M[1, R] = -k4 * coef.Yrdot
-    M[2, W] = m - k3 * coef.Zwdot
-    M[2, Q] = -k4 * coef.Zqdot
-    M[3, V] = -k4 * coef.Kvdot
-    M[3, P] = ship.Ix - k5 * coef.Kpdot
-    M[3, R] = -k5 * coef.Krdot
-    M[4, W] = -k4 * coef.Mwdot
-    M[4, Q] = ship.Iy - k5 * coef.Mqdot
-    M[5, V] = -k4 * coef.Nvdot
-    M[5, P] = -k5 * coef.Npdot
-    M[5, R] = ship.Iz - k5 * coef.Nrdot
+    M = [[0.0] * 6 for _ in range(6)]
+    M[0][U] = m - k3 * coef.Xudot
+    M[1][V] = m - k3 * coef.Yvdot
+    M[1][P] = -k4 * coef.Ypdot
+    M[1][R] = -k4 * coef.Yrdot
+    M[2][W] = m - k3 * coef.Zwdot
+    M[2][Q] = -k4 * coef.Zqdot
+    M[3][V] = -k4 * coef.Kvdot
+    M[3][P] = ship.Ix - k5 * coef.Kpdot
+    M[3][R] = -k5 * coef.Krdot
+    M[4][W] = -k4 * coef.Mwdot
+    M[4][Q] = ship.Iy - k5 * coef.Mqdot
+    M[5][V] = -k4 * coef.Nvdot
+    M[5][P] = -k5 * coef.Npdot
+    M[5][R] = ship.Iz - k5 * coef.Nrdot
     return M
 
 

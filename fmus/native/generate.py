@@ -1,0 +1,183 @@
+"""Generate the C of a native unit from the Python model code: a sympy trace.
+
+The equations are written once, in ``fmus/subpilot``.  This module runs the very
+functions of the model package on sympy symbols instead of floats and prints what
+they compute as straight-line C with sympy's C99 code printer, common
+subexpressions shared (``sympy.cse``):
+
+* the model's functions are run by :func:`subpilot.compiled.rebound` with the
+  elementary functions they call by name (:data:`subpilot.sixdof.ELEMENTARY`) bound
+  to sympy's (``sin``, ``cos``, ``sqrt``, ``Abs`` for ``fabs``, ``sign``): the
+  same code objects the Python and numba paths run;
+* every value a user or the unit can set is a *named C parameter*, never a baked
+  number: the coefficients (``coef->Xvr``, a struct of every entry of
+  ``coefficients.toml``), the ship's constants (``ship->u_c``, ``ship->W_t``,
+  ``ship->mass_inverse[i][j]`` ...), the states (``x[i]``), the planes, the
+  command speed and the tank loads; what is printed as a number is a constant of
+  the code itself (0.5, pi/180, the knot);
+* what is not an equation stays out: the 6x6 inverse (``np.linalg.inv`` in
+  Python) is the runtime's Gauss-Jordan (``runtime/numerics.c``), and the unit's
+  step logic (sub-steps, the blow, the checks) is its ``model.c``.
+
+For the 6-DOF plant (:func:`submarine_plant_c`) the trace gives eight functions:
+``kn_to_fps``, ``neutral_trim`` and ``out_of_trim`` (:mod:`subpilot.trim`),
+``ship_constants`` and ``mass_matrix`` (:mod:`subpilot.sixdof`), ``derivatives``
+(Appendix A, 12 expressions) and ``plant_outputs``
+(:meth:`subpilot.plant.SixDofPlant.outputs_at`), plus the ``Coefficients`` and
+``ShipConstants`` structs and the nominal coefficients (data, from the toml).
+
+    python fmus/native/generate.py            # prints the C header of the plant
+
+``build_native.py`` writes it into the FMU's ``sources/`` at build time.  Needs
+sympy (the ``native`` extra of pyproject.toml).
+"""
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from types import SimpleNamespace
+from typing import Iterable, Sequence
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+
+from subpilot import conversions, plant, sixdof, trim
+from subpilot.coefficients import load_coefficients
+from subpilot.compiled import rebound
+
+#: what the elementary functions of subpilot.sixdof (ELEMENTARY) are bound to when traced
+SYMPY_ELEMENTARY = {"sin": sp.sin, "cos": sp.cos, "sqrt": sp.sqrt, "fabs": sp.Abs, "sign": sp.sign}
+assert set(SYMPY_ELEMENTARY) == set(sixdof.ELEMENTARY)
+
+
+def symbol(c_expression: str) -> sp.Symbol:
+    """A real symbol printed as the C expression that holds its value (``coef->Xvr``)."""
+    return sp.Symbol(c_expression, real=True)
+
+
+class Names:
+    """An object whose attribute ``a`` is the symbol ``<prefix>a`` (``coef.Xvr`` ->
+    ``coef->Xvr``): what the traced functions read their constants from."""
+
+    def __init__(self, prefix: str):
+        self._prefix = prefix
+
+    def __getattr__(self, name: str) -> sp.Symbol:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return symbol(self._prefix + name)
+
+
+def array(name: str, n: int) -> list[sp.Symbol]:
+    return [symbol(f"{name}[{i}]") for i in range(n)]
+
+
+@dataclasses.dataclass
+class CFunction:
+    """One generated C function: its signature and its assignments (C lvalue, sympy
+    expression), printed after ``sympy.cse`` (``returns``: a single expression
+    returned instead)."""
+
+    signature: str
+    assignments: Sequence[tuple[str, sp.Expr]] = ()
+    returns: sp.Expr | None = None
+    doc: str = ""
+
+    def c(self, printer: C99CodePrinter) -> str:
+        exprs = [sp.sympify(e) for _, e in self.assignments] + ([sp.sympify(self.returns)] if self.returns is not None else [])
+        shared, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t", real=True), optimizations=None)
+        lines = [f"/* {self.doc} */", f"static {self.signature} {{"]
+        lines += [f"    const double {printer.doprint(s)} = {printer.doprint(e)};" for s, e in shared]
+        for (lhs, _), e in zip(self.assignments, reduced):
+            lines.append(f"    {lhs} = {printer.doprint(e)};")
+        if self.returns is not None:
+            lines.append(f"    return {printer.doprint(reduced[-1])};")
+        return "\n".join(lines + ["}"])
+
+
+def _traced_sixdof() -> dict:
+    """The functions of subpilot.sixdof run on sympy's elementary functions."""
+    return rebound(vars(sixdof), ("forces", "_dot6", "derivatives", "depth_rate", "dimensional_constants",
+                                  "mass_matrix"), SYMPY_ELEMENTARY)
+
+
+def coefficient_names() -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(load_coefficients()))
+
+
+def plant_functions() -> list[CFunction]:
+    """The traced functions of the 6-DOF plant (see the module docstring)."""
+    traced = _traced_sixdof()
+    coef, ship = Names("coef->"), Names("ship->")
+    ship.mass_inverse = tuple(tuple(symbol(f"ship->mass_inverse[{i}][{j}]") for j in range(6)) for i in range(6))
+    x, u_c = array("x", 12), symbol("command_speed_fps")
+    ds, db, dr = symbol("ds"), symbol("db"), symbol("dr")
+    tanks = array("tanks", 3)
+    load = SimpleNamespace(aux_lb=tanks[0], forward_lb=tanks[1], aft_lb=tanks[2])
+
+    neutral = trim.neutral_trim(u_c, coef)
+    shifted = trim.TankLoad(*tanks).out_of_trim(symbol("weight_error_lb"), symbol("forward_trim_lb"))
+    constants = traced["dimensional_constants"](coef, u_c, load)
+    M = traced["mass_matrix"](coef, ship)
+    dx = traced["derivatives"](coef, ship, x, ds, db, dr)
+    outputs_at = rebound({**vars(plant), "outputs_at": plant.SixDofPlant.outputs_at}, ("outputs_at",),
+                         {"depth_rate": traced["depth_rate"]})["outputs_at"]
+    y = outputs_at(None, 0.0, x, ())
+    return [
+        CFunction("double kn_to_fps(double speed_kn)", returns=conversions.kn_to_fps(symbol("speed_kn")),
+                  doc="subpilot.conversions.kn_to_fps"),
+        CFunction("void neutral_trim(const Coefficients *coef, double command_speed_fps, double tanks[3])",
+                  [(f"tanks[{i}]", v) for i, v in enumerate((neutral.aux_lb, neutral.forward_lb, neutral.aft_lb))],
+                  doc="subpilot.trim.neutral_trim: (aux, forward, aft) lb"),
+        CFunction("void out_of_trim(const double tanks[3], double weight_error_lb, double forward_trim_lb, "
+                  "double out[3])",
+                  [(f"out[{i}]", v) for i, v in enumerate((shifted.aux_lb, shifted.forward_lb, shifted.aft_lb))],
+                  doc="subpilot.trim.TankLoad.out_of_trim"),
+        CFunction("void ship_constants(const Coefficients *coef, double command_speed_fps, const double tanks[3], "
+                  "ShipConstants *ship)",
+                  [(f"ship->{k}", v) for k, v in constants.items()],
+                  doc="subpilot.sixdof.dimensional_constants (all of ShipConstants but mass_inverse)"),
+        CFunction("void mass_matrix(const Coefficients *coef, const ShipConstants *ship, double M[6][6])",
+                  [(f"M[{i}][{j}]", M[i][j]) for i in range(6) for j in range(6)],
+                  doc="subpilot.sixdof.mass_matrix"),
+        CFunction("void derivatives(const Coefficients *coef, const ShipConstants *ship, const double x[12], "
+                  "double ds, double db, double dr, double dx[12])",
+                  [(f"dx[{i}]", v) for i, v in enumerate(dx)],
+                  doc="subpilot.sixdof.derivatives (Appendix A, sections A-G)"),
+        CFunction("void plant_outputs(const double x[12], double y[14])",
+                  [(f"y[{i}]", v) for i, v in enumerate(y)],
+                  doc="subpilot.plant.SixDofPlant.outputs_at (its OUTPUTS, in order)"),
+    ]
+
+
+def _struct(name: str, fields: Iterable[str], doc: str) -> str:
+    body = "\n".join(f"    double {f};" for f in fields)
+    return f"/* {doc} */\ntypedef struct {{\n{body}\n}} {name};"
+
+
+def submarine_plant_c() -> str:
+    """The generated C header of the 6-DOF plant (structs, nominal data, functions)."""
+    printer = C99CodePrinter()
+    coef = load_coefficients()
+    names = coefficient_names()
+    nominal = ",\n".join(f"    .{n} = {getattr(coef, n)!r}" for n in names)
+    ship_fields = [f for f in sixdof.ShipConstants.__slots__ if f != "mass_inverse"] + ["mass_inverse[6][6]"]
+    parts = [
+        "/* Generated by fmus/native/generate.py from subpilot.sixdof, subpilot.trim, subpilot.plant and\n"
+        " * subpilot.conversions (a sympy trace of those functions, printed by sympy's C99 printer).\n"
+        " * Do not edit: change the Python and rebuild. */",
+        "#include <math.h>",
+        _struct("Coefficients", names, "every entry of coefficients.toml (thesis names, subpilot.coefficients)"),
+        f"/* the values of coefficients.toml */\nstatic const Coefficients COEFFICIENTS_NOMINAL = {{\n{nominal}\n}};",
+        _struct("ShipConstants", ship_fields, "subpilot.sixdof.ShipConstants"),
+    ]
+    parts += [f.c(printer) for f in plant_functions()]
+    return "\n\n".join(parts) + "\n"
+
+
+if __name__ == "__main__":
+    start = time.perf_counter()
+    text = submarine_plant_c()
+    sys.stdout.write(text)
+    print(f"generate.py: {len(text)} characters of C in {time.perf_counter() - start:.2f} s", file=sys.stderr)
