@@ -3,9 +3,11 @@
 
 The Python FMUs (plant, linear plant, compensators, actuators, signal generator:
 pythonfmu writes them, their binary is the project's own export library,
-``fmus/export/pyfmi2.c``) and the native C actuator ``PlaneActuatorNative``
+``fmus/export/pyfmi2.c``), the native C actuator ``PlaneActuatorNative``
 (compiled with the system compiler, no Python at run time), which can replace
-``PlaneActuator`` in any scenario.
+``PlaneActuator`` in any scenario, and the native twins of ``fmus/native/build_units.py``
+(``SubmarinePlantNative``: the plant's equations traced from the Python into C, one
+C runtime; it can replace ``SubmarinePlant``).
 
     python build.py            # build what changed
     python build.py --force    # rebuild everything
@@ -44,8 +46,11 @@ FMU_SOURCES = ROOT / "fmus"
 OUT_DIR = ROOT / "build" / "fmus"
 DIGESTS = OUT_DIR / "digests.json"
 
-#: native (C) FMUs: model name -> their sources under fmus/native
-NATIVE_FMUS = {"PlaneActuatorNative": ("plane_actuator_native.c", "PlaneActuatorNative.xml", "build_native.py")}
+#: native (C) FMUs: model name -> their sources under fmus/native; the native twins of
+#: fmus/native/build_units.py (``<Name>Native``: the twin's equations traced into C, one
+#: runtime) also depend on the subpilot sources they are generated from
+NATIVE_FMUS = {"PlaneActuatorNative": ("plane_actuator_native.c", "PlaneActuatorNative.xml", "build_native.py"),
+               "SubmarinePlantNative": ("build_units.py",)}
 
 
 class BuildError(RuntimeError):
@@ -135,12 +140,20 @@ def _export_builder():
 EXPORT_DIR = ROOT / "build" / "export"
 
 
+def _native_units():
+    """fmus/native/build_units.py: the native twins of the Python FMUs."""
+    _import_subpilot()
+    return _load_by_path("subpilot_build_units", FMU_SOURCES / "native" / "build_units.py")
+
+
 def build_native_fmu(name: str) -> Path:
     module = _native_builder()
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f".{name}.", dir=OUT_DIR) as tmp:
         try:
-            built = module.build_native_fmu(Path(tmp))
+            units = _native_units()
+            built = (units.build_unit(units.NATIVE_UNITS[name], Path(tmp)) if name in units.NATIVE_UNITS
+                     else module.build_native_fmu(Path(tmp)))
         except module.NativeBuildError as exc:
             raise BuildError(str(exc)) from None
         dest = OUT_DIR / built.name
@@ -154,6 +167,11 @@ def digest_of(name: str) -> str:
         h = hashlib.sha256()
         for f in NATIVE_FMUS[name]:
             h.update((FMU_SOURCES / "native" / f).read_bytes())
+        units = _native_units()
+        if name in units.NATIVE_UNITS:
+            for f in units.source_files(units.NATIVE_UNITS[name]):
+                h.update(f.read_bytes())
+            h.update(_import_subpilot().build_stamp().encode())
         h.update(Path(__file__).read_bytes())
         return h.hexdigest()
     pythonfmu, _ = _require_pythonfmu()
@@ -234,8 +252,7 @@ def build_python_fmu(name: str) -> Path:
         FmuBuilder.build_FMU(
             script, dest=partial, project_files=[FMU_SOURCES / "subpilot", stamp],
             documentation_folder=docs,
-            canGetAndSetFMUstate=True, canSerializeFMUstate=True,
-            canHandleVariableCommunicationStepSize=True,
+            **{option: True for option in _native_units().CO_SIMULATION_OPTIONS},  # the native twins' too
         )
     export = _export_builder()
     try:

@@ -92,8 +92,27 @@ def _checked_description() -> ET.Element:
     return root
 
 
-def documentation_html(root: ET.Element) -> str:
-    """``documentation/index.html``: what the unit is, its variables, the source."""
+#: the Model, Source and Running sections of the actuator's documentation
+ACTUATOR_HTML = """<h2>Model</h2>
+<p>angle' = (command - angle) / T, held at the position limit without wind-up; the limit is
+<code>max_angle_deg</code>, or with <code>speed_schedule_on</code>
+min(max_angle_deg, schedule_gain_rad_per_ft * LIM(U)) with LIM(U) = 40 ft below 11.82 ft/s, else
+-1.6655 U + 59.6875 ft (thesis section IV.B.c). Over a communication step the inputs are held and the
+motion is solved exactly (linear at the rate limit, then exponential). A speed at which LIM(U) &lt;= 0
+(above about 21.2 kn) makes the step fail with fmi2Discard and a logged message.</p>
+<h2>Source</h2>
+<p>V. Nitsche and K. J. C. Luessow, <i>Automatic Depth and Pitch Control Systems for Submarines</i>,
+Naval Postgraduate School, Monterey, 1976, section II.C.3 (actuator) and IV.B.c (limiter).
+A C port of <code>subpilot.actuator.PlaneActuator</code> with the same variables as the pythonfmu
+FMU <code>PlaneActuator</code>; the C source is in <code>sources/</code>.</p>
+<h2>Running it</h2>
+<p>A native FMI 2.0 Co-Simulation FMU for linux64: no Python or other run time is needed.</p>
+"""
+
+
+def documentation_html(root: ET.Element, model_html: str = ACTUATOR_HTML) -> str:
+    """``documentation/index.html``: what the unit is (``model_html``: its Model, Source
+    and Running sections), its variables."""
     rows = []
     for sv in root.find("ModelVariables"):
         typ = sv[0]
@@ -102,31 +121,19 @@ def documentation_html(root: ET.Element) -> str:
         cells = (sv.get("causality"), sv.get("name"), sv.get("valueReference"), unit, start, sv.get("description"))
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c or ''))}</td>" for c in cells) + "</tr>")
     table = "\n".join(rows)
+    name = root.find("CoSimulation").get("modelIdentifier")
     return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{MODEL_IDENTIFIER}</title>
+<html lang="en"><head><meta charset="utf-8"><title>{name}</title>
 <style>body{{font-family:sans-serif;max-width:60em;margin:2em auto}}td,th{{border:1px solid #ccc;padding:.2em .5em}}
 table{{border-collapse:collapse}}</style></head>
 <body>
-<h1>{MODEL_IDENTIFIER}</h1>
+<h1>{name}</h1>
 <p>{html.escape(root.get("description", ""))}</p>
-<h2>Model</h2>
-<p>angle' = (command - angle) / T, held at the position limit without wind-up; the limit is
-<code>max_angle_deg</code>, or with <code>speed_schedule_on</code>
-min(max_angle_deg, schedule_gain_rad_per_ft * LIM(U)) with LIM(U) = 40 ft below 11.82 ft/s, else
--1.6655 U + 59.6875 ft (thesis section IV.B.c). Over a communication step the inputs are held and the
-motion is solved exactly (linear at the rate limit, then exponential). A speed at which LIM(U) &lt;= 0
-(above about 21.2 kn) makes the step fail with fmi2Discard and a logged message.</p>
+{model_html}
 <h2>Variables</h2>
 <table><tr><th>causality</th><th>name</th><th>value reference</th><th>unit</th><th>start</th><th>description</th></tr>
 {table}
 </table>
-<h2>Source</h2>
-<p>V. Nitsche and K. J. C. Luessow, <i>Automatic Depth and Pitch Control Systems for Submarines</i>,
-Naval Postgraduate School, Monterey, 1976, section II.C.3 (actuator) and IV.B.c (limiter).
-A C port of <code>subpilot.actuator.PlaneActuator</code> with the same variables as the pythonfmu
-FMU <code>PlaneActuator</code>; the C source is in <code>sources/</code>.</p>
-<h2>Running it</h2>
-<p>A native FMI 2.0 Co-Simulation FMU for linux64: no Python or other run time is needed.</p>
 </body></html>
 """
 

@@ -19,11 +19,11 @@ subexpressions shared (``sympy.cse``):
   Python) is the runtime's Gauss-Jordan (``runtime/numerics.c``), and the unit's
   step logic (sub-steps, the blow, the checks) is its ``model.c``.
 
-For the 6-DOF plant (:func:`submarine_plant_c`) the trace gives eight functions:
+For the 6-DOF plant (:func:`submarine_plant_c`) the trace gives nine functions:
 ``kn_to_fps``, ``neutral_trim`` and ``out_of_trim`` (:mod:`subpilot.trim`),
 ``ship_constants`` and ``mass_matrix`` (:mod:`subpilot.sixdof`), ``derivatives``
-(Appendix A, 12 expressions) and ``plant_outputs``
-(:meth:`subpilot.plant.SixDofPlant.outputs_at`), plus the ``Coefficients`` and
+(Appendix A, 12 expressions), ``initial_state`` and ``plant_outputs``
+(:class:`subpilot.plant.SixDofPlant`), plus the ``Coefficients`` and
 ``ShipConstants`` structs and the nominal coefficients (data, from the toml).
 
     python fmus/native/generate.py            # prints the C header of the plant
@@ -124,6 +124,7 @@ def plant_functions() -> list[CFunction]:
     outputs_at = rebound({**vars(plant), "outputs_at": plant.SixDofPlant.outputs_at}, ("outputs_at",),
                          {"depth_rate": traced["depth_rate"]})["outputs_at"]
     y = outputs_at(None, 0.0, x, ())
+    x0 = plant.SixDofPlant._initial_state(Names(""))
     return [
         CFunction("double kn_to_fps(double speed_kn)", returns=conversions.kn_to_fps(symbol("speed_kn")),
                   doc="subpilot.conversions.kn_to_fps"),
@@ -145,6 +146,10 @@ def plant_functions() -> list[CFunction]:
                   "double ds, double db, double dr, double dx[12])",
                   [(f"dx[{i}]", v) for i, v in enumerate(dx)],
                   doc="subpilot.sixdof.derivatives (Appendix A, sections A-G)"),
+        CFunction("void initial_state(double u_c, double initial_pitch_deg, double initial_yaw_deg, "
+                  "double initial_depth_ft, double x[12])",
+                  [(f"x[{i}]", v) for i, v in enumerate(x0)],
+                  doc="subpilot.plant.SixDofPlant._initial_state"),
         CFunction("void plant_outputs(const double x[12], double y[14])",
                   [(f"y[{i}]", v) for i, v in enumerate(y)],
                   doc="subpilot.plant.SixDofPlant.outputs_at (its OUTPUTS, in order)"),
@@ -171,6 +176,7 @@ def submarine_plant_c() -> str:
         _struct("Coefficients", names, "every entry of coefficients.toml (thesis names, subpilot.coefficients)"),
         f"/* the values of coefficients.toml */\nstatic const Coefficients COEFFICIENTS_NOMINAL = {{\n{nominal}\n}};",
         _struct("ShipConstants", ship_fields, "subpilot.sixdof.ShipConstants"),
+        f"/* subpilot.conversions */\nstatic const double RAD_PER_DEG = {conversions.RAD_PER_DEG!r};",
     ]
     parts += [f.c(printer) for f in plant_functions()]
     return "\n\n".join(parts) + "\n"
