@@ -34,6 +34,8 @@ STOP_S, STEP_S, STEP_AT_S = 20.0, 0.01, 2.0
 #: model -> (input values before the step, the input that steps, its value after it)
 DRIVES = {
     "SubmarinePlant": ({"stern_plane_deg": 0.0, "bow_plane_deg": 0.0, "rudder_deg": 0.0}, "stern_plane_deg", 10.0),
+    "SubmarinePlantNative": ({"stern_plane_deg": 0.0, "bow_plane_deg": 0.0, "rudder_deg": 0.0}, "stern_plane_deg",
+                             10.0),
     "LinearPlant": ({"stern_plane_deg": 0.0, "bow_plane_deg": 0.0, "rudder_deg": 0.0}, "bow_plane_deg", 5.0),
     "SteadyStateDecoupling": ({"ordered_depth_ft": 100.0, "ordered_pitch_deg": 0.0, "depth_ft": 100.0,
                                "pitch_deg": 0.0, "speed_fps": 18.5778}, "ordered_depth_ft", 110.0),

@@ -21,7 +21,7 @@ import subpilot
 from subpilot.registry import UNITS
 
 PYTHON_FMUS = sorted(UNITS)
-ALL_FMUS = PYTHON_FMUS + ["PlaneActuatorNative"]  #: everything build.py makes
+ALL_FMUS = PYTHON_FMUS + ["PlaneActuatorNative", "SubmarinePlantNative"]  #: everything build.py makes
 
 
 def _free(slave) -> None:
