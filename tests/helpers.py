@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib.util
+import math
 from pathlib import Path
 
 from fmpy.fmi2 import FMU2Slave
@@ -15,6 +16,19 @@ def load_build_native():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def time_to_full_deflection_s(times, angles, full_deg: float) -> float:
+    """The first time ``angles`` (deg, from 0 toward ``full_deg`` > 0) are within exp(-5) of
+    ``full_deg``, interpolated linearly between samples: the thesis's "the maximum deflection is
+    reached in 5 time constants" (section II.C.3), 99.3 %, within 0.24 deg of 35 deg."""
+    import numpy as np
+    reached = (1.0 - math.exp(-5.0)) * full_deg
+    angles = np.asarray(angles, float)
+    k = int(np.argmax(angles >= reached))
+    assert k > 0 and angles[k] >= reached, "never reached"
+    a0, a1 = angles[k - 1], angles[k]
+    return float(times[k - 1] + (times[k] - times[k - 1]) * (reached - a0) / (a1 - a0))
 
 
 def free_instance(slave: FMU2Slave, generation_tool: str | None) -> None:

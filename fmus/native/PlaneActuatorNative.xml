@@ -7,7 +7,7 @@
   fmiVersion="2.0"
   modelName="PlaneActuatorNative"
   guid="{3c5e8a1e-1976-4b2d-9c11-a0c7e5a7b001}"
-  description="Plane/rudder actuator, native C: first-order lag (time constant 0.667 s) followed by a position limit (35 deg, optionally the speed schedule 0.015 rad/ft * LIM(U)) and an optional rate limit, without wind-up; a port of subpilot.actuator.PlaneActuator"
+  description="Plane/rudder actuator, native C: first-order lag (time constant 0.667 s) followed by a position limit (35 deg, optionally the speed schedule 0.015 rad/ft * LIM(U)), optionally the same limit on the command before the lag, and an optional rate limit, without wind-up; a port of subpilot.actuator.PlaneActuator"
   author="subpilot developers"
   license="MIT"
   version="0.1.0"
@@ -90,27 +90,31 @@
 			<Real start="0.667" declaredType="Time_s" unit="s"/>
 		</ScalarVariable>
 		<!-- index 5 -->
-		<ScalarVariable name="limiter_on" valueReference="4" description="Apply the position (and rate) limits; off reproduces the thesis's unclamped runs" causality="parameter" variability="fixed" initial="exact">
+		<ScalarVariable name="limiter_on" valueReference="4" description="Apply the position limit (max_angle_deg, or the speed schedule) to the angle; off reproduces the thesis's unclamped runs" causality="parameter" variability="fixed" initial="exact">
 			<Boolean start="true"/>
 		</ScalarVariable>
 		<!-- index 6 -->
-		<ScalarVariable name="max_angle_deg" valueReference="5" description="Mechanical position limit, deg" causality="parameter" variability="fixed" initial="exact">
-			<Real start="35" declaredType="Angle_deg" unit="deg"/>
-		</ScalarVariable>
-		<!-- index 7 -->
-		<ScalarVariable name="speed_schedule_on" valueReference="6" description="Use the speed-dependent limit min(max_angle, gain * LIM(U)) on the measured speed" causality="parameter" variability="fixed" initial="exact">
+		<ScalarVariable name="command_limit_on" valueReference="5" description="With the limiter on: limit the command to the position limit before the lag too (the physical actuator; off: only the angle is clamped)" causality="parameter" variability="fixed" initial="exact">
 			<Boolean start="false"/>
 		</ScalarVariable>
+		<!-- index 7 -->
+		<ScalarVariable name="max_angle_deg" valueReference="6" description="Mechanical position limit, deg" causality="parameter" variability="fixed" initial="exact">
+			<Real start="35" declaredType="Angle_deg" unit="deg"/>
+		</ScalarVariable>
 		<!-- index 8 -->
-		<ScalarVariable name="schedule_gain_rad_per_ft" valueReference="7" description="Design gain of the speed-dependent plane limit, rad/ft (0.015)" causality="parameter" variability="fixed" initial="exact">
-			<Real start="0.015" declaredType="AngleGradient_rad_per_ft" unit="rad/ft"/>
+		<ScalarVariable name="speed_schedule_on" valueReference="7" description="Use the speed-dependent limit min(max_angle, gain * LIM(U)) on the measured speed" causality="parameter" variability="fixed" initial="exact">
+			<Boolean start="false"/>
 		</ScalarVariable>
 		<!-- index 9 -->
-		<ScalarVariable name="rate_limit_deg_s" valueReference="8" description="Rate limit, deg/s (0: none)" causality="parameter" variability="fixed" initial="exact">
-			<Real start="0" declaredType="AngularVelocity_deg_per_s" unit="deg/s"/>
+		<ScalarVariable name="schedule_gain_rad_per_ft" valueReference="8" description="Design gain of the speed-dependent plane limit, rad/ft (0.015)" causality="parameter" variability="fixed" initial="exact">
+			<Real start="0.015" declaredType="AngleGradient_rad_per_ft" unit="rad/ft"/>
 		</ScalarVariable>
 		<!-- index 10 -->
-		<ScalarVariable name="initial_angle_deg" valueReference="9" description="Initial angle, deg" causality="parameter" variability="fixed" initial="exact">
+		<ScalarVariable name="rate_limit_deg_s" valueReference="9" description="Slew-rate limit, deg/s (0: none; the physical actuator's 52.5, 35 deg per time constant)" causality="parameter" variability="fixed" initial="exact">
+			<Real start="0" declaredType="AngularVelocity_deg_per_s" unit="deg/s"/>
+		</ScalarVariable>
+		<!-- index 11 -->
+		<ScalarVariable name="initial_angle_deg" valueReference="10" description="Initial angle, deg" causality="parameter" variability="fixed" initial="exact">
 			<Real start="0" declaredType="Angle_deg" unit="deg"/>
 		</ScalarVariable>
 	</ModelVariables>

@@ -11,7 +11,9 @@
  *
  * Thesis section II.C.3: a first-order lag angle' = (command - angle)/T, T =
  * 0.667 s (DSL REALPL(0., .667, ...)), a position limit of 35 deg or the speed
- * schedule min(35 deg, 0.015 rad/ft * LIM(U)), an optional rate limit, no wind-up.
+ * schedule min(35 deg, 0.015 rad/ft * LIM(U)) on the angle and, optionally
+ * (command_limit_on), on the command before the lag, an optional rate limit, no
+ * wind-up.
  * Over a communication step the command and the speed are held and the motion is
  * solved exactly: linear at the rate limit while the lag would move faster, then
  * the exponential approach; the end point is clamped at the position limit.
@@ -47,17 +49,18 @@ enum {
     VR_ANGLE_DEG = 2,
     VR_TIME_CONSTANT_S = 3,
     VR_LIMITER_ON = 4,
-    VR_MAX_ANGLE_DEG = 5,
-    VR_SPEED_SCHEDULE_ON = 6,
-    VR_SCHEDULE_GAIN_RAD_PER_FT = 7,
-    VR_RATE_LIMIT_DEG_S = 8,
-    VR_INITIAL_ANGLE_DEG = 9,
-    N_VR = 10
+    VR_COMMAND_LIMIT_ON = 5,
+    VR_MAX_ANGLE_DEG = 6,
+    VR_SPEED_SCHEDULE_ON = 7,
+    VR_SCHEDULE_GAIN_RAD_PER_FT = 8,
+    VR_RATE_LIMIT_DEG_S = 9,
+    VR_INITIAL_ANGLE_DEG = 10,
+    N_VR = 11
 };
 
 static const char *const VARIABLE_NAMES[N_VR] = {
     "command_deg", "speed_fps", "angle_deg", "time_constant_s", "limiter_on",
-    "max_angle_deg", "speed_schedule_on", "schedule_gain_rad_per_ft",
+    "command_limit_on", "max_angle_deg", "speed_schedule_on", "schedule_gain_rad_per_ft",
     "rate_limit_deg_s", "initial_angle_deg"};
 
 /* subpilot.conversions.DEG_PER_RAD */
@@ -75,6 +78,7 @@ typedef struct {
     /* parameters */
     double time_constant_s;
     int limiter_on;
+    int command_limit_on;
     double max_angle_deg;
     int speed_schedule_on;
     double schedule_gain_rad_per_ft;
@@ -93,6 +97,7 @@ typedef struct {
 static void set_start_values(Model *m) {
     m->time_constant_s = 0.667;
     m->limiter_on = 1;
+    m->command_limit_on = 0;
     m->max_angle_deg = 35.0;
     m->speed_schedule_on = 0;
     m->schedule_gain_rad_per_ft = 0.015;
@@ -202,6 +207,7 @@ static int model_advance(Model *m, double t, double dt, Why *w) {
     double lim;
     if (!angle_limit_deg(m, t, m->speed_fps, &lim, w)) return 0;
     double x = clamp(m->angle_deg, lim);
+    if (m->limiter_on && m->command_limit_on) c = clamp(c, lim);   /* the command limited before the lag */
     if (dt == 0.0) {
         m->angle_deg = x;
         return 1;
@@ -250,7 +256,7 @@ typedef struct {
 } Instance;
 
 /* the magic and version of a serialized FMU state */
-static const char STATE_MAGIC[8] = {'P', 'A', 'N', 'S', 'T', 'A', 'T', '1'};
+static const char STATE_MAGIC[8] = {'P', 'A', 'N', 'S', 'T', 'A', 'T', '2'};
 
 /* hands a finished message to the host's logger, '#' escaped ('#' starts a
  * value-reference tag in FMI 2.0 messages) */
@@ -474,6 +480,7 @@ static double *real_variable(Model *m, fmi2ValueReference vr) {
 static int *boolean_variable(Model *m, fmi2ValueReference vr) {
     switch (vr) {
     case VR_LIMITER_ON: return &m->limiter_on;
+    case VR_COMMAND_LIMIT_ON: return &m->command_limit_on;
     case VR_SPEED_SCHEDULE_ON: return &m->speed_schedule_on;
     default: return NULL;
     }

@@ -9,6 +9,33 @@ diagram" (the figure is lost): ``0.015 rad/ft * LIM(U)``
 (:func:`subpilot.compensators.error_limit_ft`), capped at 35 deg (coefficients.md, section 6:
 34.4 deg at 7 kn, 29.6 at 9, 24.7 at 11, 19.9 at 13, 15.0 at 15 kn).
 
+The configurations the scenarios use:
+
+* **the thesis's** (the ``*_thesis`` scenarios: ``limiter_on = false``): the DSL's
+  lag alone, its input and output unclamped, no rate limit (a 2470 deg bow command
+  drives it at thousands of deg/s);
+* **the physical boat's** (every other closed-loop scenario: :data:`PHYSICAL_ACTUATOR`):
+  the command limited to the position limit *before* the lag (``command_limit_on``),
+  the lag, and the slew-rate limit :data:`PHYSICAL_RATE_LIMIT_DEG_S`, so that "the
+  maximum deflection is reached in 5 time constants", 3.3 s, and "the rate limit is
+  taken care of by the actuator" (section III), whatever the compensator commands;
+* the unit's defaults: the lag with the position limit applied to the angle only
+  (the physical scenarios until the command limit and the slew limit were added).
+
+The slew rate, read from section II.C.3: the lag's rate is proportional to the gap
+between command and angle, so, "as the rate of the rudder deflection depends on the
+magnitude of the desired angle", its largest rate from rest is that of the largest
+command, the mechanical 35 deg: 35 deg / 0.667 s = 52.47 deg/s.  52.5 deg/s keeps
+that maximum: a command within the limit, from rest, moves as the thesis's lag, not
+touched by the rate limit, and reaches 99.3 % of its deflection (within 35 deg x
+exp(-5) = 0.24 deg of it: the thesis's "5 time constants") in 5 x 0.667 = 3.335 s,
+within the thesis's "3 to 3.5 sec" (tests/subpilot/test_actuator.py,
+``test_full_command_from_rest_reaches_full_deflection_in_five_time_constants``); a
+reversal (a gap of up to 70 deg, which the lag alone would cross at up to
+105 deg/s) moves at 52.5 deg/s until the gap is 35 deg, then as the lag.  Any rate
+from 28 deg/s up gives 99.3 % within 3.5 s; below 52.47 deg/s the rate limit would
+slow a full command from rest, and the lag alone could no longer be the thesis's.
+
 There is no wind-up: the angle itself is held at the limit, so it leaves the limit
 as soon as the command comes back inside.  Over a communication step the command
 and the speed are held and the motion is solved exactly: linear at the rate limit
@@ -32,12 +59,22 @@ from .unit import ModelError, Unit
 #: the parameters of every actuator (one surface, or the three in one unit)
 _COMMON_PARAMETERS = {
     "time_constant_s": "Time constant of the first-order actuator lag, s (DSL REALPL(0.667))",
-    "limiter_on": "Apply the position (and rate) limits; off reproduces the thesis's unclamped runs",
+    "limiter_on": "Apply the position limit (max_angle_deg, or the speed schedule) to the angle; off reproduces "
+                  "the thesis's unclamped runs",
+    "command_limit_on": "With the limiter on: limit the command to the position limit before the lag too "
+                        "(the physical actuator; off: only the angle is clamped)",
     "max_angle_deg": "Mechanical position limit, deg",
     "speed_schedule_on": "Use the speed-dependent limit min(max_angle, gain * LIM(U)) on the measured speed",
     "schedule_gain_rad_per_ft": "Design gain of the speed-dependent plane limit, rad/ft (0.015)",
-    "rate_limit_deg_s": "Rate limit, deg/s (0: none)",
+    "rate_limit_deg_s": "Slew-rate limit, deg/s (0: none; the physical actuator's 52.5, 35 deg per time constant)",
 }
+#: the physical actuator's slew-rate limit, deg/s: the lag's own largest rate from rest for a
+#: command within the mechanical 35 deg, 35 deg / 0.667 s = 52.47 deg/s, kept (module docstring)
+PHYSICAL_RATE_LIMIT_DEG_S = 52.5
+#: the physical boat's actuator parameters, as every closed-loop scenario but the ``*_thesis``
+#: ones sets them (tests/master/test_physical_boat.py holds the scenarios to these)
+PHYSICAL_ACTUATOR = {"limiter_on": True, "command_limit_on": True, "speed_schedule_on": True,
+                     "max_angle_deg": 35.0, "rate_limit_deg_s": PHYSICAL_RATE_LIMIT_DEG_S}
 #: the values those real parameters may take (declared as min/max in the FMUs)
 ACTUATOR_RANGES = {"time_constant_s": Range(0.0, exclusive_minimum=True),
                    "max_angle_deg": Range(0.0, exclusive_minimum=True),
@@ -53,8 +90,13 @@ class PlaneActuator(Unit):
     time_constant_s : float
         T, 0.667 s (DSL ``REALPL(.667)``), > 0.
     limiter_on : bool
-        apply the position limit (default True); False gives a pure lag (and the
-        rate limit, if set).
+        apply the position limit to the angle (default True); False gives a pure lag
+        (and the rate limit, if set), the command unclamped whatever ``command_limit_on``.
+    command_limit_on : bool
+        with the limiter on, limit the command to the same position limit before the
+        lag (default False: only the angle is clamped, after the lag).  The physical
+        actuator: a command beyond the limit then moves the angle as a full command
+        does, at most ``limit / T`` from rest, not at ``command / T``.
     max_angle_deg : float
         mechanical limit, 35 deg, > 0.
     speed_schedule_on : bool
@@ -66,7 +108,8 @@ class PlaneActuator(Unit):
         0.015 rad/ft: the design value of gc11's DC gain that turns the error limit
         into a plane limit; deliberately not tied to a compensator's K1.  > 0.
     rate_limit_deg_s : float
-        maximum angular rate, deg/s; 0 (default) means no rate limit.  >= 0.
+        maximum angular rate, deg/s; 0 (default) means no rate limit.  >= 0.  The
+        physical actuator's is :data:`PHYSICAL_RATE_LIMIT_DEG_S`.
     initial_angle_deg : float
         angle at ``initialize`` (0 deg); within +-max_angle_deg when limited.
 
@@ -86,12 +129,13 @@ class PlaneActuator(Unit):
     RANGES = ACTUATOR_RANGES
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
-                 max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
+                 command_limit_on: bool = False, max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
                  schedule_gain_rad_per_ft: float = 0.015, rate_limit_deg_s: float = 0.0,
                  initial_angle_deg: float = 0.0) -> None:
         r = ACTUATOR_RANGES
         self.time_constant_s = check_range("time_constant_s", time_constant_s, r["time_constant_s"])
         self.limiter_on = check_bool("limiter_on", limiter_on)
+        self.command_limit_on = check_bool("command_limit_on", command_limit_on)
         self.max_angle_deg = check_range("max_angle_deg", max_angle_deg, r["max_angle_deg"])
         self.speed_schedule_on = check_bool("speed_schedule_on", speed_schedule_on)
         self.schedule_gain_rad_per_ft = check_range("schedule_gain_rad_per_ft", schedule_gain_rad_per_ft,
@@ -140,6 +184,8 @@ class PlaneActuator(Unit):
             lim = self.angle_limit_deg(t, inputs[1])
             x = self._x
             x = -lim if x < -lim else (lim if x > lim else x)
+            if self.command_limit_on:         # the command limited before the lag
+                c = -lim if c < -lim else (lim if c > lim else c)
         else:
             lim, x = math.inf, self._x
         if dt == 0.0:
@@ -186,13 +232,14 @@ class PlaneActuator(Unit):
         return np.array([self._x])
 
     def derivatives(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> np.ndarray:
-        angle = x[0]
-        rate = (self._command(t, inputs) - angle) / self.time_constant_s
+        angle, c = x[0], self._command(t, inputs)
+        lim = self.angle_limit_deg(t, inputs[1])        # inf with the limiter off
+        if self.command_limit_on:
+            c = min(lim, max(-lim, c))
+        rate = (c - angle) / self.time_constant_s
         rate = max(-self._rate, min(self._rate, rate))
-        if self.limiter_on:
-            lim = self.angle_limit_deg(t, inputs[1])
-            if (angle >= lim and rate > 0.0) or (angle <= -lim and rate < 0.0):
-                rate = 0.0
+        if (angle >= lim and rate > 0.0) or (angle <= -lim and rate < 0.0):
+            rate = 0.0
         return np.array([rate])
 
     def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
@@ -245,11 +292,12 @@ class PlaneActuators(Unit):
     RANGES = ACTUATOR_RANGES
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
-                 max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
+                 command_limit_on: bool = False, max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
                  schedule_gain_rad_per_ft: float = 0.015, rate_limit_deg_s: float = 0.0,
                  initial_stern_plane_deg: float = 0.0, initial_bow_plane_deg: float = 0.0,
                  initial_rudder_deg: float = 0.0) -> None:
-        common = dict(time_constant_s=time_constant_s, limiter_on=limiter_on, max_angle_deg=max_angle_deg,
+        common = dict(time_constant_s=time_constant_s, limiter_on=limiter_on,
+                      command_limit_on=command_limit_on, max_angle_deg=max_angle_deg,
                       schedule_gain_rad_per_ft=schedule_gain_rad_per_ft, rate_limit_deg_s=rate_limit_deg_s)
         initial = (initial_stern_plane_deg, initial_bow_plane_deg, initial_rudder_deg)
         channels = []

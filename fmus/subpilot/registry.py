@@ -53,12 +53,13 @@ FMUS: dict[str, FmuRow] = {row.name: row for row in (
            "reference generator, commands within the plane schedule, no integrator wind-up"),
     FmuRow("PlaneActuator", PlaneActuator,
            "Plane/rudder actuator: first-order lag (time constant 0.667 s) followed by a position "
-           "limit (35 deg, optionally the speed schedule 0.015 rad/ft * LIM(U)) and an optional rate "
-           "limit, without wind-up"),
+           "limit (35 deg, optionally the speed schedule 0.015 rad/ft * LIM(U)), optionally the same limit "
+           "on the command before the lag, and an optional rate limit, without wind-up"),
     FmuRow("PlaneActuators", PlaneActuators,
            "Stern plane, bow plane and rudder actuators: each a first-order lag (time constant "
            "0.667 s) followed by a position limit (35 deg; for the planes optionally the speed "
-           "schedule 0.015 rad/ft * LIM(U)) and an optional rate limit, without wind-up"),
+           "schedule 0.015 rad/ft * LIM(U)), optionally the same limit on the command before the lag, "
+           "and an optional rate limit, without wind-up"),
     FmuRow("SignalGenerator", SignalGenerator,
            "Signal source: constant, step, pulse, piecewise (hold or linear) or sine, from "
            "parameters; the external inputs of a subpilot scenario as an FMU"),

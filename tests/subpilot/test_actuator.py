@@ -12,6 +12,7 @@ from subpilot.compensators import error_limit_ft
 from subpilot.conversions import DEG_PER_RAD, kn_to_fps
 from subpilot.integrate import rk4_advance
 from subpilot.unit import ModelError
+from tests.helpers import time_to_full_deflection_s
 
 T = 0.667
 STEP_SIZES = (0.01, 0.1, 0.5)
@@ -292,3 +293,99 @@ def test_plane_actuators_continuous_form_and_parameter_names():
         PlaneActuators(initial_rudder_deg=40.0)
     with pytest.raises(ValueError, match="time_constant_s"):
         PlaneActuators(time_constant_s=0.0)
+
+
+# -- the physical actuator: the command limited before the lag, the slew-rate limit ----------
+def test_physical_rate_limit_is_the_lags_own_largest_rate_from_rest():
+    from subpilot.actuator import PHYSICAL_ACTUATOR, PHYSICAL_RATE_LIMIT_DEG_S
+    assert PHYSICAL_RATE_LIMIT_DEG_S >= 35.0 / T > 0.999 * PHYSICAL_RATE_LIMIT_DEG_S   # 52.47 deg/s, kept
+    assert PHYSICAL_ACTUATOR == {"limiter_on": True, "command_limit_on": True, "speed_schedule_on": True,
+                                 "max_angle_deg": 35.0, "rate_limit_deg_s": 52.5}
+
+
+@pytest.mark.parametrize("command", [35.0, 100.0, 2470.0])
+@pytest.mark.parametrize("h", (0.001, 0.01))
+def test_full_command_from_rest_reaches_full_deflection_in_five_time_constants(command, h):
+    """The physical actuator from rest, commanded to (or beyond) the mechanical 35 deg:
+    the thesis's lag, untouched by the slew limit, 99.3 % of 35 deg in 5 T = 3.335 s,
+    within the thesis's "3 to 3.5 sec"; the slew limit never reached."""
+    from subpilot.actuator import PHYSICAL_ACTUATOR
+    rudder = PlaneActuator(**dict(PHYSICAL_ACTUATOR, speed_schedule_on=False))
+    t, angle = run(rudder, command, h, 6.0)
+    np.testing.assert_allclose(angle, 35.0 * (1.0 - np.exp(-t / T)), rtol=0, atol=1e-12)
+    full_s = time_to_full_deflection_s(t, angle, 35.0)
+    interpolation_s = h * h / T             # the samples interpolated linearly along an exponential
+    assert 3.0 <= full_s <= 3.5
+    assert full_s == pytest.approx(5.0 * T, abs=interpolation_s)
+    assert np.max(np.diff(angle)) / h <= 35.0 / T
+    # the planes at their full deflection of the schedule (34.4 deg at 3 kn): the same 5 T
+    plane = PlaneActuator(**PHYSICAL_ACTUATOR)
+    speed = kn_to_fps(3.0)
+    full = plane.angle_limit_deg(0.0, speed)
+    t, angle = run(plane, -command, h, 6.0, speed=speed)
+    assert time_to_full_deflection_s(t, -angle, full) == pytest.approx(5.0 * T, abs=interpolation_s)
+
+
+def test_without_the_command_limit_a_large_command_reaches_35_deg_in_a_fraction_of_a_second():
+    t, angle = run(PlaneActuator(), 2470.0, 0.001, 1.0)     # the clamp after the lag only
+    assert t[int(np.argmax(angle >= 35.0))] <= 0.01 and angle.max() == 35.0
+    t, angle = run(PlaneActuator(command_limit_on=True), 2470.0, 0.001, 6.0)
+    assert time_to_full_deflection_s(t, angle, 35.0) == pytest.approx(5.0 * T, abs=1e-6)
+
+
+@pytest.mark.parametrize("h", STEP_SIZES)
+def test_physical_full_reversal_moves_at_the_slew_limit_then_as_the_lag(h):
+    """From +35 deg to a full command the other way (a gap of 70 deg, 105 deg/s for the lag
+    alone): linear at 52.5 deg/s until the gap is 52.5 T = 35.0 deg, then the lag."""
+    from subpilot.actuator import PHYSICAL_ACTUATOR, PHYSICAL_RATE_LIMIT_DEG_S as rate
+    unit = PlaneActuator(**dict(PHYSICAL_ACTUATOR, speed_schedule_on=False), initial_angle_deg=35.0)
+    t, angle = run(unit, -300.0, h, 8.0)
+    np.testing.assert_allclose(angle, 35.0 + rate_limited_step(t, -70.0, rate), rtol=0, atol=1e-10)
+    assert np.max(np.abs(np.diff(angle))) <= rate * h * (1 + 1e-12)
+    assert angle.min() >= -35.0
+
+
+def test_command_limit_follows_the_speed_schedule_and_needs_the_limiter():
+    speed = kn_to_fps(11.0)
+    unit = PlaneActuator(speed_schedule_on=True, command_limit_on=True)
+    lim = unit.angle_limit_deg(0.0, speed)              # 24.7 deg
+    t, angle = run(unit, 500.0, 0.01, 5.0, speed=speed)
+    np.testing.assert_allclose(angle, lim * (1.0 - np.exp(-t / T)), rtol=0, atol=1e-12)
+    # with the limiter off nothing is limited: the thesis's lag
+    t, angle = run(PlaneActuator(limiter_on=False, command_limit_on=True), 500.0, 0.01, 5.0, speed=speed)
+    np.testing.assert_allclose(angle, 500.0 * (1.0 - np.exp(-t / T)), rtol=0, atol=1e-10)
+
+
+def test_continuous_form_limits_the_command_too():
+    from subpilot.actuator import PHYSICAL_ACTUATOR
+    unit = PlaneActuator(**PHYSICAL_ACTUATOR)
+    speed = kn_to_fps(11.0)
+    lim = unit.angle_limit_deg(0.0, speed)
+    assert unit.derivatives(0.0, np.array([0.0]), [2470.0, speed])[0] == pytest.approx(lim / T)
+    assert unit.derivatives(0.0, np.array([lim]), [-2470.0, speed])[0] == -52.5          # the slew limit
+    assert PlaneActuator(limiter_on=False, command_limit_on=True).derivatives(
+        0.0, np.array([0.0]), [2470.0, speed])[0] == pytest.approx(2470.0 / T)
+    # integrated finely, the full command from rest reaches full deflection in 5 T as the step does
+    x, fine, times, angles = unit.state_vector(), 1e-3, [0.0], [0.0]
+    for i in range(6000):
+        x = unit.project(i * fine, rk4_advance(unit.derivatives, i * fine, x, fine, [2470.0, speed], fine),
+                         [2470.0, speed])
+        times.append((i + 1) * fine)
+        angles.append(x[0])
+    assert time_to_full_deflection_s(np.array(times), np.array(angles), lim) == pytest.approx(5.0 * T, abs=1e-6)
+
+
+def test_plane_actuators_full_command_from_rest_each_channel_in_five_time_constants():
+    from subpilot.actuator import PHYSICAL_ACTUATOR, PlaneActuators
+    unit = PlaneActuators(**PHYSICAL_ACTUATOR)
+    speed, h = kn_to_fps(3.0), 0.001
+    unit.initialize(0.0, [0.0, 0.0, 0.0, speed])
+    commands = [2470.0, -2470.0, 35.0]
+    rows = [unit.outputs(0.0, commands + [speed])]
+    for k in range(6000):
+        unit.advance(k * h, h, commands + [speed])
+        rows.append(unit.outputs((k + 1) * h, commands + [speed]))
+    angles, t = np.abs(np.array(rows)), h * np.arange(len(rows))
+    plane_full = unit.channels[0].angle_limit_deg(0.0, speed)       # 34.4 deg: the schedule at 3 kn
+    for i, full in enumerate((plane_full, plane_full, 35.0)):
+        assert time_to_full_deflection_s(t, angles[:, i], full) == pytest.approx(5.0 * T, abs=1e-6)

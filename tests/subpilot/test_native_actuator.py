@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.helpers import free_instance, load_build_native  # noqa: F401
+from tests.helpers import free_instance, load_build_native, time_to_full_deflection_s  # noqa: F401
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -115,6 +115,12 @@ CASES = {
     "speed_schedule_rate_limit": ({"speed_schedule_on": True, "rate_limit_deg_s": 4.0, "max_angle_deg": 25.0,
                                    "schedule_gain_rad_per_ft": 0.02}, 8.0,
                                   sequence(6, 500, speeds=(8.0, 34.0))),
+    "command_limit": ({"command_limit_on": True}, 15.2, sequence(7, 400, variable_dt=True, command_range=300.0)),
+    "command_limit_limiter_off": ({"command_limit_on": True, "limiter_on": False}, 15.2,
+                                  sequence(8, 300, command_range=90.0)),
+    # the physical boat's planes (subpilot.actuator.PHYSICAL_ACTUATOR), the speed falling through the schedule
+    "physical": ({"command_limit_on": True, "speed_schedule_on": True, "rate_limit_deg_s": 52.5}, 30.0,
+                 sequence(9, 500, speeds=(30.0, 5.0), variable_dt=True, command_range=2500.0)),
 }
 
 
@@ -155,6 +161,20 @@ def test_native_and_python_actuators_agree(case, native_fmu, built_fmus):
     python.close()
     assert np.ptp(b) > 10.0  # the sequence moves the actuator
     np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-9)
+
+
+def test_native_full_command_from_rest_reaches_full_deflection_in_five_time_constants(native_fmu):
+    """The physical rudder (PHYSICAL_ACTUATOR, no schedule) from rest, a 2470 deg command:
+    99.3 % of 35 deg in 5 T = 3.335 s, as the Python actuators (tests/subpilot/test_actuator.py)."""
+    from subpilot.actuator import PHYSICAL_ACTUATOR
+    params = dict(PHYSICAL_ACTUATOR, speed_schedule_on=False)
+    act = Actuator(native_fmu, params, 15.2, instance="full_deflection")
+    h = 0.001
+    angles = act.run([(h, 2470.0, 15.2)] * 6000)
+    act.close()
+    t = h * np.arange(angles.size)
+    np.testing.assert_allclose(angles, 35.0 * (1.0 - np.exp(-t / 0.667)), rtol=0, atol=1e-12)
+    assert time_to_full_deflection_s(t, angles, 35.0) == pytest.approx(5.0 * 0.667, abs=1e-5)
 
 
 def test_undefined_speed_limit_is_a_discard_in_both(native_fmu, built_fmus):
@@ -257,13 +277,14 @@ def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, b
     tool's kind of FMU, one per surface), run by the same master: every shared
     signal is identical, bit for bit, with the physical limits as shipped (the
     rudder's 35 deg included) and in the thesis's configuration (the native units'
-    limiter off, as depth_change_thesis sets the Python unit's)."""
+    limiter and slew limit off, as depth_change_thesis has the Python unit's)."""
     from master.scenario.simulate import run
     from master.scenario.loader import load_scenario
     overrides = ["stop_time_s=120"]
     native_overrides = list(overrides)
     if variant:
-        native_overrides += [f"{u}.limiter_on=false" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")]
+        native_overrides += [f"{u}.{setting}" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")
+                             for setting in ("limiter_on=false", "rate_limit_deg_s=0")]
     if native_fmu.parent != built_fmus:
         pytest.skip("PlaneActuatorNative was not built into build/fmus (no C compiler for build.py)")
     python = run(load_scenario("depth_change" + variant, overrides))
