@@ -9,6 +9,7 @@ Distances and angles are magnitudes unless a name ends in ``_signed``.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -252,7 +253,6 @@ def plot_manoeuvre(results, metrics: Mapping[str, Any], kind: str, out_dir, dpi:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from pathlib import Path
 
     spec = results.scenario.metrics if results.scenario else {}
     t = results.time
@@ -323,7 +323,6 @@ def plot_jam(results, metrics: Mapping[str, Any], out_dir, dpi: int = 150):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from pathlib import Path
 
     spec = results.scenario.metrics if results.scenario else {}
     t = results.time

@@ -72,3 +72,18 @@ def test_zigzag_overshoots_grow_with_speed(built_fmus):
     vslow = _run("vertical_zigzag", "speed_kn=7")[1]
     vfast = _run("vertical_zigzag", "speed_kn=15")[1]
     assert vfast["first_overshoot_pitch_deg"] > vslow["first_overshoot_pitch_deg"]
+
+
+@pytest.mark.parametrize("name, stop", [("vertical_zigzag", "stop_time_s=60"),
+                                        ("jammed_stern_plane", "stop_time_s=30")])
+def test_manoeuvre_plot_is_written(name, stop, built_fmus, tmp_path):
+    """``python -m master run`` leaves manoeuvre.png (plot_manoeuvre and plot_jam), no plot skipped."""
+    import contextlib
+    import io
+
+    from master.cli import main
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text), contextlib.redirect_stderr(text):
+        code = main(["run", name, "--set", stop, "--out", str(tmp_path / name), "--quiet"])
+    assert code == 0 and "plots skipped" not in text.getvalue(), text.getvalue()
+    assert (tmp_path / name / "manoeuvre.png").stat().st_size > 10_000
