@@ -150,9 +150,14 @@ def test_midpoint_hold_stays_second_order_with_an_order_in_mid_run(built_fmus):
     the error limit ramps with time.  The midpoint hold neither extrapolates nor
     averages across the jump (master.algorithm.SignalJumps) and the compensator
     takes its time-scheduled limit at the step's middle, so the pitch error
-    against the reference still falls about fourfold per halving of the step."""
+    against the reference still falls about fourfold per halving of the step.  The
+    actuators' command limit is off here: the compensator's 46.6 deg commands clamped at
+    the 29.6 deg schedule are a kink in the actuators' input, which leaves errors of about
+    1e-6 deg in the reference at 0.005 s and in the co-simulation, and not the jump under
+    test (with it on, the ratio at 0.02 / 0.01 s is 1.9; against a reference at 0.001 s,
+    4.2 for Jacobi, 2.2 for Gauss-Seidel)."""
     from master.studies.reference import compare, run_reference
-    sc = load_scenario("total_decoupling", ["stop_time_s=60"])
+    sc = load_scenario("total_decoupling", ["stop_time_s=60", "actuators.command_limit_on=false"])
     ref = run_reference(sc, step_s=0.005)
     for alg in ("jacobi", "gauss-seidel"):
         errs = [compare(run(sc, algorithm=alg, step_s=h), ref)["max_abs_difference"]["plant.pitch_deg"]
