@@ -17,7 +17,9 @@ name                   allowed                 why
 ``command_speed_kn``   0 < v <= 20 kn          the same speed as an FMU parameter
 ``depth_change_ft``    -1000 <= v <= 1000 ft   the operating envelope: at most 1000 ft up or down
 ``initial_depth_ft``   0 <= v <= 2000 ft       depth is positive down from the surface (0); the
-                                               model has no free surface, 0 is the thesis's start
+                                               model has no free surface: the physical scenarios
+                                               start deeply submerged at 400 ft, the ``_thesis``
+                                               twins at 0, the thesis's start
 ordered depth          0 <= v <= 2000 ft       ``initial_depth_ft + depth_change_ft``: never above
                                                the surface, never below 2000 ft
 ``rudder_deg``         -35 <= v <= 35 deg      the rudder's travel (Appendix D)

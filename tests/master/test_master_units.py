@@ -58,7 +58,7 @@ def test_override_changes_resolved_expressions():
     sc = load_scenario("depth_change", ["speed_kn=9", "compensator.K1=1.0"])
     assert sc.units["plant"].parameters["command_speed_kn"] == 9.0
     assert sc.units["compensator"].parameters["K1"] == 1.0
-    assert sc.override(depth_change_ft=50.0).signals["compensator.ordered_depth_ft"](1.0) == 50.0
+    assert sc.override(depth_change_ft=50.0).signals["compensator.ordered_depth_ft"](1.0) == 450.0   # from 400 ft
 
 
 @pytest.mark.parametrize("overrides, match", [

@@ -91,3 +91,36 @@ def test_no_plane_or_rudder_moves_faster_than_the_slew_limit(name, built_fmus, t
     rates = np.abs(np.diff(data[:, angles], axis=0)) / np.diff(t)[:, None]
     assert rates.max() <= PHYSICAL_RATE_LIMIT_DEG_S * (1 + 1e-9), dict(zip([names[i] for i in angles], rates.max(0)))
     assert np.abs(data[:, angles]).max() <= 35.0
+
+
+# -- the submerged start -------------------------------------------------------------------
+def test_physical_scenarios_start_deeply_submerged_and_the_twins_at_the_surface():
+    """400 ft, about one boat length (L = 415 ft) below the surface (depth positive down), for
+    every physical scenario; the thesis's twins start at 0 ft as the thesis's runs do."""
+    for name in PHYSICAL:
+        assert SCENARIOS[name]["parameters"]["initial_depth_ft"] == 400.0, name
+    for name in THESIS:
+        assert SCENARIOS[name]["parameters"]["initial_depth_ft"] == 0.0, name
+
+
+@pytest.mark.parametrize("name, change_ft", [("depth_change", -50.0), ("linear_depth_change", -10.0)])
+def test_a_rise_from_the_submerged_start(name, change_ft, built_fmus):
+    """A rise is a scenario like any other: accepted, reached, within section III's overshoot."""
+    from master.outputs.metrics import scenario_metrics
+    from master.scenario.loader import load_scenario
+    from master.scenario.simulate import run
+    res = run(load_scenario(name, [f"depth_change_ft={change_ft}", "stop_time_s=200"]))
+    assert res.status == "ok", res.message
+    depth = res["plant.depth_ft"]
+    assert depth[0] == 400.0 and depth[-1] == pytest.approx(400.0 + change_ft, abs=0.05 * abs(change_ft))
+    assert depth.max() < 400.0 + 0.05 * abs(change_ft)       # it never sinks first by more than that
+    m = scenario_metrics(res)
+    assert m["depth_reached_s"] is not None and m["overshoot_ft"] <= 0.05 * abs(change_ft)
+
+
+def test_a_rise_above_the_surface_is_refused():
+    from master.scenario.loader import load_scenario
+    from master.scenario.schema import ScenarioError
+    load_scenario("depth_change", ["depth_change_ft=-400"])                   # to the surface: accepted
+    with pytest.raises(ScenarioError, match="ordered depth .* = -100.0 ft"):
+        load_scenario("depth_change", ["depth_change_ft=-500"])

@@ -229,7 +229,7 @@ CASES: list[Case] = [
       ["command_speed_kn = 30", "at most 20 kn"]),
     C("depth_change_too_big", "--set depth_change_ft=5000", "depth_change --set depth_change_ft=5000", 2,
       ["depth_change_ft = 5000", "within +-1000 ft"]),
-    C("ordered_depth_above_surface", "--set depth_change_ft=-100 from 0 ft", "depth_change --set depth_change_ft=-100",
+    C("ordered_depth_above_surface", "--set depth_change_ft=-500 from 400 ft", "depth_change --set depth_change_ft=-500",
       2, ["ordered depth", "-100.0 ft", "between 0 (the surface) and 2000 ft"]),
     C("initial_depth_negative", "--set initial_depth_ft=-5", "depth_change --set initial_depth_ft=-5", 2,
       ["initial_depth_ft = -5", "between 0 (the surface) and 2000 ft"]),
