@@ -198,7 +198,7 @@ def test_a_perturbed_boat_whose_bow_plane_saturates_stops_at_the_order(built_fmu
     res = run(_swapped("depth_change", speed_kn=7.0, depth_change_ft=100.0, stop_time_s=250.0,
                        **{"plant.derivative_seed": 21}))
     assert res.status == "ok"
-    depth = np.asarray(res["plant.depth_ft"])
+    depth = np.asarray(res["plant.depth_ft"]) - res["plant.depth_ft"][0]          # below the start
     bow = np.abs(res["compensator.bow_plane_command_deg"])
     sched = np.array([_schedule_deg(float(u)) for u in res["plant.u_fps"]])
     assert np.count_nonzero(bow >= sched - 1e-6) * 0.1 > 60.0        # the clamp held over a minute
