@@ -7,7 +7,8 @@ The bow plane is commanded to the full schedule (0.015 rad/ft x LIM(u), 34.4 deg
 3 kn) to dive and reversed to the full schedule once the depth reaches a switching
 depth; the stern plane holds the pitch at a bow-up target (pitch + is bow up; a bow-up
 pitch adds depth rate at this speed) by a PD law, clamped at the schedule too; the
-actuators (lag, schedule) are the shipped ones.  For each pitch target and switching
+actuators are the shipped, physical ones (lag, schedule, command limit, slew limit:
+subpilot.actuator.PHYSICAL_ACTUATOR).  For each pitch target and switching
 depth it prints the time to reach the ordered depth, the overshoot and the largest
 pitch.  Not a proof over every strategy: the fastest of this family that keeps the
 overshoot within 5 ft and the pitch within 2 deg.
@@ -16,14 +17,14 @@ from __future__ import annotations
 
 import argparse
 
-from subpilot.actuator import PlaneActuators
+from subpilot.actuator import PHYSICAL_ACTUATOR, PlaneActuators
 from subpilot.plant import SixDofPlant
 
 
 def bang_bang(speed_kn: float, change_ft: float, pitch_target_deg: float, switch_ft: float,
               step_s: float = 0.05, stop_s: float = 500.0) -> tuple[float | None, float, float]:
     """(time to reach the change s or None, overshoot ft, largest |pitch| deg)."""
-    plant, act = SixDofPlant(command_speed_kn=speed_kn), PlaneActuators(limiter_on=True, speed_schedule_on=True)
+    plant, act = SixDofPlant(command_speed_kn=speed_kn), PlaneActuators(**PHYSICAL_ACTUATOR)
     plant.initialize(0.0, [0.0, 0.0, 0.0])
     y = dict(zip(SixDofPlant.OUTPUTS, plant.outputs(0.0, [0.0, 0.0, 0.0])))
     act.initialize(0.0, [0.0, 0.0, 0.0, y["u_fps"]])
