@@ -94,28 +94,28 @@
 			<Boolean start="true"/>
 		</ScalarVariable>
 		<!-- index 6 -->
-		<ScalarVariable name="command_limit_on" valueReference="5" description="With the limiter on: limit the command to the position limit before the lag too (the physical actuator; off: only the angle is clamped)" causality="parameter" variability="fixed" initial="exact">
-			<Boolean start="false"/>
-		</ScalarVariable>
-		<!-- index 7 -->
-		<ScalarVariable name="max_angle_deg" valueReference="6" description="Mechanical position limit, deg" causality="parameter" variability="fixed" initial="exact">
+		<ScalarVariable name="max_angle_deg" valueReference="5" description="Mechanical position limit, deg" causality="parameter" variability="fixed" initial="exact">
 			<Real start="35" declaredType="Angle_deg" unit="deg"/>
 		</ScalarVariable>
-		<!-- index 8 -->
-		<ScalarVariable name="speed_schedule_on" valueReference="7" description="Use the speed-dependent limit min(max_angle, gain * LIM(U)) on the measured speed" causality="parameter" variability="fixed" initial="exact">
+		<!-- index 7 -->
+		<ScalarVariable name="speed_schedule_on" valueReference="6" description="Use the speed-dependent limit min(max_angle, gain * LIM(U)) on the measured speed" causality="parameter" variability="fixed" initial="exact">
 			<Boolean start="false"/>
 		</ScalarVariable>
-		<!-- index 9 -->
-		<ScalarVariable name="schedule_gain_rad_per_ft" valueReference="8" description="Design gain of the speed-dependent plane limit, rad/ft (0.015)" causality="parameter" variability="fixed" initial="exact">
+		<!-- index 8 -->
+		<ScalarVariable name="schedule_gain_rad_per_ft" valueReference="7" description="Design gain of the speed-dependent plane limit, rad/ft (0.015)" causality="parameter" variability="fixed" initial="exact">
 			<Real start="0.015" declaredType="AngleGradient_rad_per_ft" unit="rad/ft"/>
 		</ScalarVariable>
-		<!-- index 10 -->
-		<ScalarVariable name="rate_limit_deg_s" valueReference="9" description="Slew-rate limit, deg/s (0: none; the physical actuator's 52.5, 35 deg per time constant)" causality="parameter" variability="fixed" initial="exact">
+		<!-- index 9 -->
+		<ScalarVariable name="rate_limit_deg_s" valueReference="8" description="Slew-rate limit, deg/s (0: none; the physical actuator's 52.5, 35 deg per time constant)" causality="parameter" variability="fixed" initial="exact">
 			<Real start="0" declaredType="AngularVelocity_deg_per_s" unit="deg/s"/>
 		</ScalarVariable>
-		<!-- index 11 -->
-		<ScalarVariable name="initial_angle_deg" valueReference="10" description="Initial angle, deg" causality="parameter" variability="fixed" initial="exact">
+		<!-- index 10 -->
+		<ScalarVariable name="initial_angle_deg" valueReference="9" description="Initial angle, deg" causality="parameter" variability="fixed" initial="exact">
 			<Real start="0" declaredType="Angle_deg" unit="deg"/>
+		</ScalarVariable>
+		<!-- index 11 -->
+		<ScalarVariable name="command_limit_on" valueReference="10" description="With the limiter on: limit the command to the position limit before the lag too (the physical actuator; off: only the angle is clamped)" causality="parameter" variability="fixed" initial="exact">
+			<Boolean start="false"/>
 		</ScalarVariable>
 	</ModelVariables>
 	<ModelStructure>

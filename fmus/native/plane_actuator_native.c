@@ -49,19 +49,19 @@ enum {
     VR_ANGLE_DEG = 2,
     VR_TIME_CONSTANT_S = 3,
     VR_LIMITER_ON = 4,
-    VR_COMMAND_LIMIT_ON = 5,
-    VR_MAX_ANGLE_DEG = 6,
-    VR_SPEED_SCHEDULE_ON = 7,
-    VR_SCHEDULE_GAIN_RAD_PER_FT = 8,
-    VR_RATE_LIMIT_DEG_S = 9,
-    VR_INITIAL_ANGLE_DEG = 10,
+    VR_MAX_ANGLE_DEG = 5,
+    VR_SPEED_SCHEDULE_ON = 6,
+    VR_SCHEDULE_GAIN_RAD_PER_FT = 7,
+    VR_RATE_LIMIT_DEG_S = 8,
+    VR_INITIAL_ANGLE_DEG = 9,
+    VR_COMMAND_LIMIT_ON = 10,   /* added last: the earlier value references unchanged */
     N_VR = 11
 };
 
 static const char *const VARIABLE_NAMES[N_VR] = {
     "command_deg", "speed_fps", "angle_deg", "time_constant_s", "limiter_on",
-    "command_limit_on", "max_angle_deg", "speed_schedule_on", "schedule_gain_rad_per_ft",
-    "rate_limit_deg_s", "initial_angle_deg"};
+    "max_angle_deg", "speed_schedule_on", "schedule_gain_rad_per_ft",
+    "rate_limit_deg_s", "initial_angle_deg", "command_limit_on"};
 
 /* subpilot.conversions.DEG_PER_RAD */
 static const double DEG_PER_RAD = 180.0 / 3.141592653589793;

@@ -96,7 +96,8 @@ class PlaneActuator(Unit):
         with the limiter on, limit the command to the same position limit before the
         lag (default False: only the angle is clamped, after the lag).  The physical
         actuator: a command beyond the limit then moves the angle as a full command
-        does, at most ``limit / T`` from rest, not at ``command / T``.
+        does, at most ``limit / T`` from rest, not at ``command / T``.  The last
+        keyword, so that the FMUs' earlier value references stay as they were.
     max_angle_deg : float
         mechanical limit, 35 deg, > 0.
     speed_schedule_on : bool
@@ -129,9 +130,9 @@ class PlaneActuator(Unit):
     RANGES = ACTUATOR_RANGES
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
-                 command_limit_on: bool = False, max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
+                 max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
                  schedule_gain_rad_per_ft: float = 0.015, rate_limit_deg_s: float = 0.0,
-                 initial_angle_deg: float = 0.0) -> None:
+                 initial_angle_deg: float = 0.0, command_limit_on: bool = False) -> None:
         r = ACTUATOR_RANGES
         self.time_constant_s = check_range("time_constant_s", time_constant_s, r["time_constant_s"])
         self.limiter_on = check_bool("limiter_on", limiter_on)
@@ -292,10 +293,10 @@ class PlaneActuators(Unit):
     RANGES = ACTUATOR_RANGES
 
     def __init__(self, *, time_constant_s: float = 0.667, limiter_on: bool = True,
-                 command_limit_on: bool = False, max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
+                 max_angle_deg: float = 35.0, speed_schedule_on: bool = False,
                  schedule_gain_rad_per_ft: float = 0.015, rate_limit_deg_s: float = 0.0,
                  initial_stern_plane_deg: float = 0.0, initial_bow_plane_deg: float = 0.0,
-                 initial_rudder_deg: float = 0.0) -> None:
+                 initial_rudder_deg: float = 0.0, command_limit_on: bool = False) -> None:
         common = dict(time_constant_s=time_constant_s, limiter_on=limiter_on,
                       command_limit_on=command_limit_on, max_angle_deg=max_angle_deg,
                       schedule_gain_rad_per_ft=schedule_gain_rad_per_ft, rate_limit_deg_s=rate_limit_deg_s)
