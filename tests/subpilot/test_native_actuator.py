@@ -277,14 +277,15 @@ def test_three_native_actuators_swap_for_the_python_actuators_unit(native_fmu, b
     tool's kind of FMU, one per surface), run by the same master: every shared
     signal is identical, bit for bit, with the physical limits as shipped (the
     rudder's 35 deg included) and in the thesis's configuration (the native units'
-    limiter and slew limit off, as depth_change_thesis has the Python unit's)."""
+    limiter and slew limit off, as depth_change_thesis has the Python unit's, from its 0 ft)."""
     from master.scenario.simulate import run
     from master.scenario.loader import load_scenario
     overrides = ["stop_time_s=120"]
     native_overrides = list(overrides)
     if variant:
-        native_overrides += [f"{u}.{setting}" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")
-                             for setting in ("limiter_on=false", "rate_limit_deg_s=0")]
+        native_overrides += ["initial_depth_ft=0"] + [
+            f"{u}.{setting}" for u in ("stern_actuator", "bow_actuator", "rudder_actuator")
+            for setting in ("limiter_on=false", "rate_limit_deg_s=0")]
     if native_fmu.parent != built_fmus:
         pytest.skip("PlaneActuatorNative was not built into build/fmus (no C compiler for build.py)")
     python = run(load_scenario("depth_change" + variant, overrides))
