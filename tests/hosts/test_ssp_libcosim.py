@@ -280,10 +280,12 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
         el = root.find(f".//ssd:Component[@name='{component}']", NS)
         return {p.get("name"): next(iter(p)).get("value")
                 for p in el.iterfind(".//{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")}
-    assert bound("sig_compensator_ordered_depth_ft") == {"kind": "step", "time_s": "0.0", "initial": "0.0",
-                                                         "final": "100.0"}
+    # the physical boat starts submerged at 400 ft (scenarios/depth_change.toml)
+    assert bound("sig_compensator_ordered_depth_ft") == {"kind": "step", "time_s": "0.0", "initial": "400.0",
+                                                         "final": "500.0"}
     assert bound("plant")["command_speed_kn"] == "11.0" and bound("plant")["trim_mode"] == "neutral"
-    assert bound("actuators") == {"limiter_on": "true", "speed_schedule_on": "true", "max_angle_deg": "35.0"}
+    assert bound("actuators") == {"limiter_on": "true", "speed_schedule_on": "true", "max_angle_deg": "35.0",
+                                  "command_limit_on": "true", "rate_limit_deg_s": "52.5"}   # the physical actuator
     # one parameter-set name for the whole system, the scenario's: Ecos applies one
     # named set per run (tests/test_ssp_ecos.py), libcosim every binding
     sets = list(root.iter("{http://ssp-standard.org/SSP1/SystemStructureParameterValues}ParameterSet"))
