@@ -3,11 +3,10 @@
 
 The Python FMUs (plant, linear plant, compensators, actuators, signal generator:
 pythonfmu writes them, their binary is the project's own export library,
-``fmus/export/pyfmi2.c``), the native C actuator ``PlaneActuatorNative``
-(compiled with the system compiler, no Python at run time), which can replace
-``PlaneActuator`` in any scenario, and the native twins of ``fmus/native/build_units.py``
-(``SubmarinePlantNative``: the plant's equations traced from the Python into C, one
-C runtime; it can replace ``SubmarinePlant``).
+``fmus/export/pyfmi2.c``) and their native twins, ``<Name>Native``, of
+``fmus/native/build_units.py`` (the twin's equations traced from the Python into C,
+compiled with one C runtime; no Python at run time; each can replace its Python twin
+in any scenario, ``python -m master run SCENARIO --units native`` swaps them all).
 
     python build.py            # build what changed
     python build.py --force    # rebuild everything
@@ -46,11 +45,10 @@ FMU_SOURCES = ROOT / "fmus"
 OUT_DIR = ROOT / "build" / "fmus"
 DIGESTS = OUT_DIR / "digests.json"
 
-#: native (C) FMUs: model name -> their sources under fmus/native; the native twins of
-#: fmus/native/build_units.py (``<Name>Native``: the twin's equations traced into C, one
-#: runtime) also depend on the subpilot sources they are generated from
-NATIVE_FMUS = {"PlaneActuatorNative": ("plane_actuator_native.c", "PlaneActuatorNative.xml", "build_native.py"),
-               "SubmarinePlantNative": ("build_units.py",)}
+#: the native (C) FMUs: the native twins of fmus/native/build_units.py (``<Name>Native``, its
+#: NATIVE_UNITS, in that order; tests/subpilot/test_native_units.py holds the two lists equal);
+#: each depends on its sources under fmus/native and on the subpilot sources it is traced from
+NATIVE_FMUS = ("SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative")
 
 
 class BuildError(RuntimeError):
@@ -127,11 +125,6 @@ def _load_by_path(name: str, path: Path):
     return module
 
 
-def _native_builder():
-    """fmus/native/build_native.py."""
-    return _load_by_path("subpilot_build_native", FMU_SOURCES / "native" / "build_native.py")
-
-
 def _export_builder():
     """fmus/export/build_export.py: the FMUs' own FMI export library (pyfmi2.c)."""
     return _load_by_path("subpilot_build_export", FMU_SOURCES / "export" / "build_export.py")
@@ -147,14 +140,12 @@ def _native_units():
 
 
 def build_native_fmu(name: str) -> Path:
-    module = _native_builder()
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f".{name}.", dir=OUT_DIR) as tmp:
+        units = _native_units()
         try:
-            units = _native_units()
-            built = (units.build_unit(units.NATIVE_UNITS[name], Path(tmp)) if name in units.NATIVE_UNITS
-                     else module.build_native_fmu(Path(tmp)))
-        except module.NativeBuildError as exc:
+            built = units.build_unit(units.NATIVE_UNITS[name], Path(tmp))
+        except units.NativeBuildError as exc:
             raise BuildError(str(exc)) from None
         dest = OUT_DIR / built.name
         os.replace(built, dest)  # a reader sees the old FMU or the new one, never half of one
@@ -165,13 +156,10 @@ def digest_of(name: str) -> str:
     """What an FMU's content depends on."""
     if name in NATIVE_FMUS:
         h = hashlib.sha256()
-        for f in NATIVE_FMUS[name]:
-            h.update((FMU_SOURCES / "native" / f).read_bytes())
         units = _native_units()
-        if name in units.NATIVE_UNITS:
-            for f in units.source_files(units.NATIVE_UNITS[name]):
-                h.update(f.read_bytes())
-            h.update(_import_subpilot().build_stamp().encode())
+        for f in units.source_files(units.NATIVE_UNITS[name]):
+            h.update(f.read_bytes())
+        h.update(_import_subpilot().build_stamp().encode())
         h.update(Path(__file__).read_bytes())
         return h.hexdigest()
     pythonfmu, _ = _require_pythonfmu()

@@ -59,22 +59,26 @@ NativeBuildError = build_native.NativeBuildError
 @dataclasses.dataclass(frozen=True)
 class NativeUnit:
     """A native twin: its model name, its Python twin's (a row of subpilot.registry),
-    the folder of its model.c, the generator of its equations and the values of its
-    String parameters."""
+    the folder of its model.c, the generator of its equations (the header it writes:
+    ``header``, default ``<folder>_generated.h``), the values of its String parameters
+    and the hand-written headers it shares with other units (paths under fmus/native)."""
 
     name: str
     twin: str
     folder: str
     generated: Callable[[], str]
-    choices: Mapping[str, tuple[str, ...]]
+    choices: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+    header: str = ""
+    shared: tuple[str, ...] = ()
 
     @property
     def generated_header(self) -> str:
-        return f"{self.folder}_generated.h"
+        return self.header or f"{self.folder}_generated.h"
 
 
-def _plant_c() -> str:
-    return _sibling("generate").submarine_plant_c()
+def _generated(function: str) -> Callable[[], str]:
+    """The generator ``function`` of generate.py (loaded when called)."""
+    return lambda: getattr(_sibling("generate"), function)()
 
 
 def _trim_modes() -> tuple[str, ...]:
@@ -84,8 +88,17 @@ def _trim_modes() -> tuple[str, ...]:
 
 #: model name -> its native unit
 NATIVE_UNITS: dict[str, NativeUnit] = {u.name: u for u in (
-    NativeUnit("SubmarinePlantNative", "SubmarinePlant", "submarine_plant", _plant_c, {"trim_mode": _trim_modes()}),
+    NativeUnit("SubmarinePlantNative", "SubmarinePlant", "submarine_plant", _generated("submarine_plant_c"),
+               {"trim_mode": _trim_modes()}),
+    NativeUnit("LinearPlantNative", "LinearPlant", "linear_plant", _generated("linear_plant_c")),
+    NativeUnit("PlaneActuatorNative", "PlaneActuator", "plane_actuator", _generated("actuator_c"),
+               header="actuator_generated.h", shared=("actuator/actuator_step.h",)),
+    NativeUnit("PlaneActuatorsNative", "PlaneActuators", "plane_actuators", _generated("actuator_c"),
+               header="actuator_generated.h", shared=("actuator/actuator_step.h",)),
 )}
+
+#: Python model name -> the model name of its native twin
+NATIVE_TWINS: dict[str, str] = {u.twin: u.name for u in NATIVE_UNITS.values()}
 
 #: what the pythonfmu FMUs declare in <CoSimulation> (build.py passes the same to pythonfmu)
 CO_SIMULATION_OPTIONS = {"canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
@@ -124,6 +137,9 @@ def config_h(unit: NativeUnit, root: ET.Element) -> str:
         if typ.tag == "Real":
             start = float(typ.get("start", "0"))
             kind, choice = "TYPE_REAL", "NULL, 0"
+        elif typ.tag == "Boolean":
+            start = 1.0 if typ.get("start") == "true" else 0.0
+            kind, choice = "TYPE_BOOLEAN", "NULL, 0"
         elif typ.tag == "String":
             options = unit.choices[name]
             start = float(options.index(typ.get("start")))
@@ -148,6 +164,7 @@ def config_h(unit: NativeUnit, root: ET.Element) -> str:
         f'#define MODEL_GUID "{root.get("guid")}"',
         f"#define N_VARIABLES {len(variables)}",
         f"#define FIRST_OUTPUT_VR {outputs[0]}",
+        f"#define HAS_FEEDTHROUGH {int(any(unit_cls.FEEDTHROUGH.get(o) for o in unit_cls.OUTPUTS))}",
         f"enum {{\n{enum}\n}};",
         *choices,
         f"static const Variable VARIABLES[N_VARIABLES] = {{\n" + ",\n".join(lines) + "\n};",
@@ -171,6 +188,8 @@ def sources(unit: NativeUnit) -> dict[str, bytes]:
     ``sources/``: the runtime, the model, the generated equations."""
     files = {name: (RUNTIME / name).read_bytes() for name in RUNTIME_FILES}
     files["model.c"] = (HERE / unit.folder / "model.c").read_bytes()
+    for shared in unit.shared:
+        files[Path(shared).name] = (HERE / shared).read_bytes()
     files[unit.generated_header] = unit.generated().encode()
     return files
 
@@ -179,7 +198,8 @@ def source_files(unit: NativeUnit) -> list[Path]:
     """The files of the source tree the unit depends on (build.py's digest; with the
     subpilot package's stamp, which covers the Python the equations are traced from)."""
     return [RUNTIME / n for n in RUNTIME_FILES] + [HERE / unit.folder / "model.c", HERE / "generate.py",
-                                                  Path(__file__), HERE / "build_native.py"]
+                                                  Path(__file__), HERE / "build_native.py"] + [
+        HERE / shared for shared in unit.shared]
 
 
 def build_unit(unit: NativeUnit, out_dir: Path) -> Path:

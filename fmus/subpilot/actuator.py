@@ -46,6 +46,7 @@ so clamping the end point at the position limit is exact too.
 from __future__ import annotations
 
 import math
+from math import copysign, exp, fabs
 from typing import Sequence
 
 import numpy as np
@@ -80,6 +81,46 @@ ACTUATOR_RANGES = {"time_constant_s": Range(0.0, exclusive_minimum=True),
                    "max_angle_deg": Range(0.0, exclusive_minimum=True),
                    "schedule_gain_rad_per_ft": Range(0.0, exclusive_minimum=True),
                    "rate_limit_deg_s": Range(0.0)}
+
+
+# -- the arithmetic of the exact step ---------------------------------------------------
+# Each piece of PlaneActuator.advance that computes, as a function of floats, calling its
+# elementary functions by the module-level names of ELEMENTARY: the native build traces
+# these very functions into C (fmus/native/generate.py, sympy's exp, fabs and a printed
+# copysign bound to those names), and the native step's branches call what they print.
+#: the elementary functions the step's arithmetic calls by name
+ELEMENTARY = ("exp", "copysign", "fabs")
+
+
+def decay_factor(h: float, time_constant_s: float) -> float:
+    """exp(-h/T): the lag's decay over ``h`` seconds."""
+    return exp(-h / time_constant_s)
+
+
+def lag_approach(x: float, c: float, decay: float) -> float:
+    """The lag's exact approach to the held command: ``c + (x - c) exp(-h/T)``."""
+    return c + (x - c) * decay
+
+
+def linear_phase_s(gap: float, rate: float, time_constant_s: float) -> float:
+    """How long the rate limit holds: the lag would move faster than ``rate`` while
+    ``|c - x| > rate T``, until the gap has shrunk to ``rate T``."""
+    return (fabs(gap) - rate * time_constant_s) / rate
+
+
+def slew(x: float, gap: float, rate: float, dt: float) -> float:
+    """``dt`` seconds at the rate limit, toward the command."""
+    return x + copysign(rate * dt, gap)
+
+
+def slew_end(c: float, gap: float, rate: float, time_constant_s: float) -> float:
+    """The angle where the rate limit lets go: ``rate T`` short of the command."""
+    return c - copysign(rate * time_constant_s, gap)
+
+
+def scheduled_limit_deg(max_angle_deg: float, schedule_deg_per_ft: float, limit_ft: float) -> float:
+    """The speed-dependent plane limit ``min(max_angle, gain LIM(U))``, deg."""
+    return min(max_angle_deg, schedule_deg_per_ft * limit_ft)
 
 
 class PlaneActuator(Unit):
@@ -159,7 +200,7 @@ class PlaneActuator(Unit):
         if not self.speed_schedule_on:
             return self.max_angle_deg
         lim_ft = positive_error_limit_ft(speed_fps, t, type(self).__name__)
-        return min(self.max_angle_deg, self._schedule_deg_per_ft * lim_ft)
+        return scheduled_limit_deg(self.max_angle_deg, self._schedule_deg_per_ft, lim_ft)
 
     def _command(self, t: float, inputs: Sequence[float]) -> float:
         c = inputs[0]
@@ -194,30 +235,24 @@ class PlaneActuator(Unit):
             return
         rate = self._rate
         if rate == math.inf:                  # no rate limit: the exponential approach only
-            decay = self._decay.get(dt) or self._new_decay(dt)
-            x = c + (x - c) * decay
+            x = lag_approach(x, c, self._decay.get(dt) or self._new_decay(dt))
         else:
             T = self.time_constant_s
             gap = c - x
-            # linear phase: the lag would move faster than the rate limit while
-            # |c - x| > rate * T; it lasts until the gap has shrunk to rate * T
-            linear_s = (abs(gap) - rate * T) / rate
+            linear_s = linear_phase_s(gap, rate, T)   # the linear phase, then the lag
             if linear_s >= dt:
-                x += math.copysign(rate * dt, gap)
+                x = slew(x, gap, rate, dt)
+            elif linear_s > 0.0:
+                x = lag_approach(slew_end(c, gap, rate, T), c, decay_factor(dt - linear_s, T))
             else:
-                if linear_s > 0.0:
-                    x = c - math.copysign(rate * T, gap)
-                    decay = math.exp(-(dt - linear_s) / T)
-                else:
-                    decay = self._decay.get(dt) or self._new_decay(dt)
-                x = c + (x - c) * decay
+                x = lag_approach(x, c, self._decay.get(dt) or self._new_decay(dt))
         self._x = -lim if x < -lim else (lim if x > lim else x)
 
     def _new_decay(self, h: float) -> float:
         """exp(-h/T), cached per step size (a lookup that finds 0.0, an underflow, computes it again)."""
         if len(self._decay) >= 32:
             self._decay.clear()
-        decay = self._decay[h] = math.exp(-h / self.time_constant_s)
+        decay = self._decay[h] = decay_factor(h, self.time_constant_s)
         return decay
 
     def get_state(self) -> list[float]:

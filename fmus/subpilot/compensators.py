@@ -55,6 +55,12 @@ def error_limit_ft(speed_fps: float) -> float:
     """
     if speed_fps < LIMIT_BREAK_SPEED_FPS:
         return LIMIT_LOW_SPEED_FT
+    return limit_line_ft(speed_fps)
+
+
+def limit_line_ft(speed_fps: float) -> float:
+    """The straight line of LIM(U) above :data:`LIMIT_BREAK_SPEED_FPS`, ft (traced into
+    the native units, fmus/native/generate.py)."""
     return LIMIT_SLOPE_S * speed_fps + LIMIT_INTERCEPT_FT
 
 

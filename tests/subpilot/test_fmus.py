@@ -21,7 +21,9 @@ import subpilot
 from subpilot.registry import UNITS
 
 PYTHON_FMUS = sorted(UNITS)
-ALL_FMUS = PYTHON_FMUS + ["PlaneActuatorNative", "SubmarinePlantNative"]  #: everything build.py makes
+#: the native twins build.py makes (its NATIVE_FMUS; tests/subpilot/test_native_units.py holds them equal)
+NATIVE_FMUS = ["SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative"]
+ALL_FMUS = PYTHON_FMUS + NATIVE_FMUS  #: everything build.py makes
 
 
 def _free(slave) -> None:

@@ -124,7 +124,7 @@ def test_the_native_plant_swaps_for_the_python_plant_in_the_depth_change(plants)
     assert list(native.names) == list(python.names)
     worst = {name: agreement(native[name], python[name]) for name in python.names}
     assert max(worst.values()) <= 1e-9, worst
-    assert abs(python["plant.depth_ft"][-1] - 100.0) < 2.0
+    assert abs(python["plant.depth_ft"][-1] - 500.0) < 2.0   # from 400 ft, 100 ft down
 
 
 class Plant:
@@ -154,7 +154,7 @@ def test_a_bad_parameter_fails_exit_initialization_with_the_logged_message(plant
     plant.set(command_speed_kn=0.0)
     with pytest.raises(FMICallException):
         plant.slave.exitInitializationMode()
-    assert f"{NATIVE} instance 'boat' at t = 0 s: invalid parameter: command_speed_kn = 0: must be > 0" \
+    assert f"{NATIVE} instance 'boat' at t = 0 s: invalid parameter: command_speed_kn = 0: must be a finite number > 0" \
         in plant.log.text(), plant.log.text()
     assert all(np.isnan(plant.slave.getReal(plant.outputs)))
     plant = Plant(plants[0])

@@ -7,6 +7,10 @@
  * the time.  It knows a unit only by config.h (its variable table, generated from the
  * Python twin) and model.h (four functions of its model.c).
  *
+ * Outputs, as subpilot.fmi_adapter computes them: when initialization ends and after every
+ * step; for a unit with direct feedthrough (HAS_FEEDTHROUGH) when they are read after a step
+ * or after an input changed, at the time reached and for the inputs set by then.
+ *
  * Failures follow the Python FMUs' policy (subpilot.fmi_adapter): an invalid parameter
  * fails fmi2ExitInitializationMode with fmi2Error, a non-finite value fails fmi2SetReal
  * with fmi2Error, a failed step is fmi2Discard; each is logged, the outputs become NaN
@@ -33,6 +37,7 @@ typedef struct {
     double t0, time;
     double v[N_VARIABLES];               /* every variable's value, by value reference */
     unsigned char set_by_host[N_VARIABLES];
+    int dirty;                           /* an input set or a step made since the outputs were computed */
     char failure[WHY_SIZE];              /* the first failure ("" while all is well) */
 } State;
 
@@ -103,21 +108,24 @@ static int allowed(Instance *inst, const char *function, unsigned phases) {
         if ((nvr) > 0 && (!(vr) || !(value))) return fail(inst, fmi2Error, "%s: null array", f); \
     } while (0)
 
-/* the unit's RANGES and the finiteness of every Real parameter; 0 and why if one fails */
+/* the unit's RANGES and the finiteness of every Real parameter; 0 and why if one fails, in
+ * the words of subpilot.checks.check_range ("x = 0: must be a finite number > 0") */
 static int check_parameters(const State *s, char *why) {
     for (int vr = 0; vr < N_VARIABLES; vr++) {
         const Variable *var = &VARIABLES[vr];
         if (var->causality != CAUSALITY_PARAMETER || var->type != TYPE_REAL) continue;
         const double x = s->v[vr];
-        if (!isfinite(x)) { say(why, "%s = %.17g: must be a finite number", var->name, x); return 0; }
-        if (var->has_min && (var->exclusive_min ? !(x > var->min) : !(x >= var->min))) {
-            say(why, "%s = %.17g: must be %s %.17g", var->name, x, var->exclusive_min ? ">" : ">=", var->min);
-            return 0;
-        }
-        if (var->has_max && !(x <= var->max)) {
-            say(why, "%s = %.17g: must be <= %.17g", var->name, x, var->max);
-            return 0;
-        }
+        const int low = var->has_min && (var->exclusive_min ? !(x > var->min) : !(x >= var->min));
+        const int high = var->has_max && !(x <= var->max);
+        if (isfinite(x) && !low && !high) continue;
+        char allowed[128] = "";
+        if (var->has_min)
+            snprintf(allowed, sizeof allowed, " %s %g", var->exclusive_min ? ">" : ">=", var->min);
+        if (var->has_max)
+            snprintf(allowed + strlen(allowed), sizeof allowed - strlen(allowed), "%s <= %g",
+                     var->has_min ? " and" : "", var->max);
+        say(why, "%s = %.17g: must be a finite number%s", var->name, x, allowed);
+        return 0;
     }
     return 1;
 }
@@ -131,15 +139,30 @@ static void default_inputs(State *s) {
     }
 }
 
+/* the outputs of the state s at its time, checked finite; 0 and why on failure */
+static int outputs(State *s, char *why) {
+    s->dirty = 0;
+    if (!model_outputs(s->v, data_of(s), s->time, why)) return 0;
+    for (int vr = 0; vr < N_VARIABLES; vr++)
+        if (VARIABLES[vr].causality == CAUSALITY_OUTPUT && !isfinite(s->v[vr])) {
+            say(why, "output '%s' is not finite (%g)", VARIABLES[vr].name, s->v[vr]);
+            return 0;
+        }
+    return 1;
+}
+
 /* what fmi2ExitInitializationMode does, on the state s; 0 and why on failure */
 static int initialize(State *s, char *why) {
     char reason[WHY_SIZE];
     if (!check_parameters(s, reason)) { say(why, "invalid parameter: %s", reason); return 0; }
     default_inputs(s);
     if (!model_initialize(s->v, data_of(s), s->t0, reason)) { say(why, "invalid parameter: %s", reason); return 0; }
-    model_outputs(s->v, data_of(s));
+    if (!outputs(s, reason)) { say(why, "%s", reason); return 0; }
     return 1;
 }
+
+/* a feedthrough unit's outputs, recomputed if an input or the state changed since; 0 on failure */
+static int fresh_outputs(Instance *inst);
 
 /* -- inquire version, logging ------------------------------------------------------------ */
 
@@ -280,7 +303,7 @@ static int known_vr(Instance *inst, const char *function, fmi2ValueReference vr,
     }
     if (VARIABLES[vr].type != type) {
         fail(inst, fmi2Error, "%s: %s (value reference %u) is not a %s", function, VARIABLES[vr].name,
-             (unsigned)vr, type == TYPE_REAL ? "Real" : "String");
+             (unsigned)vr, type == TYPE_REAL ? "Real" : type == TYPE_BOOLEAN ? "Boolean" : "String");
         return 0;
     }
     return 1;
@@ -306,6 +329,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     CHECK_ARRAY(inst, "fmi2GetReal", vr, nvr, value);
     const double *v = inst->s->v;
     State *trial = NULL;
+    if (inst->s->phase == PHASE_STEPPING) fresh_outputs(inst);
     if (inst->s->phase == PHASE_INITIALIZATION && !inst->s->failure[0]) {
         /* outputs in initialization mode: what exit would compute from what is set so far */
         trial = malloc(BLOCK_SIZE);
@@ -340,8 +364,19 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         }
         inst->s->v[vr[i]] = value[i];
         inst->s->set_by_host[vr[i]] = 1;
+        if (var->causality == CAUSALITY_INPUT) inst->s->dirty = 1;
     }
     return fmi2OK;
+}
+
+static int fresh_outputs(Instance *inst) {
+    State *s = inst->s;
+    if (!HAS_FEEDTHROUGH || !s->dirty || s->failure[0] || s->phase != PHASE_STEPPING) return 1;
+    char why[WHY_SIZE];
+    if (outputs(s, why)) return 1;
+    fail(inst, fmi2Error, "%s", why);
+    poison_outputs(s);
+    return 0;
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
@@ -395,13 +430,27 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)vr, (void)value;
-    return no_variables_of_type(c, "fmi2GetBoolean", "Boolean", nvr);
+    Instance *inst = c;
+    CHECK_INSTANCE(inst);
+    CHECK_ARRAY(inst, "fmi2GetBoolean", vr, nvr, value);
+    for (size_t i = 0; i < nvr; i++) {
+        if (!known_vr(inst, "fmi2GetBoolean", vr[i], TYPE_BOOLEAN)) return fmi2Error;
+        value[i] = inst->s->v[vr[i]] != 0.0 ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    (void)vr, (void)value;
-    return no_variables_of_type(c, "fmi2SetBoolean", "Boolean", nvr);
+    Instance *inst = c;
+    CHECK_INSTANCE(inst);
+    CHECK_ARRAY(inst, "fmi2SetBoolean", vr, nvr, value);
+    if (!allowed(inst, "fmi2SetBoolean", IN_INSTANTIATED | IN_INIT)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        if (!known_vr(inst, "fmi2SetBoolean", vr[i], TYPE_BOOLEAN) || !settable(inst, "fmi2SetBoolean", vr[i]))
+            return fmi2Error;
+        inst->s->v[vr[i]] = value[i] ? 1.0 : 0.0;
+    }
+    return fmi2OK;
 }
 
 /* -- FMU state: the whole block (State and the unit's data) ------------------------------------- */
@@ -410,6 +459,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     Instance *inst = c;
     CHECK_INSTANCE(inst);
     if (!FMUstate) return fail(inst, fmi2Error, "fmi2GetFMUstate: null FMUstate pointer");
+    fresh_outputs(inst);   /* the state holds current outputs (restored clean) */
     void *copy = *FMUstate ? *FMUstate : malloc(BLOCK_SIZE);
     if (!copy) return fail(inst, fmi2Fatal, "fmi2GetFMUstate: out of memory");
     memcpy(copy, inst->s, BLOCK_SIZE);
@@ -522,7 +572,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
         return status;
     }
     s->time = currentCommunicationPoint + communicationStepSize;
-    model_outputs(s->v, data_of(s));
+    if (HAS_FEEDTHROUGH) {   /* computed when read, for the inputs set by then (fresh_outputs) */
+        s->dirty = 1;
+        return fmi2OK;
+    }
+    if (!outputs(s, why)) {   /* as a failed step: subpilot.fmi_adapter's do_step is then False */
+        fmi2Status status = fail(inst, fmi2Discard, "%s", why);
+        snprintf(s->failure, WHY_SIZE, "%s", why);
+        poison_outputs(s);
+        return status;
+    }
     return fmi2OK;
 }
 

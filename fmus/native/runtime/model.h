@@ -5,15 +5,15 @@
  * by build_native.py from the Python twin's model description and RANGES) and the four
  * functions below; a model.c knows no FMI.
  *
- * Every variable's value lives in one array by value reference (v[vr]); a String
- * parameter's slot holds the index of its value among its choices.
+ * Every variable's value lives in one array by value reference (v[vr]); a Boolean's slot
+ * holds 0 or 1, a String parameter's the index of its value among its choices.
  */
 #ifndef SUBPILOT_MODEL_H
 #define SUBPILOT_MODEL_H
 
 #include <stddef.h>
 
-typedef enum { TYPE_REAL, TYPE_STRING } VariableType;
+typedef enum { TYPE_REAL, TYPE_BOOLEAN, TYPE_STRING } VariableType;
 typedef enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER } Causality;
 
 #define NOT_OPTIONAL (-2)   /* Variable.follows: an input the host must drive */
@@ -23,7 +23,7 @@ typedef struct {
     const char *name;
     VariableType type;
     Causality causality;
-    double start;                 /* Real: start; String: index of its start among choices */
+    double start;                 /* Real: start; Boolean: 0 or 1; String: index of its start among choices */
     int has_min, has_max, exclusive_min;
     double min, max;              /* the unit's RANGES (exclusive_min: the value itself is refused) */
     int follows;                  /* optional input: vr of the parameter it follows, or the two above */
@@ -44,7 +44,8 @@ extern const size_t MODEL_DATA_SIZE;
 int model_initialize(double *v, void *data, double t0, char *why);
 /* the state from t to t + dt, inputs held (Unit.advance); 0 and why on failure, data untouched */
 int model_step(double *v, void *data, double t, double dt, char *why);
-/* the outputs into v (Unit.outputs) */
-void model_outputs(double *v, const void *data);
+/* the outputs at time t into v (Unit.outputs), from the state and, for a unit with direct
+ * feedthrough (config.h's HAS_FEEDTHROUGH), the inputs in v; 0 and why on failure */
+int model_outputs(double *v, const void *data, double t, char *why);
 
 #endif

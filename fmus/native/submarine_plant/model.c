@@ -162,7 +162,9 @@ int model_step(double *v, void *data, double t, double dt, char *why) {
     return 1;
 }
 
-void model_outputs(double *v, const void *data) {
+int model_outputs(double *v, const void *data, double t, char *why) {
     const PlantData *d = data;
+    (void)t, (void)why;
     plant_outputs(d->x, &v[FIRST_OUTPUT_VR]);
+    return 1;
 }

@@ -1,0 +1,195 @@
+"""Every native twin ``<Name>Native`` of the build against its Python twin ``<Name>``: the
+model description field by field but for identity, fmpy validate clean, a binary that
+needs only libc, libm and the loader and holds no path of the build machine; the
+actuators' step (its branches hand-written around the traced arithmetic) bit for bit the
+Python's over many random cases; the linear plant to rounding."""
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from subpilot.actuator import PlaneActuator, PlaneActuators
+from subpilot.plant import LinearPlant
+from tests.helpers import free_instance
+from tests.subpilot.test_fmus import NATIVE_FMUS
+from tests.subpilot.test_native_plant import _compare, _xml, agreement
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _build_units():
+    spec = importlib.util.spec_from_file_location("subpilot_native_build_units", ROOT / "fmus/native/build_units.py")
+    import sys
+    if spec.name not in sys.modules:
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[spec.name]
+
+
+TWINS = {name: name[:-len("Native")] for name in NATIVE_FMUS}
+
+
+def test_build_makes_every_native_unit_of_build_units(build_module):
+    assert list(build_module.NATIVE_FMUS) == list(_build_units().NATIVE_UNITS) == NATIVE_FMUS
+    assert {u.name: u.twin for u in _build_units().NATIVE_UNITS.values()} == TWINS
+
+
+@pytest.fixture(params=NATIVE_FMUS)
+def pair(request, built_fmus):
+    native = built_fmus / f"{request.param}.fmu"
+    if not native.exists():
+        pytest.skip(f"{request.param} was not built (no C compiler for build.py)")
+    return native, built_fmus / f"{TWINS[request.param]}.fmu"
+
+
+def test_each_model_description_is_its_twins_but_for_identity(pair):
+    native, twin = (_xml(p) for p in pair)
+    assert _compare(native, twin, "") == []
+    assert native.find("CoSimulation").get("modelIdentifier") == pair[0].stem
+    assert native.find("CoSimulation").get("needsExecutionTool") == "false"
+
+
+def test_each_native_fmu_validates_clean(pair):
+    assert validate_fmu(str(pair[0])) == []
+
+
+def test_each_binary_needs_only_libc_libm_and_the_loader_and_holds_no_build_path(pair, tmp_path):
+    name = pair[0].stem
+    with zipfile.ZipFile(pair[0]) as z:
+        z.extractall(tmp_path)
+    out = subprocess.run(["ldd", str(tmp_path / "binaries/linux64" / f"{name}.so")], capture_output=True,
+                         text=True, check=True).stdout
+    libraries = {Path(line.split()[0]).name.split(".so")[0] for line in out.splitlines() if line.strip()}
+    assert libraries <= {"linux-vdso", "libc", "libm", "ld-linux-x86-64"}, out
+    for f in tmp_path.rglob("*"):
+        if f.is_file():
+            assert str(ROOT).encode() not in f.read_bytes(), f
+
+
+class Driven:
+    """An FMU instance driven through fmpy by variable name."""
+
+    def __init__(self, path: Path, params: dict, inputs: dict, instance: str):
+        md = read_model_description(str(path))
+        self.tool = md.generationTool
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        types = {v.name: v.type for v in md.modelVariables}
+        self.outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
+        self.slave.instantiate()
+        self.slave.setupExperiment(startTime=0.0)
+        self.slave.enterInitializationMode()
+        for name, value in params.items():
+            if types[name] == "Boolean":
+                self.slave.setBoolean([self.vr[name]], [bool(value)])
+            else:
+                self.slave.setReal([self.vr[name]], [float(value)])
+        self.set(inputs)
+        self.slave.exitInitializationMode()
+        self.t = 0.0
+
+    def set(self, inputs: dict) -> None:
+        self.slave.setReal([self.vr[n] for n in inputs], [float(v) for v in inputs.values()])
+
+    def step(self, dt: float, inputs: dict) -> list[float]:
+        self.set(inputs)
+        self.slave.doStep(self.t, dt)
+        self.t += dt
+        return self.slave.getReal(self.outputs)
+
+    def close(self) -> None:
+        self.slave.terminate()
+        free_instance(self.slave, self.tool)
+
+
+def random_actuator_case(rng) -> tuple[dict, float]:
+    params = {"limiter_on": bool(rng.random() < 0.8), "command_limit_on": bool(rng.random() < 0.5),
+              "speed_schedule_on": bool(rng.random() < 0.6),
+              "time_constant_s": float(rng.choice([0.667, rng.uniform(0.05, 3.0)])),
+              "max_angle_deg": float(rng.choice([35.0, rng.uniform(5.0, 40.0)])),
+              "schedule_gain_rad_per_ft": float(rng.choice([0.015, rng.uniform(0.005, 0.03)])),
+              "rate_limit_deg_s": float(rng.choice([0.0, 52.5, rng.uniform(0.5, 120.0)]))}
+    return params, float(rng.uniform(3.0, 30.0))
+
+
+def _rows(rng, n: int, speed0: float):
+    """(dt, command, speed) rows: held commands with jumps, dt of many sizes (0 too), the speed wandering
+    below the schedule's undefined speed."""
+    commands = np.repeat(rng.uniform(-1.0, 1.0, n) * rng.choice([10.0, 60.0, 2500.0], n), rng.integers(1, 40, n))[:n]
+    speeds = np.clip(speed0 + np.cumsum(rng.normal(0.0, 0.3, n)), 1.0, 34.0)
+    dts = rng.choice([0.0, 0.001, 0.01, 0.05, 0.1, 0.37, 1.0, 3.0], n)
+    return list(zip(dts.tolist(), commands.tolist(), speeds.tolist()))
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_native_actuator_steps_bit_for_bit_as_the_python_unit(seed, built_fmus):
+    """40 random parameter sets x 300 steps: PlaneActuatorNative equals PlaneActuator's
+    advance exactly (the branches of actuator_step.h are the Python's)."""
+    rng = np.random.default_rng(seed)
+    params, speed0 = random_actuator_case(rng)
+    params["initial_angle_deg"] = float(rng.uniform(-1.0, 1.0) * (params["max_angle_deg"] if params["limiter_on"]
+                                                                  else 60.0))
+    unit = PlaneActuator(**params)
+    unit.initialize(0.0, (0.0, speed0))
+    fmu = Driven(built_fmus / "PlaneActuatorNative.fmu", params, {"command_deg": 0.0, "speed_fps": speed0},
+                 f"random{seed}")
+    try:
+        assert fmu.slave.getReal(fmu.outputs) == unit.outputs(0.0, ())
+        t = 0.0
+        for dt, c, u in _rows(rng, 300, speed0):
+            unit.advance(t, dt, (c, u))
+            t += dt
+            assert fmu.step(dt, {"command_deg": c, "speed_fps": u}) == unit.outputs(t, ()), (t, dt, c, u)
+    finally:
+        fmu.close()
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_native_actuators_step_bit_for_bit_as_the_python_unit(seed, built_fmus):
+    rng = np.random.default_rng(100 + seed)
+    params, speed0 = random_actuator_case(rng)
+    unit = PlaneActuators(**params)
+    unit.initialize(0.0, (0.0, 0.0, 0.0, speed0))
+    names = PlaneActuators.INPUTS
+    fmu = Driven(built_fmus / "PlaneActuatorsNative.fmu", params, dict.fromkeys(names[:3], 0.0) | {"speed_fps": speed0},
+                 f"randoms{seed}")
+    try:
+        t = 0.0
+        rows = [_rows(rng, 300, speed0) for _ in range(3)]
+        for (dt, c0, u), (_, c1, _), (_, c2, _) in zip(*rows):
+            inputs = (c0, c1, c2, u)
+            unit.advance(t, dt, inputs)
+            t += dt
+            assert fmu.step(dt, dict(zip(names, inputs))) == unit.outputs(t, inputs), t
+    finally:
+        fmu.close()
+
+
+def test_the_native_linear_plant_agrees_with_the_python_unit(built_fmus):
+    params = {"command_speed_kn": 9.0, "initial_depth_ft": 40.0, "initial_pitch_deg": 2.0, "max_substep_s": 0.02}
+    unit = LinearPlant(**params)
+    unit.initialize(0.0, ())
+    fmu = Driven(built_fmus / "LinearPlantNative.fmu", params, {}, "linear")
+    rng = np.random.default_rng(7)
+    worst, t = 0.0, 0.0
+    try:
+        for k in range(600):
+            dt = float(rng.choice([0.01, 0.05, 0.1, 0.33]))
+            inputs = (8.0 * np.sin(0.1 * t), -6.0 * np.cos(0.07 * t), 0.0)
+            unit.advance(t, dt, inputs)
+            t += dt
+            worst = max(worst, agreement(fmu.step(dt, dict(zip(LinearPlant.INPUTS, inputs))), unit.outputs(t, ())))
+    finally:
+        fmu.close()
+    assert worst <= 1e-9
+    assert abs(unit.outputs(t, ())[0] - 40.0) > 3.0   # the run moved
