@@ -23,12 +23,13 @@ from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_O
                            UsageErrors)
 from master.outputs.files import OutputError, RunFolder, write_csv, write_json
 from master.outputs.plots import plot_results
-from master.scenario.document import build_system
+from master.scenario.document import build_system, fmu_dir
 from master.scenario.loader import load_scenario
 from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
 from master.scenario.ssp import export_ssp
+from master.scenario.units import UNIT_SETS, describe, use_units
 from master.studies import bench, report, soe, specs, sweep
 from master.studies.report.bands import spec_guides
 from master.studies.report.specs_section import load_specs
@@ -82,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--exchange", choices=["propagated", "direct"], default="propagated",
                    help="Jacobi exchange: propagated (default: feedthrough outputs from the inputs of t+h) or "
                         "direct (outputs read right after the step: libcosim's fixed-step algorithm; with --coupling zoh)")
+    _add_units_option(r)
     r.add_argument("--step", type=float, help="communication step, s (default: the scenario's step_s)")
     r.add_argument("--adaptive", action="store_true",
                    help="adaptive communication step (step doubling with rollback)")
@@ -156,11 +158,26 @@ class _Checks:
             raise UsageErrors(self.errors)
 
 
+def _add_units_option(p) -> None:
+    p.add_argument("--units", choices=UNIT_SETS, default="python",
+                   help="the Python FMUs (default) or their native twins, <Name>Native, where the build has one "
+                        "(the units without one stay Python; the command says which on stderr)")
+
+
+def _load_with_units(args):
+    """load_scenario of the command's scenario and --set, on the FMUs of --units (said on stderr)."""
+    scenario = load_scenario(args.scenario, args.overrides)
+    choices = use_units(scenario, args.units, fmu_dir())
+    if args.units != "python":
+        print(describe(choices), file=sys.stderr)
+    return scenario
+
+
 def _run_inputs(args):
     """The scenario, run folder and system of ``run``, each checked before anything is
     said: the scenario's values (--step, --set against the FMUs), then --out."""
     checks = _Checks()
-    scenario = checks(load_scenario, args.scenario, args.overrides)
+    scenario = checks(_load_with_units, args)
     system = None
     if scenario is not None:
         if args.step is not None:
@@ -294,6 +311,7 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
                    help="override a scenario parameter (speed_kn=9) or an FMU variable (compensator.K1=1.0)")
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
+    _add_units_option(p)
     p.set_defaults(handler=cmd_export_ssp)
 
 
@@ -305,7 +323,7 @@ def cmd_export_ssp(args) -> int:
         raise UsageError(f"--out {out}: exists (use --force to overwrite)")
     if out.is_dir():
         raise UsageError(f"--out {out}: is a folder")
-    scenario = load_scenario(args.scenario, args.overrides)
+    scenario = _load_with_units(args)
     export_ssp(scenario, out)
     with zipfile.ZipFile(out) as z:
         fmus = [n for n in z.namelist() if n.endswith(".fmu")]

@@ -2,7 +2,10 @@
 model description field by field but for identity, fmpy validate clean, a binary that
 needs only libc, libm and the loader and holds no path of the build machine; the
 actuators' step (its branches hand-written around the traced arithmetic) bit for bit the
-Python's over many random cases; the linear plant to rounding."""
+Python's over many random cases; the linear plant to rounding; and ``--units native``:
+every shipped scenario whose units all have native twins equal to its Python run within
+1e-9 x max(1, |value|) on every recorded signal, its event times within one
+communication step."""
 from __future__ import annotations
 
 import importlib.util
@@ -193,3 +196,51 @@ def test_the_native_linear_plant_agrees_with_the_python_unit(built_fmus):
         fmu.close()
     assert worst <= 1e-9
     assert abs(unit.outputs(t, ())[0] - 40.0) > 3.0   # the run moved
+
+
+# -- --units native: whole scenarios ------------------------------------------------------------
+def _scenarios_with_every_unit_native() -> list[str]:
+    from master.scenario.document import fmu_dir
+    from master.scenario.loader import SCENARIO_DIR, load_scenario
+    from master.scenario.units import use_units
+    names = []
+    for path in sorted(SCENARIO_DIR.glob("*.toml")):
+        choices = use_units(load_scenario(path.stem, []), "native", fmu_dir())
+        if all(c.runs.endswith("Native") for c in choices):
+            names.append(path.stem)
+    return names
+
+
+def test_some_shipped_scenarios_run_all_native(built_fmus):
+    assert {"forced_planes", "initial_pitch"} <= set(_scenarios_with_every_unit_native())
+
+
+@pytest.mark.parametrize("name", _scenarios_with_every_unit_native())
+def test_a_scenario_on_native_units_equals_its_python_run(name, built_fmus):
+    from master.outputs.metrics import scenario_metrics
+    from master.scenario.document import fmu_dir
+    from master.scenario.loader import load_scenario
+    from master.scenario.simulate import run
+    from master.scenario.units import use_units
+    python = run(load_scenario(name, []))
+    scenario = load_scenario(name, [])
+    use_units(scenario, "native", fmu_dir())
+    native = run(scenario)
+    assert python.status == native.status == "ok", (python.message, native.message)
+    assert list(native.names) == list(python.names)
+    worst = {n: agreement(native[n], python[n]) for n in python.names}
+    assert max(worst.values()) <= 1e-9, worst
+    # the events (times a metric reads off the run) within one communication step
+    mp, mn = scenario_metrics(python), scenario_metrics(native)
+    for key, value in mp.items():
+        if key.endswith("_s") and isinstance(value, float):
+            assert abs(mn[key] - value) <= scenario.step_s, key
+
+
+def test_run_units_native_says_which_units_stay_python(built_fmus, tmp_path):
+    out = subprocess.run([__import__("sys").executable, "-m", "master", "run", "depth_change", "--units", "native",
+                          "--set", "stop_time_s=2", "--out", str(tmp_path / "r"), "--no-plots", "--quiet"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    assert "units: native plant (SubmarinePlantNative)" in out.stderr
+    assert "Python, no native twin: compensator (SteadyStateDecoupling)" in out.stderr
