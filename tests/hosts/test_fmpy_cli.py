@@ -34,8 +34,6 @@ STOP_S, STEP_S, STEP_AT_S = 20.0, 0.01, 2.0
 #: model -> (input values before the step, the input that steps, its value after it)
 DRIVES = {
     "SubmarinePlant": ({"stern_plane_deg": 0.0, "bow_plane_deg": 0.0, "rudder_deg": 0.0}, "stern_plane_deg", 10.0),
-    "SubmarinePlantNative": ({"stern_plane_deg": 0.0, "bow_plane_deg": 0.0, "rudder_deg": 0.0}, "stern_plane_deg",
-                             10.0),
     "LinearPlant": ({"stern_plane_deg": 0.0, "bow_plane_deg": 0.0, "rudder_deg": 0.0}, "bow_plane_deg", 5.0),
     "SteadyStateDecoupling": ({"ordered_depth_ft": 100.0, "ordered_pitch_deg": 0.0, "depth_ft": 100.0,
                                "pitch_deg": 0.0, "speed_fps": 18.5778}, "ordered_depth_ft", 110.0),
@@ -44,7 +42,6 @@ DRIVES = {
     "DesignedCompensator": ({"ordered_depth_ft": 100.0, "ordered_pitch_deg": 0.0, "depth_ft": 100.0,
                              "pitch_deg": 0.0, "speed_fps": 18.5778}, "ordered_depth_ft", 110.0),
     "PlaneActuator": ({"command_deg": 0.0, "speed_fps": 18.5778}, "command_deg", 20.0),
-    "PlaneActuatorNative": ({"command_deg": 0.0, "speed_fps": 18.5778}, "command_deg", 20.0),
     "PlaneActuators": ({"stern_plane_command_deg": 0.0, "bow_plane_command_deg": 0.0, "rudder_command_deg": 0.0,
                         "speed_fps": 18.5778}, "rudder_command_deg", -20.0),
     "SignalGenerator": ({}, None, None),
@@ -53,6 +50,9 @@ DRIVES = {
     # a response ramping past the trigger: the first execute at 10 s, a reversal after it
     "ZigZag": ({"response_deg": 0.0}, "response_deg", -15.0),
 }
+#: a native twin (``<Name>Native``, fmus/native/) is driven as its Python twin
+DRIVES.update({f"{name}Native": DRIVES[name] for name in ("SubmarinePlant", "LinearPlant", "PlaneActuator",
+                                                          "PlaneActuators")})
 REPEATS = {"SubmarinePlant": 20}
 
 #: the ``fmpy`` command of this environment, as a user runs it
