@@ -26,22 +26,48 @@ FMI2_DISCARD, FMI2_ERROR = 2, 3
 
 
 class LogCapture:
-    """FMI callbacks whose logger records ``(status, message)``; keep it alive with the slave."""
+    """FMI callbacks whose logger records ``(status, message)``; keep it alive with the slave.
+
+    fmpy's ``addLoggerProxy`` (which formats the variadic message in C) keeps one logger
+    for the whole process, in a C global: every FMU instantiated with fmpy's default
+    callbacks logs through it too.  Registering each capture's own logger there sent
+    later tests' messages into a dead capture (empty logs, then a crash once its ctypes
+    callback was freed).  So one permanent dispatcher is registered, once; it finds
+    the capture by the ``componentEnvironment`` the FMU passes back, and hands every
+    other message to fmpy's own printer."""
+
+    _by_env: dict[int, "LogCapture"] = {}
+    _proxy = None
 
     def __init__(self) -> None:
         self.messages: list[tuple[int, str]] = []
-
-        def log(env, instance, status, category, message):
-            self.messages.append((status, message.decode("utf-8", "replace")))
-
         self.callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(log)
-        self.callbacks.logger = self._logger
+        self.callbacks.logger = self._dispatcher()
         from fmpy import calloc, free
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        from fmpy.logging import addLoggerProxy  # formats the variadic message in C
-        addLoggerProxy(byref(self.callbacks))
+        self.callbacks.componentEnvironment = id(self)
+        LogCapture._by_env[id(self)] = self
+
+    @classmethod
+    def _dispatcher(cls):
+        if cls._proxy is None:
+            from fmpy.fmi2 import printLogMessage
+            from fmpy.logging import addLoggerProxy
+
+            def dispatch(env, instance, status, category, message):
+                capture = cls._by_env.get(env or 0)
+                if capture is None:
+                    printLogMessage(env, instance, status, category, message)
+                else:
+                    capture.messages.append((status, message.decode("utf-8", "replace")))
+
+            cls._dispatch = fmi2CallbackLoggerTYPE(dispatch)   # kept for the life of the process
+            holder = fmi2CallbackFunctions()
+            holder.logger = cls._dispatch
+            addLoggerProxy(byref(holder))
+            cls._proxy = holder.logger                        # the proxy, which calls dispatch
+        return cls._proxy
 
     def text(self) -> str:
         return "\n".join(m for _, m in self.messages)
