@@ -419,17 +419,18 @@ def roots_text(rows: list[dict]) -> str:
 def add_report_parser(subparsers, epilog: str) -> None:
     """``report``: the thesis suite (:mod:`master.studies.report`)."""
     p = subparsers.add_parser(
-        "report", help="run the thesis suite and write a Markdown report", epilog=epilog,
+        "report", help="run the thesis suite and write the report (report.md, report.html)", epilog=epilog,
         description="Run the thesis's runs (Tables 01-05 and 11-13, total decoupling, section V) from the "
-                    "shipped scenario files, in parallel processes, and write DIR/report.md, DIR/report.json "
-                    "and DIR/figures/.")
+                    "shipped scenario files, in parallel processes, compute Tables 06-10 from the linear model, "
+                    "and write DIR/report.md, DIR/report.html (the same, one self-contained page, figures "
+                    "embedded), DIR/report.json and DIR/figures/.")
     p.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: os.cpu_count())")
     p.add_argument("--quick", action="store_true",
                    help=f"communication step {report.QUICK_STEP_S:g} s instead of the scenarios' 0.01 s (labelled)")
     p.add_argument("--only", action="append", default=[], metavar="GROUP",
-                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}; "
-                        "specs: none (with --specs)")
+                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)} "
+                        "(roots: Tables 06-10, no runs); specs: none (with --specs)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (about a fifth of the time)")
     p.add_argument("--specs", action="append", nargs="+", default=[], metavar="FILE",
                    help="add the compensators side by side from saved python -m master specs --json results "

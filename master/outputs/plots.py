@@ -241,28 +241,55 @@ def _style(ax) -> None:
 GUIDE_COLOR = "tab:purple"
 
 
-def _draw_guides(ax, panel: Panel) -> None:
+def _draw_guides(ax, panel: Panel) -> list[tuple[Guide, list]]:
+    """Draw the panel's guides; returns each with its artists."""
+    drawn = []
     for g in panel.guides:
         if g.dashed:
-            ax.plot(g.time, g.upper, "--", color=GUIDE_COLOR, lw=0.9, label=g.label)
-            ax.plot(g.time, g.lower, "--", color=GUIDE_COLOR, lw=0.9, label="_nolegend_")
+            artists = [ax.plot(g.time, g.upper, "--", color=GUIDE_COLOR, lw=0.9, label=g.label)[0],
+                       ax.plot(g.time, g.lower, "--", color=GUIDE_COLOR, lw=0.9, label="_nolegend_")[0]]
         else:
-            ax.fill_between(g.time, g.lower, g.upper, color=GUIDE_COLOR, alpha=0.15, lw=0, label=g.label)
+            artists = [ax.fill_between(g.time, g.lower, g.upper, color=GUIDE_COLOR, alpha=0.15, lw=0,
+                                       label=g.label)]
+        drawn.append((g, artists))
+    return drawn
+
+
+def _on_scale(ax, guide: Guide) -> bool:
+    """Whether any of ``guide`` shows within the y limits of ``ax`` (final): a dashed
+    guide's lines, a band's area."""
+    lo, hi = sorted(ax.get_ylim())
+    if guide.dashed:
+        return bool(any(np.any((y >= lo) & (y <= hi)) for y in (guide.lower, guide.upper)))
+    top, bottom = np.maximum(guide.lower, guide.upper), np.minimum(guide.lower, guide.upper)
+    return bool(np.any((top >= lo) & (bottom <= hi)))
 
 
 #: the corners a sheet's legend may take, in order of preference, and the share of the
-#: axes (width, height) a legend of a few entries covers there
+#: axes (width, height) a legend of a few entries covers there (when no legend is drawn
+#: to measure)
 CORNERS = ("upper right", "upper left", "lower left", "lower right")
 LEGEND_BOX = (0.42, 0.34)
 #: at most this many points of each line are looked at to place the legend
 LEGEND_SAMPLES = 600
+#: the most of a panel's height given to room for its legend above the lines, when
+#: every corner of the lines' own limits holds some of them
+LEGEND_HEADROOM_MAX = 0.45
 
 
-def legend_corner(ax, results, panel: Panel) -> str:
-    """The corner of ``ax`` (its limits final) whose legend-sized box holds the fewest
-    points of the panel's lines and bands: matplotlib's ``loc="best"`` in effect, from
-    a sample of each line instead of every vertex (``best`` over 40 000-point lines
-    costs more than drawing them)."""
+def _legend_box(ax) -> tuple[float, float]:
+    """The share of ``ax`` (width, height) its legend covers, its pad to the axes included."""
+    legend = ax.get_legend()
+    if legend is None:
+        return LEGEND_BOX
+    renderer = ax.get_figure().canvas.get_renderer()
+    box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+    pad = legend.borderaxespad * legend.prop.get_size_in_points() * ax.get_figure().dpi / 72.0
+    return (min(1.0, (box.width + pad) / frame.width), min(1.0, (box.height + pad) / frame.height))
+
+
+def _corner_points(ax, results, panel: Panel) -> tuple[np.ndarray, np.ndarray]:
+    """A sample of the points of the panel's lines and shown bands, in axes fractions."""
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     fx, fy = [], []
@@ -274,16 +301,44 @@ def legend_corner(ax, results, panel: Panel) -> str:
         fx.append((np.asarray(xs, float) - x0) / ((x1 - x0) or 1.0))
         fy.append((np.asarray(ys, float) - y0) / ((y1 - y0) or 1.0))
     if not fx:
-        return CORNERS[0]
-    fx, fy = np.concatenate(fx), np.concatenate(fy)
-    w, h = LEGEND_BOX
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(fx), np.concatenate(fy)
 
-    def covered(corner: str) -> int:
-        in_x = fx >= 1.0 - w if "right" in corner else fx <= w
-        in_y = fy >= 1.0 - h if "upper" in corner else fy <= h
-        return int(np.count_nonzero(in_x & in_y & (fx >= 0) & (fx <= 1) & (fy >= 0) & (fy <= 1)))
 
-    return min(CORNERS, key=covered)
+def _covered(fx: np.ndarray, fy: np.ndarray, corner: str, box: tuple[float, float]) -> int:
+    w, h = box
+    in_x = fx >= 1.0 - w if "right" in corner else fx <= w
+    in_y = fy >= 1.0 - h if "upper" in corner else fy <= h
+    return int(np.count_nonzero(in_x & in_y & (fx >= 0) & (fx <= 1) & (fy >= 0) & (fy <= 1)))
+
+
+def _corners(panel: Panel) -> tuple[str, ...]:
+    """The corners open to a legend: the upper ones when notes take the bottom."""
+    return tuple(c for c in CORNERS if "upper" in c) if panel.notes else CORNERS
+
+
+def legend_corner(ax, results, panel: Panel) -> str:
+    """The corner of ``ax`` (its limits final) whose legend-sized box (the legend's
+    own, if drawn) holds the fewest points of the panel's lines and bands, never a
+    corner the notes take: matplotlib's ``loc="best"`` in effect, from a sample of
+    each line instead of every vertex (``best`` over 40 000-point lines costs more
+    than drawing them)."""
+    fx, fy = _corner_points(ax, results, panel)
+    box = _legend_box(ax)
+    return min(_corners(panel), key=lambda corner: _covered(fx, fy, corner, box))
+
+
+def _make_legend_room(ax, results, panel: Panel) -> None:
+    """When every open corner of ``ax`` holds some of the lines, raise the top of
+    the axes so that the legend's height above the lines is free (the y limits
+    widened, not the lines moved)."""
+    fx, fy = _corner_points(ax, results, panel)
+    box = _legend_box(ax)
+    if min(_covered(fx, fy, corner, box) for corner in _corners(panel)) == 0:
+        return
+    h = min(LEGEND_HEADROOM_MAX, box[1] + 0.02)
+    bottom, top = ax.get_ylim()          # (bottom, top) as drawn: inverted for depth
+    ax.set_ylim(bottom, bottom + (top - bottom) / (1.0 - h))
 
 
 def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False) -> None:
@@ -291,7 +346,7 @@ def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False
     (``styled``: :func:`_style` already applied); the legend right of the axes
     (``outside``) or where it covers the fewest lines."""
     x = results.time if panel.x is None else results[panel.x]
-    _draw_guides(ax, panel)
+    drawn = _draw_guides(ax, panel)
     for s in panel.series:
         xs, ys = s.data if s.data is not None else (x, results[s.name])
         ax.plot(xs, ys, s.style, color=s.color, lw=1.2, label=s.label)
@@ -309,12 +364,20 @@ def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False
         ax.text(0.99, 0.03 + 0.08 * k, note, transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
     if panel.equal:
         ax.set_aspect("equal", adjustable="datalim")
-    if len(panel.series) + len(panel.guides) > 1:
+    shown = 0
+    for guide, artists in drawn:   # a band beyond the limits is not listed: it is not there to see
+        if _on_scale(ax, guide):
+            shown += 1
+        else:
+            for artist in artists:
+                artist.set_label("_nolegend_")
+    if len(panel.series) + shown > 1:
         if outside:
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
         else:
-            ax.legend(fontsize=7, loc=legend_corner(ax, results, panel), frameon=True, framealpha=0.85,
-                      edgecolor="0.8")
+            legend = ax.legend(fontsize=7, loc=CORNERS[0], frameon=True, framealpha=0.85, edgecolor="0.8")
+            _make_legend_room(ax, results, panel)
+            legend.set_loc(legend_corner(ax, results, panel))
 
 
 def plot_results(results, out_dir, title: str | None = None, *, reference=None,
@@ -371,26 +434,30 @@ TITLE_TOP_IN, TITLE_LINE_IN = 0.25, 0.2
 @dataclass
 class _Sheet:
     fig: object                   #: matplotlib Figure (Agg canvas)
-    axes: np.ndarray              #: (rows, cols) of Axes
+    axes: list                    #: the Axes, row by row; an odd last one spans its row
     title: object                 #: the suptitle Text
     extents: dict = field(default_factory=dict)  #: tick label (width, height) in pt by axis and text
 
 
-_SHEETS: dict[tuple[int, int], _Sheet] = {}
+_SHEETS: dict[tuple[int, int, int], _Sheet] = {}
 
 
-def _sheet(rows: int, cols: int) -> _Sheet:
-    """The process's sheet of ``rows`` x ``cols`` panels (made on first use)."""
-    sheet = _SHEETS.get((rows, cols))
+def _sheet(rows: int, cols: int, n: int) -> _Sheet:
+    """The process's sheet of ``n`` panels in ``rows`` x ``cols`` (made on first use):
+    an odd last panel takes the whole of its row (no empty panel beside it)."""
+    sheet = _SHEETS.get((rows, cols, n))
     if sheet is None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
         fig = Figure(figsize=(SHEET_WIDTH_IN, ROW_HEIGHT_IN * rows + TITLE_HEIGHT_IN), dpi=SHEET_DPI)
         FigureCanvasAgg(fig)
-        axes = fig.subplots(rows, cols, squeeze=False)
-        for ax in axes.flat:
+        grid = fig.add_gridspec(rows, cols)
+        axes = [fig.add_subplot(grid[k // cols, k % cols]) for k in range(n - n % cols if cols > 1 else n)]
+        if cols > 1 and n % cols:
+            axes.append(fig.add_subplot(grid[rows - 1, :]))
+        for ax in axes:
             _style(ax)
-        sheet = _SHEETS[(rows, cols)] = _Sheet(fig, axes, fig.suptitle("", fontsize=10))
+        sheet = _SHEETS[(rows, cols, n)] = _Sheet(fig, axes, fig.suptitle("", fontsize=10))
     return sheet
 
 
@@ -469,7 +536,8 @@ def _fits(fig, used: dict, title) -> bool:
 
     for (r, c), ax in used.items():
         left = box[(r, c - 1)].x1 if (r, c - 1) in box else 0.0
-        floor = top((r + 1, c)) if (r + 1, c) in box else 0.0
+        below = (r + 1, c) if (r + 1, c) in box else (r + 1, 0)   # (r + 1, 0): a panel spanning the row
+        floor = top(below) if below in box else 0.0
         if extent(ax.yaxis.label).x0 < left - tol or extent(ax.xaxis.label).y0 < floor - tol:
             return False
         if r == 0 and (extent(title).y0 < top((r, c)) - tol or top((r, c)) > height + tol):
@@ -492,18 +560,16 @@ def _overview(results, path, title: str | None = None, guides: Sequence[Guide] |
     n = len(ps)
     cols = 2 if n > 1 else 1
     rows = (n + cols - 1) // cols
-    sheet = _sheet(rows, cols)
+    sheet = _sheet(rows, cols, n)
     fig = sheet.fig
-    used = {}
-    for k, ax in enumerate(sheet.axes.flat):
-        _reset(ax)
-        ax.set_visible(k < n)
-        if k < n:
-            _draw(ax, results, ps[k], styled=True)
-            used[divmod(k, cols)] = ax
     text = title or title_of(results)
     sheet.title.set_text(text)
-    _layout(fig, rows, cols, text.count("\n") + 1)
+    _layout(fig, rows, cols, text.count("\n") + 1)   # first: the legends are placed in the final axes
+    used = {}
+    for k, ax in enumerate(sheet.axes):
+        _reset(ax)
+        _draw(ax, results, ps[k], styled=True)
+        used[divmod(k, cols)] = ax
     renderer = fig.canvas.get_renderer()
     for (r, c), ax in used.items():
         if ps[r * cols + c].equal:

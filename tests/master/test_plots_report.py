@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from master import load_scenario, run
-from master.outputs.plots import _overview, panels, plot_overview, plot_results, title_of
+from master.outputs.plots import LEGEND_HEADROOM_MAX, _overview, panels, plot_overview, plot_results, title_of
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -50,7 +50,7 @@ def _assert_sheet_shows_exactly(fig, res):
     """The overview's visible axes hold the run's panels and series, nothing left over."""
     expected = panels(res)
     shown = [ax for ax in fig.axes if ax.get_visible()]
-    assert len(fig.axes) == 2 * ((len(expected) + 1) // 2)
+    assert len(fig.axes) == len(shown) == len(expected)     # no empty panel: an odd last one spans its row
     assert fig.get_suptitle() == title_of(res)
     assert [(ax.get_ylabel(), ax.get_xlabel()) for ax in shown] == [(p.ylabel, p.xlabel) for p in expected]
     for ax, panel in zip(shown, expected):
@@ -71,13 +71,15 @@ def _assert_sheet_shows_exactly(fig, res):
         assert ax.get_aspect() == (1.0 if panel.equal else "auto")
         if panel.x is None:
             assert ax.get_xlim() == (res.time[0], res.time[-1])
-        if panel.ylim is not None:
-            assert sorted(ax.get_ylim()) == sorted(panel.ylim)
+        room = 1.0 / (1.0 - LEGEND_HEADROOM_MAX) if ax.get_legend() is not None else 1.0  # above the lines
+        ylo, yhi = sorted(ax.get_ylim())
+        if panel.ylim is not None:    # its own limits, the top raised for the legend at most
+            plo, phi = sorted(panel.ylim)
+            assert ylo == plo and phi <= yhi <= plo + room * (phi - plo) + 1e-9, panel.key
         else:  # autoscaled to this run's series
             lo = min(float(np.min(res[s.name])) for s in panel.series)
             hi = max(float(np.max(res[s.name])) for s in panel.series)
-            ylo, yhi = sorted(ax.get_ylim())
-            assert ylo <= lo and yhi >= hi and (yhi - ylo) < 1.5 * (hi - lo) + 1e-9, panel.key
+            assert ylo <= lo and yhi >= hi and (yhi - ylo) < 1.5 * room * (hi - lo) + 1e-9, panel.key
 
 
 def test_overview_sheets_reused_across_runs_show_only_their_own_run(built_fmus, tmp_path):

@@ -79,7 +79,7 @@ def test_report_writes_html_with_verdict_first_and_every_figure_embedded(built_f
     v = doc["verdict"]
     assert v["runs"] == [sum(1 for r in doc["tables_11_13"] if r["pass"]), len(doc["tables_11_13"])]
     assert v["runs"][1] == 30                       # six runs of Table 11, five columns each
-    assert v["roots"][1] == len(doc["tables_06_10"]) == 195
+    assert v["roots"][1] == len(doc["tables_06_10"]) == 0     # --only table11: Tables 06-10 not asked for
     passed = sum(1 for r in doc["runs"].values() if r["design_specifications"]["pass"])
     assert v["specifications"] == [passed, 12]
     verdict = text.split("## Verdict")[1].split("\n## ")[0]

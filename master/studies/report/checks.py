@@ -138,7 +138,8 @@ def compare_roots() -> list[dict[str, Any]]:
         tol = ROOTS_REL_EXCEPTIONS.get((table, speed, column), ROOTS_REL)
         rows.append({"table": table, "speed_kn": speed, "column": column, "printed": printed, "ours": ours,
                      "deviation": relative_deviation(ours, printed), "misprint": mis[1] if mis else None,
-                     "corrected": corrected, "tolerance": tol, "pass": dev is not None and abs(dev) <= tol})
+                     "corrected": corrected, "deviation_from_corrected": dev if mis else None,
+                     "tolerance": tol, "pass": dev is not None and abs(dev) <= tol})
 
     def pair(zs):
         z = max(zs, key=lambda z: z.imag)

@@ -32,11 +32,17 @@ _INLINE = re.compile(r"(\*\*(?P<bold>.+?)\*\*)|(`(?P<code>[^`]+)`)|(\[(?P<text>[
                      r"|(?P<star>\\\*)")
 
 
+def _escape(text: str) -> str:
+    """``text`` escaped, a number's `` %`` (``+0.4 %``) kept on its line (no break
+    before the sign in a narrow table column)."""
+    return html.escape(text).replace(" %", "&nbsp;%")
+
+
 def _inline(text: str) -> str:
     """Bold, code, links and ``\\*`` of one line of Markdown, the rest escaped."""
     out, pos = [], 0
     for m in _INLINE.finditer(text):
-        out.append(html.escape(text[pos:m.start()]))
+        out.append(_escape(text[pos:m.start()]))
         if m.group("bold") is not None:
             out.append(f"<strong>{_inline(m.group('bold'))}</strong>")
         elif m.group("code") is not None:
@@ -46,7 +52,7 @@ def _inline(text: str) -> str:
         else:
             out.append("*")
         pos = m.end()
-    return "".join(out) + html.escape(text[pos:])
+    return "".join(out) + _escape(text[pos:])
 
 
 def _cells(line: str) -> list[str]:

@@ -10,7 +10,7 @@ import numpy as np
 from master.studies import thesis_tables as thesis
 from master.studies.report.checks import (PLANE_LIMIT_TOLERANCE_DEG, ROOTS_REL, compare_roots, compare_runs,
                                           relative_deviation, spec_check, total_decoupling_figures)
-from master.studies.report.suite import GROUPS, QUICK_STEP_S, RunSpec
+from master.studies.report.suite import GROUPS, QUICK_STEP_S, ROOTS_GROUP, RunSpec
 
 
 #: below this magnitude a computed value is float noise (a margin of 7e-15 deg): shown as 0
@@ -85,6 +85,15 @@ def _pct(x) -> str:
     return "-" if _number(x) is None else _zero(f"{100.0 * x:+.1f}") + " %"
 
 
+def _deviation_cell(row: dict, corrected_text: str) -> str:
+    """The deviation a row is judged by: from the printed value, or for a known
+    misprint from its corrected value, said so (a sign misprint is +200 % from the
+    printed value and agrees with the corrected one)."""
+    if row["misprint"] and row.get("corrected") is not None:
+        return f"{_pct(row['deviation_from_corrected'])} from the corrected {corrected_text}"
+    return _pct(row["deviation"])
+
+
 def _pf(ok) -> str:
     return "-" if ok is None else ("pass" if ok else "**FAIL**")
 
@@ -109,7 +118,7 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
     shown after the suite's own verdict and tables."""
     checks = {s.key: spec_check(s, results[s.key]) for s in specs if s.closed_loop and s.key in results}
     run_rows = compare_runs(results)
-    roots = compare_roots() if {"table11", "table12", "table13"} & set(groups) else []
+    roots = compare_roots() if ROOTS_GROUP in groups else []   # Tables 06-10 only when asked for
     td = {s.key: total_decoupling_figures(results[s.key]) for s in specs
           if s.group == "total_decoupling" and s.key in results}
     failed = [k for k, r in results.items() if r["status"] != "ok"]
@@ -224,8 +233,9 @@ def _timing_section(specs, results, wall_s, workers, load_average=(None, None)) 
 def _roots_section(rows) -> list[str]:
     md = ["## Tables 06-10: the linear model's roots, zeros and gains", "",
           f"From the printed constants A11...B22 (`subpilot.analysis.roots_table`). Each cell: printed / ours "
-          f"(deviation relative to the printed value). Agreement within {100 * ROOTS_REL:g} % (of the corrected "
-          "value for a misprint, \\*; a sign misprint is compared with the printed value's negative).", ""]
+          f"(deviation relative to the printed value; for a known misprint, \\*, relative to its corrected "
+          f"value, which it is judged by). Agreement within {100 * ROOTS_REL:g} % (a sign misprint's "
+          "corrected value is the printed value's negative).", ""]
     bad = [r for r in rows if not r["pass"]]
     mis = [r for r in rows if r["misprint"]]
     md.append(f"{len(rows)} printed values: {len(rows) - len(bad)} agree, {len(mis)} of them known misprints "
@@ -250,7 +260,7 @@ def _roots_section(rows) -> list[str]:
                 star = "\\*" if c["misprint"] else ""
                 verdict = "" if c["pass"] else " **differs**"
                 line.append(f"{name}{_fmt(c['printed'], 4)}{star} / {_fmt(c['ours'], 4)} "
-                            f"({_pct(c['deviation'])}){verdict}")
+                            f"({_deviation_cell(c, _fmt(c['corrected'], 4))}){verdict}")
             out.append(line + [""] * (width + 1 - len(line)))
         md += [f"### {titles[table]}", ""] + _table(header[:width + 1], out)
         for r in (r for r in trows if r["misprint"]):
@@ -293,7 +303,7 @@ def _runs_section(rows, results, checks) -> list[str]:
                 d = places[c["column"]]
                 printed = _fixed(c["printed"], d)
                 mark = f"{printed}\\*" if c["misprint"] else printed
-                line += [mark, _fixed(c["ours"], d), _pct(c["deviation"])]
+                line += [mark, _fixed(c["ours"], d), _deviation_cell(c, _fixed(c["corrected"], d))]
             line.append(_pf(all(c["pass"] for c in cells)))
             line.append(_pf(checks.get(cells[0]["key"], {}).get("pass")))
             out.append(line)

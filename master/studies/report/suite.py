@@ -12,8 +12,10 @@ from master.studies import thesis_tables as thesis
 #: the communication step of ``--quick`` (the default is each scenario's, 0.01 s)
 QUICK_STEP_S = 0.05
 
-#: the groups of runs, in report order (``--only`` takes these names)
-GROUPS = ("table11", "table12", "table13", "total_decoupling", "initial_pitch", "forced_planes",
+#: the groups of the report, in report order (``--only`` takes these names); ``roots``
+#: (Tables 06-10) is computed from the linear model and runs nothing
+ROOTS_GROUP = "roots"
+GROUPS = (ROOTS_GROUP, "table11", "table12", "table13", "total_decoupling", "initial_pitch", "forced_planes",
           "depth_change", "turn", "turn_depth_change", "out_of_trim")
 #: groups that exist in a thesis configuration (``<scenario>_thesis.toml``: actuator lag
 #: only) and a ``_limited`` variant (the shipped ``<scenario>.toml``: the physical boat)
