@@ -13,10 +13,16 @@ import os
 import shutil
 import signal
 import sys
+import time
 import traceback
-import zipfile
 from pathlib import Path
 
+#: when this process reached the command line (``run`` tells the whole time it took)
+_STARTED = time.perf_counter()
+
+# what ``run`` needs; each other sub-command imports its study module in its own
+# functions (the report, the specification suite, scipy and Dask cost a fresh ``run``
+# most of a second: see build_parser)
 from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
 from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError,
@@ -28,12 +34,7 @@ from master.scenario.loader import load_scenario
 from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
-from master.scenario.ssp import export_ssp
-from master.studies import bench, report, soe, specs, sweep
-from master.studies.report.bands import spec_guides
-from master.studies.report.specs_section import load_specs
 from master.studies.runner import run_and_measure
-from master.studies.sweep.progress import duration_text
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
 #: the errors of a user (exit 2, one line each, no traceback)
@@ -52,22 +53,46 @@ def _plain(text: str) -> str:
     return text.replace("``", "")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every sub-command, or with ``command`` (a sub-command's name) of
+    that one only: building the others imports their study modules (``analyze``
+    python-control, ``report`` and ``specs`` the compensators and scipy)."""
     p = _Parser(prog="python -m master", description=_plain(__doc__.splitlines()[0]), epilog=EPILOG)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.add_argument("--version", action="version", version=f"subpilot {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    ls = sub.add_parser("list", help="list the shipped scenarios, one line each", epilog=EPILOG,
+    # each ``add_*_parser(subparsers, epilog)`` adds its parser with
+    # ``set_defaults(handler=...)``; a handler returns the exit code
+    for add in dict.fromkeys(add for name, add in COMMANDS.items() if command in (None, name)):
+        add(sub, EPILOG)
+    return p
+
+
+def command_of(argv: list[str]) -> str | None:
+    """The sub-command ``argv`` names (its first word that is not an option), if it
+    is one; None otherwise (then the whole parser is built, to list them all)."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in COMMANDS else None
+
+
+def add_list_parser(sub, epilog: str) -> None:
+    ls = sub.add_parser("list", help="list the shipped scenarios, one line each", epilog=epilog,
                         description="The shipped scenarios (scenarios/*.toml): name and description.")
     ls.set_defaults(handler=cmd_list)
-    cs = sub.add_parser("critical-speed", epilog=EPILOG,
+
+
+def add_critical_speed_parser(sub, epilog: str) -> None:
+    cs = sub.add_parser("critical-speed", epilog=epilog,
                         help="the speed at which each plane's steady effect on depth rate reverses",
                         description="Critical speeds of the stern and bow planes: where the steady (DC) gain of "
                                     "depth rate to the plane (pitch free, the other plane at zero) crosses zero "
                                     "in the linear model of the non-linear plant.")
     cs.add_argument("--json", action="store_true", help="JSON output")
     cs.set_defaults(handler=cmd_critical_speed)
-    r = sub.add_parser("run", help="run one scenario", epilog=EPILOG,
+
+
+def add_run_parser(sub, epilog: str) -> None:
+    r = sub.add_parser("run", help="run one scenario", epilog=epilog,
                        description="Run a scenario file (or a shipped scenario name) by co-simulation.")
     r.add_argument("scenario", help="scenario file, or a name in scenarios/ (e.g. depth_change)")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
@@ -90,9 +115,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="show tracebacks and write the generated step (step.py, step.c) into the run folder "
                         "(also: python -m master --debug run ...)")
+    r.set_defaults(handler=cmd_run)
+
+
+def add_analysis_parsers(sub, epilog: str) -> None:
+    """``linearize`` and ``roots``."""
     for name, text in (("linearize", "linearize the non-linear plant about its neutral trim; print A, B as JSON"),
                        ("roots", "print the linear model's roots, zeros and gains (Tables 06-10)")):
-        q = sub.add_parser(name, help=text, epilog=EPILOG, description=text)
+        q = sub.add_parser(name, help=text, epilog=epilog, description=text)
         if name == "linearize":
             q.add_argument("--speed-kn", type=float, default=9.0, help="command speed, kn (default 9)")
         else:
@@ -100,19 +130,6 @@ def build_parser() -> argparse.ArgumentParser:
                            help="speed, kn (repeatable; default 1 to 15 kn)")
         q.add_argument("--json", action="store_true", help="JSON output")
         q.set_defaults(handler=cmd_analysis)
-    r.set_defaults(handler=cmd_run)
-    # each ``add_*_parser(subparsers, epilog)`` adds its parser with
-    # ``set_defaults(handler=...)``; a handler returns the exit code
-    add_report_parser(sub, EPILOG)
-    add_sweep_parser(sub, EPILOG)
-    add_export_ssp_parser(sub, EPILOG)
-    add_bench_parser(sub, EPILOG)
-    add_compare_parser(sub, EPILOG)
-    add_specs_parser(sub, EPILOG)
-    add_analyze_parser(sub, EPILOG)
-    add_design_parser(sub, EPILOG)
-    add_soe_parser(sub, EPILOG)
-    return p
 
 
 class _Progress:
@@ -125,6 +142,7 @@ class _Progress:
         self.start_time_s, self.wall0 = start_time_s, self.clock()
 
     def __call__(self, t: float, t_end: float) -> None:
+        from master.studies.sweep.progress import duration_text
         span = t_end - self.start_time_s
         done = min(1.0, max(0.0, (t - self.start_time_s) / span)) if span > 0 else 1.0
         text = f"\r  t = {t:8.1f} / {t_end:g} s  {100 * done:3.0f} %"
@@ -267,6 +285,7 @@ def _plots(res, staging: Path, debug: bool, reference=None) -> None:
     in a sub-folder and moved up only when all are done (an interrupted plot leaves
     no half-written PNG).  A plot that fails is skipped with a warning (the results
     are kept), or, with :data:`STRICT_PLOTS_ENV` set, raises."""
+    from master.studies.report.bands import spec_guides
     tmp = staging / ".plots"
     try:
         tmp.mkdir()
@@ -298,6 +317,8 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_export_ssp(args) -> int:
+    import zipfile
+    from master.scenario.ssp import export_ssp
     out = Path(args.out)
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
@@ -418,6 +439,7 @@ def roots_text(rows: list[dict]) -> str:
 # -- report ------------------------------------------------------------------------------
 def add_report_parser(subparsers, epilog: str) -> None:
     """``report``: the thesis suite (:mod:`master.studies.report`)."""
+    from master.studies import report
     p = subparsers.add_parser(
         "report", help="run the thesis suite and write the report (report.md, report.html)", epilog=epilog,
         description="Run the thesis's runs (Tables 01-05 and 11-13, total decoupling, section V) from the "
@@ -442,6 +464,8 @@ def add_report_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_report(args) -> int:
+    from master.studies import report
+    from master.studies.report.specs_section import load_specs
     groups = [g.strip() for item in args.only for g in item.split(",") if g.strip()] or list(report.GROUPS)
     saved = load_specs([f for item in args.specs for f in item])
     if "specs" in groups:
@@ -498,6 +522,7 @@ def cmd_compare(args) -> int:
 # -- sweep -------------------------------------------------------------------------------
 def add_sweep_parser(subparsers, epilog: str) -> None:
     """The ``sweep`` sub-command of ``python -m master``."""
+    from master.studies import sweep
     p = subparsers.add_parser(
         "sweep", help="run a scenario over a grid or Monte Carlo sample of parameters on Dask",
         epilog=epilog + "; a sweep with failed runs completes and exits 3",
@@ -533,8 +558,9 @@ def add_sweep_parser(subparsers, epilog: str) -> None:
     p.set_defaults(handler=cmd_sweep)
 
 
-def design_from_args(args) -> sweep.Design:
+def design_from_args(args) -> "sweep.Design":
     """The design of ``sweep``'s arguments."""
+    from master.studies import sweep
     grid: dict[str, list] = {}
     for text in args.vary:
         key, values = sweep.parse_vary(text)
@@ -558,6 +584,7 @@ def design_from_args(args) -> sweep.Design:
 
 
 def cmd_sweep(args) -> int:
+    from master.studies import sweep
     try:
         design = design_from_args(args)
         plot = sweep.parse_plot(args.plot)
@@ -636,6 +663,7 @@ def cmd_analyze(args) -> int:
 
 # -- bench -------------------------------------------------------------------------------
 def cmd_bench(args) -> int:
+    from master.studies import bench
     result = bench.bench(quick=args.quick, repeat=args.repeat)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -645,6 +673,7 @@ def cmd_bench(args) -> int:
 
 
 def add_bench_parser(subparsers, epilog: str) -> None:
+    from master.studies import bench
     p = subparsers.add_parser(
         "bench", help="measure co-simulation, reference, libcosim and the master's overhead",
         epilog=epilog, description=_plain(bench.__doc__.splitlines()[0]))
@@ -659,6 +688,7 @@ def add_bench_parser(subparsers, epilog: str) -> None:
 # -- specs -------------------------------------------------------------------------------
 def add_specs_parser(subparsers, epilog: str) -> None:
     """``specs``: the specification suite (:mod:`master.studies.specs`)."""
+    from master.studies import specs
     p = subparsers.add_parser(
         "specs", help="judge compensators against the design specifications of section III (31 runs)",
         epilog="exit codes: 0 every run passes, 1 a run fails a criterion, 2 usage or scenario error, "
@@ -689,6 +719,7 @@ def add_specs_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_specs(args) -> int:
+    from master.studies import specs
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
     out = Path(args.out) if args.out else None
@@ -714,7 +745,8 @@ def cmd_specs(args) -> int:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(command_of(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
@@ -781,6 +813,7 @@ def cmd_design(args) -> int:
 
 def add_soe_parser(subparsers, epilog: str) -> None:
     """The ``soe`` sub-command of ``python -m master``: the jammed-stern-plane envelope."""
+    from master.studies import soe
     p = subparsers.add_parser(
         "soe", help="safe operating envelope: the jammed-stern-plane recovery over speeds and jam angles",
         epilog=epilog + "; runs that reach the plant's limits are unrecovered cases, not failures",
@@ -804,6 +837,7 @@ def add_soe_parser(subparsers, epilog: str) -> None:
 
 
 def _grid_values(text: str, name: str) -> list:
+    from master.studies import sweep
     try:
         values = sweep.parse_range(text, name) if ":" in text else [float(v) for v in text.split(",") if v.strip()]
     except (sweep.SweepError, ValueError) as exc:
@@ -814,6 +848,7 @@ def _grid_values(text: str, name: str) -> list:
 
 
 def cmd_soe(args) -> int:
+    from master.studies import soe, sweep
     speeds = _grid_values(args.speeds, "--speeds")
     jams = _grid_values(args.jam_deg, "--jam-deg")
     if not (math.isfinite(args.depth_limit_ft) and args.depth_limit_ft > 0):
@@ -838,3 +873,11 @@ def cmd_soe(args) -> int:
         print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_FAILED if outcome.failed or outcome.total > len(outcome.rows) else EXIT_OK
+
+
+#: the sub-commands, in the order of ``--help``, and the function adding each one's parser
+COMMANDS = {"list": add_list_parser, "critical-speed": add_critical_speed_parser, "run": add_run_parser,
+            "linearize": add_analysis_parsers, "roots": add_analysis_parsers, "report": add_report_parser,
+            "sweep": add_sweep_parser, "export-ssp": add_export_ssp_parser, "bench": add_bench_parser,
+            "compare": add_compare_parser, "specs": add_specs_parser, "analyze": add_analyze_parser,
+            "design": add_design_parser, "soe": add_soe_parser}

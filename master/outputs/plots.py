@@ -32,8 +32,8 @@ DPI = 150
 #: dots per inch of the report's overview sheets (136 of them, embedded in report.html:
 #: 10 in wide, 900 px; at 150 dpi a sheet takes about twice as long to write)
 SHEET_DPI = 90
-#: zlib level of the overview sheets: level 1 writes them in about two thirds of
-#: the time of PIL's default 6, for files about 7 % larger
+#: zlib level of the PNGs (a run's and the overview sheets): level 1 writes them in
+#: about two thirds of the time of PIL's default 6, for files about 7 % larger
 PNG_COMPRESS_LEVEL = 1
 
 
@@ -103,11 +103,14 @@ def with_reference(ps: list[Panel], reference) -> list[Panel]:
     return ps
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+def _figure(figsize: tuple[float, float]):
+    """A matplotlib Figure on an Agg canvas, without pyplot (whose import, a tenth
+    of a second or more, a run's plots do not need; nothing to close)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def _param(results, name, default=None):
@@ -387,19 +390,18 @@ def plot_results(results, out_dir, title: str | None = None, *, reference=None,
     open-loop runs both plants on each), at :data:`DPI`, the legend right of the
     axes; with ``reference`` (the monolithic reference's results) its signals
     overlaid, with ``guides`` the specification bands; returns the paths."""
-    plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     title = title or title_of(results)
     paths = []
     for panel in with_reference(with_guides(panels(results), guides), reference):
-        fig, ax = plt.subplots(figsize=(8.4, 4.2) if not panel.equal else (7.4, 6.0))
+        fig = _figure((8.4, 4.2) if not panel.equal else (7.4, 6.0))
+        ax = fig.subplots()
         _draw(ax, results, panel, outside=True)
         ax.set_title(title, fontsize=9)
         fig.tight_layout()
         path = out / f"{panel.key}.png"
-        fig.savefig(path, dpi=DPI)
-        plt.close(fig)
+        fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
         paths.append(path)
     kind = results.scenario.metrics.get("kind") if results.scenario else None
     if kind in ("turning_circle", "zigzag") and results.status == "ok":

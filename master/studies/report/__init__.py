@@ -25,10 +25,14 @@ with the figures embedded (:mod:`.html`); ``DIR/report.json`` all numbers.
 Modules: :mod:`.suite` (the runs: which scenario, which overrides), :mod:`.runs`
 (the worker processes), :mod:`.checks` (section III, the statements, Tables
 06-13), :mod:`.markdown` (the text); here :func:`write_report`.  The command line
-is in :mod:`master.cli`.
+is in :mod:`master.cli`.  The names below are imported from their modules on first
+use: a process that needs one module of the package (``run``'s plots need
+:mod:`.bands`) does not import the others (with the specification suite, the
+compensators, scipy: half a second).
 """
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import sys
@@ -36,18 +40,24 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-import numpy as np
-
-from master.studies.report.checks import compare_roots, compare_runs, spec_check, total_decoupling_figures
-from master.studies.report.html import markdown_to_html, write_html
-from master.studies.report.markdown import build_report, verdict
-from master.studies.report.runs import execute, run_suite
-from master.studies.report.specs_section import specs_section, specs_verdict_lines
-from master.studies.report.suite import CLOSED_LOOP_GROUPS, GROUPS, QUICK_STEP_S, RunSpec, thesis_suite
+#: the package's names, by the module that defines them (imported on first use)
+_LAZY = {"checks": ("compare_roots", "compare_runs", "spec_check", "total_decoupling_figures"),
+         "html": ("markdown_to_html", "write_html"), "markdown": ("build_report", "verdict"),
+         "runs": ("execute", "run_suite"), "specs_section": ("specs_section", "specs_verdict_lines"),
+         "suite": ("CLOSED_LOOP_GROUPS", "GROUPS", "QUICK_STEP_S", "RunSpec", "thesis_suite")}
+_MODULE_OF = {name: module for module, names in _LAZY.items() for name in names}
 
 __all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
            "compare_runs", "compare_roots", "build_report", "write_report", "write_html", "markdown_to_html",
            "verdict", "GROUPS", "CLOSED_LOOP_GROUPS", "QUICK_STEP_S"]
+
+
+def __getattr__(name: str):
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+    globals()[name] = value
+    return value
 
 
 def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,
@@ -58,6 +68,11 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
     ``out/figures/``; ``saved_specs``: saved ``specs --json`` documents
     (:func:`.specs_section.load_specs`) shown side by side.  Returns each run's
     result and the wall time."""
+    from master.studies.report.html import write_html
+    from master.studies.report.markdown import build_report
+    from master.studies.report.runs import run_suite
+    from master.studies.report.specs_section import specs_section, specs_verdict_lines
+    from master.studies.report.suite import QUICK_STEP_S
     figure_dir = out / "figures"
     figure_dir.mkdir(parents=True, exist_ok=True)
     step_s = QUICK_STEP_S if quick else None
@@ -89,6 +104,7 @@ def _load_average() -> float | None:
 
 
 def _json_default(x):
+    import numpy as np
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
     if isinstance(x, np.ndarray):
