@@ -616,6 +616,9 @@ def cmd_sweep(args) -> int:
               + f": {r.get('message')}")
     if design.random and plot:
         print("\n".join(sweep.summary_lines(outcome.rows, plot)))
+    explained = [k for r in outcome.rows for k in (r.get(sweep.UNDEFINED) or {})]
+    for line in sweep.undefined_lines(outcome.rows, design, list(dict.fromkeys(plot + explained))):
+        print(f"warning: {line}", file=sys.stderr)
     if outcome.interrupted:
         print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED

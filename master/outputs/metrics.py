@@ -232,6 +232,38 @@ def scenario_metrics(results, spec: Mapping[str, Any] | None = None) -> dict[str
     return out
 
 
+#: the closed-loop metrics of a depth change that may be undefined, and why (the run
+#: is ``{run_s}`` s long)
+UNDEFINED_REASONS = {
+    "depth_reached_s": "the ordered depth was never reached in the run ({run_s:g} s)",
+    "overshoot_ft": "the ordered depth was never reached in the run ({run_s:g} s)",
+    "settling_time_s": "the depth did not stay within +-1 % of the ordered change by the end of the run "
+                       "({run_s:g} s)",
+    "rise_time_s": "the depth never reached 90 % of the ordered change in the run ({run_s:g} s)",
+}
+
+
+def undefined_reasons(results, metrics: Mapping[str, Any]) -> dict[str, str]:
+    """Why each metric of :data:`UNDEFINED_REASONS` is null in ``metrics`` (a
+    closed-loop run's), by name: the depth never reached, never settled, or no depth
+    change ordered; empty for other runs and for the metrics that have values."""
+    spec = results.scenario.metrics if results.scenario is not None else {}
+    if spec.get("kind", "closed_loop") != "closed_loop" or results.time.size < 2:
+        return {}
+    missing = [k for k in UNDEFINED_REASONS if k in metrics and metrics[k] is None]
+    depth, order = (signal_of_role(results, spec, r) for r in ("depth", "ordered_depth"))
+    if not missing or depth is None:
+        return {}
+    order_time = float(spec.get("order_time_s", 0.0))
+    after = results.time >= order_time - 1e-9
+    final = float(results[order][-1]) if order is not None else float(results[depth][0])
+    start = float(results[depth][after][0]) if after.any() else float(results[depth][0])
+    if abs(final - start) <= 1e-9:
+        return {k: "no depth change was ordered" for k in missing}
+    run_s = float(results.time[-1] - results.time[0])
+    return {k: UNDEFINED_REASONS[k].format(run_s=run_s) for k in missing}
+
+
 #: default signals of the manoeuvres (the [metrics] table overrides)
 MANOEUVRE_DEFAULTS = {"x": "plant.x_ft", "y": "plant.y_ft", "yaw": "plant.yaw_deg", "roll": "plant.roll_deg",
                       "pitch": "plant.pitch_deg", "speed": "plant.speed_kn", "depth": "plant.depth_ft",

@@ -50,7 +50,8 @@ Checked before anything runs
     what is allowed, and no worker starts.  So is a range without a step.
 
 Files in ``DIR``: ``sweep.csv`` (``run_id``, ``sample`` for Monte Carlo, the design
-keys, every metric of ``metrics.json``, ``status``, ``message``, ``wall_time_s``);
+keys, every metric of ``metrics.json``, ``undefined``: why a metric is null,
+``status``, ``message``, ``wall_time_s``);
 ``journal.jsonl``; ``sweep.json`` (the design); ``sweep.png`` with ``--plot``
 (metrics against the first varied key, one line per value of the others; for
 Monte Carlo, histograms); ``runs/<run_id>/`` with ``--keep-runs`` (``results.csv``,
@@ -80,13 +81,14 @@ from master.studies.sweep.cluster import (close_client, default_workers, open_cl
                                           submit_and_record)
 from master.studies.sweep.design import (MAX_RUNS, Design, Distribution, Point, SweepError, check_keys, check_values,
                                          parse_random, parse_range, parse_vary, scenario_digest)
-from master.studies.sweep.plot import metric_names, parse_plot, plot_sweep, summary_lines
+from master.studies.sweep.plot import metric_names, parse_plot, plot_sweep, summary_lines, undefined_lines
 from master.studies.sweep.progress import Progress
-from master.studies.sweep.store import (JOURNAL, MANIFEST, PLOT, TABLE, Journal, OutputFolder, SweepTable, csv_cell,
-                                        row_of)
+from master.studies.sweep.store import (JOURNAL, MANIFEST, PLOT, TABLE, UNDEFINED, Journal, OutputFolder, SweepTable,
+                                        csv_cell, row_of)
 
 __all__ = ["Design", "Distribution", "Point", "SweepError", "SweepOutcome", "run_sweep", "run_point", "parse_range",
-           "parse_vary", "parse_random", "parse_plot", "plot_sweep", "summary_lines", "metric_names", "scenario_digest",
+           "parse_vary", "parse_random", "parse_plot", "plot_sweep", "summary_lines", "undefined_lines", "metric_names",
+           "scenario_digest", "UNDEFINED",
            "check_keys", "check_values", "open_client", "close_client", "ship_fmus", "default_workers", "row_of", "csv_cell",
            "Journal", "SweepTable", "OutputFolder", "Progress", "MAX_RUNS", "JOURNAL", "TABLE", "MANIFEST", "PLOT"]
 

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from master.outputs.files import atomic_write, write_csv, write_json
+from master.outputs.metrics import undefined_reasons
 from master.scenario.document import fmu_dir, from_document
 from master.studies.runner import FMU_DIR_ENV, remove_snapshot, run_in_worker, snapshot_fmus
 from master.studies.sweep.design import Design, Point, SweepError
@@ -36,7 +37,8 @@ def run_point(document: Mapping[str, Any], path: str | None, parameters: Mapping
             write_csv(Path(tmp) / "results.csv", measured.results)
             write_json(Path(tmp) / "metrics.json", measured.metrics)
             files = {n: (Path(tmp) / n).read_text(encoding="utf-8") for n in ("results.csv", "metrics.json")}
-    return {"metrics": measured.metrics, "files": files}
+    undefined = undefined_reasons(measured.results, measured.metrics) if measured.results is not None else {}
+    return {"metrics": measured.metrics, "files": files, "undefined": undefined}
 
 
 def default_workers() -> int:
@@ -199,7 +201,7 @@ def submit_and_record(client, todo: Sequence[Point], document, path: Path, desig
                     run_dir.mkdir(parents=True, exist_ok=True)
                     for name, text in out_["files"].items():
                         atomic_write(run_dir / name, text)
-                row = row_of(p, metrics)
+                row = row_of(p, metrics, out_.get("undefined"))
                 journal.append(row)
                 table.append(row)
                 finished[p.run_id] = row

@@ -10,7 +10,7 @@ from master.errors import nearest
 from master.outputs.metrics import CLOSED_LOOP_KEYS, OPEN_LOOP_KEYS
 from master.outputs.plots import DPI
 from master.studies.sweep.design import Design, SweepError, canonical_value
-from master.studies.sweep.store import csv_cell
+from master.studies.sweep.store import UNDEFINED, csv_cell
 
 
 #: the unit of a metric or parameter by the end of its name (the project's naming rule)
@@ -33,6 +33,41 @@ def _legend(ax) -> None:
 
 def _is_number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def undefined_runs(rows: Sequence[Mapping[str, Any]], metric: str) -> dict[str, list[Mapping[str, Any]]]:
+    """The ok runs without a value of ``metric``, by the reason their row gives."""
+    out: dict[str, list] = {}
+    for r in rows:
+        if r.get("status") == "ok" and not _is_number(r.get(metric)):
+            why = (r.get(UNDEFINED) or {}).get(metric, "no reason recorded")
+            out.setdefault(why, []).append(r)
+    return out
+
+
+def undefined_lines(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Sequence[str]) -> list[str]:
+    """One line per metric and reason: which ok runs have no value of the metric
+    (by their design values) and why (``depth_reached_s undefined for 4 of 4 runs
+    (speed_kn = 5, 7, 9, 11): the ordered depth was never reached in the run (20 s)``)."""
+    ok = [r for r in rows if r.get("status") == "ok"]
+    lines = []
+    for m in metrics:
+        for why, rs in undefined_runs(ok, m).items():
+            lines.append(f"{m} undefined for {len(rs)} of {len(ok)} runs ({_which(rs, design)}): {why}")
+    return lines
+
+
+def _which(rows: Sequence[Mapping[str, Any]], design: Design, most: int = 8) -> str:
+    """The runs by their design values: ``speed_kn = 5, 7`` for one key, else one
+    ``k = v, k = v`` per run; at most ``most`` of them."""
+    keys = design.keys
+    if design.random:
+        text = "samples " + ", ".join(str(r.get("sample")) for r in rows[:most])
+    elif len(keys) == 1:
+        text = f"{keys[0]} = " + ", ".join(csv_cell(r.get(keys[0])) for r in rows[:most])
+    else:
+        text = "; ".join(", ".join(f"{k} = {csv_cell(r.get(k))}" for k in keys) for r in rows[:most])
+    return text + (f" and {len(rows) - most} more" if len(rows) > most else "")
 
 
 def plot_sweep(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Sequence[str],
@@ -97,8 +132,9 @@ def sweep_figure(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Seq
                 pts = sorted((position[canonical_value(r[x_key])],
                               r[m] if r.get("status") == "ok" and _is_number(r.get(m)) else math.nan) for r in rs)
                 ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=label or None)
-            if not any(_is_number(r.get(m)) for r in ok):
-                ax.text(0.5, 0.5, f"no values of {m}", transform=ax.transAxes, ha="center", va="center")
+            _mark_undefined(ax, ok, m, design, [position[canonical_value(r[x_key])] for r in ok
+                                                if not _is_number(r.get(m))])
+            _grid_xlim(ax, sorted(position.values()))
             if not numeric:
                 ax.set_xticks(range(len(x_values)), [str(v) for v in x_values])
             ax.set_xlabel(axis_label(x_key))
@@ -109,6 +145,31 @@ def sweep_figure(rows: Sequence[Mapping[str, Any]], design: Design, metrics: Seq
         fig.suptitle(title or f"{design.scenario}: {', '.join(grid_keys)}", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def _grid_xlim(ax, xs: list[float]) -> None:
+    """The x axis over the whole grid, whether or not its points have values (an axis
+    of no values was -0.04 to 0.04; a missing end point shortened it)."""
+    lo, hi = xs[0], xs[-1]
+    pad = 0.05 * (hi - lo) if hi > lo else max(0.5, 0.05 * abs(lo))
+    ax.set_xlim(lo - pad, hi + pad)
+
+
+def _mark_undefined(ax, ok: Sequence[Mapping[str, Any]], metric: str, design: Design, xs: list[float]) -> None:
+    """A cross at the foot of the axes at each grid point whose ok run has no value
+    of ``metric``, and why, written in the axes."""
+    if not xs:
+        return
+    ax.plot(xs, [0.03] * len(xs), "x", color="tab:red", ms=7, mew=1.5, transform=ax.get_xaxis_transform(),
+            clip_on=False, label="_nolegend_")
+    lines = [line.split(" undefined ", 1)[1] for line in undefined_lines(ok, design, [metric])]
+    if len(xs) == len(ok):         # in the empty axes; a scale of no values says nothing
+        ax.set_yticks([])
+        ax.text(0.5, 0.5, "\n".join([f"no values of {metric}"] + lines), transform=ax.transAxes, ha="center",
+                va="center", fontsize=7, color="tab:red")
+    else:                          # above the axes, off the line
+        ax.set_title("\n".join(f"x: {metric} undefined {line}" for line in lines), loc="left", fontsize=7,
+                     color="tab:red")
 
 
 def metric_names() -> tuple[str, ...]:

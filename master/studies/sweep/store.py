@@ -33,8 +33,14 @@ def _one_line(text: str) -> str:
     return out
 
 
-def row_of(point: Point, metrics: Mapping[str, Any]) -> dict[str, Any]:
-    """A sweep row: run id, sample, design values, the scalar metrics, status, message, wall time."""
+#: the row's column of why metrics are null (``{metric: reason}``; in sweep.csv as
+#: ``metric: reason; ...``)
+UNDEFINED = "undefined"
+
+
+def row_of(point: Point, metrics: Mapping[str, Any], undefined: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """A sweep row: run id, sample, design values, the scalar metrics, why some are
+    undefined (:func:`master.outputs.metrics.undefined_reasons`), status, message, wall time."""
     row: dict[str, Any] = {"run_id": point.run_id}
     if point.sample is not None:
         row["sample"] = point.sample
@@ -42,6 +48,8 @@ def row_of(point: Point, metrics: Mapping[str, Any]) -> dict[str, Any]:
     for k, v in metrics.items():
         if k not in NON_METRIC_KEYS and (v is None or isinstance(v, (int, float, str, bool))):
             row[k] = v
+    if undefined:
+        row[UNDEFINED] = dict(undefined)
     for k in TAIL_COLUMNS:
         row[k] = metrics.get(k)
     row["message"] = _one_line(row["message"] or "")
@@ -51,6 +59,8 @@ def row_of(point: Point, metrics: Mapping[str, Any]) -> dict[str, Any]:
 def csv_cell(value: Any) -> str:
     if value is None:
         return ""
+    if isinstance(value, Mapping):     # the undefined metrics: "name: reason; name: reason"
+        return "; ".join(f"{k}: {v}" for k, v in value.items())
     if isinstance(value, float):
         return repr(value)  # 17 significant digits: the CSV round-trips exactly
     return str(value)
