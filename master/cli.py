@@ -133,23 +133,32 @@ def add_analysis_parsers(sub, epilog: str) -> None:
 
 
 class _Progress:
-    """The progress line of ``run`` on a terminal: simulated time, per cent done and
-    the wall time left, estimated from the wall time so far (redrawn in place)."""
+    """The progress line of ``run`` on a terminal: what runs (``label``: the
+    co-simulation, then the reference), simulated time, per cent done and the wall
+    time left, estimated from the wall time since the first step (redrawn in place).
+    Until the first step it says that the units are being set up."""
 
-    def __init__(self, start_time_s: float):
-        import time
+    def __init__(self, start_time_s: float, label: str = "", units: int = 0):
         self.clock = time.perf_counter
-        self.start_time_s, self.wall0 = start_time_s, self.clock()
+        self.start_time_s, self.label = start_time_s, label
+        self.wall0 = None
+        if units:
+            self._show(f"  setting up: loading {units} FMUs and the step ...")
+
+    def _show(self, text: str) -> None:
+        print("\r" + text.ljust(66), end="", file=sys.stderr, flush=True)
 
     def __call__(self, t: float, t_end: float) -> None:
         from master.studies.sweep.progress import duration_text
-        span = t_end - self.start_time_s
-        done = min(1.0, max(0.0, (t - self.start_time_s) / span)) if span > 0 else 1.0
-        text = f"\r  t = {t:8.1f} / {t_end:g} s  {100 * done:3.0f} %"
+        if self.wall0 is None:   # the first step: the time left is estimated from here on
+            self.wall0, self.t0 = self.clock(), t
+        span = t_end - self.t0
+        done = min(1.0, max(0.0, (t - self.t0) / span)) if span > 0 else 1.0
+        text = f"  {self.label}t = {t:8.1f} / {t_end:g} s  {100 * done:3.0f} %"
         if done > 0:
             left = (self.clock() - self.wall0) * (1 - done) / done
             text += f"  about {duration_text(left)} left"
-        print(text.ljust(60), end="", file=sys.stderr, flush=True)
+        self._show(text)
 
 
 class _Checks:
@@ -200,10 +209,12 @@ def cmd_run(args) -> int:
     scenario, folder, system = _run_inputs(args)
     show = not args.quiet and sys.stderr.isatty()
     with deferred_sigint() as interrupted, folder as staging:
+        progress = _Progress(scenario.start_time_s, units=len(system.units)) if show else None
         measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
-                                   coupling=args.coupling, exchange=args.exchange,
-                                   progress=_Progress(scenario.start_time_s) if show else None, system=system,
-                                   reference=args.reference, debug=args.debug)
+                                   coupling=args.coupling, exchange=args.exchange, progress=progress,
+                                   system=system, reference=args.reference, debug=args.debug,
+                                   reference_progress=_Progress(scenario.start_time_s, "reference: ")
+                                   if show else None)
         res, metrics, status, message = measured.results, measured.metrics, measured.status, measured.message
         if show:
             print(file=sys.stderr)
@@ -227,7 +238,16 @@ def cmd_run(args) -> int:
     _summary(scenario, res, metrics, status, message, out)
     if "reference" in metrics:
         print("  " + reference_line(metrics["reference"]["max_abs_difference"]))
+    print("  " + wall_time_line(res.wall_time_s, metrics.get("reference", {}).get("reference_wall_time_s"),
+                                time.perf_counter() - _STARTED) + (f"; results in {out}" if status == "ok" else ""))
     return EXIT_OF_STATUS[status]
+
+
+def wall_time_line(cosim_s: float, reference_s: float | None, total_s: float) -> str:
+    """Where the command's time went: the co-simulation, the reference (if it ran),
+    and the whole command, set-up, files and plots included."""
+    parts = [f"co-simulation {cosim_s:.2f} s"] + ([f"reference {reference_s:.2f} s"] if reference_s else [])
+    return f"wall time {total_s:.2f} s in all ({', '.join(parts)}; the rest: start, files and plots)"
 
 
 def reference_line(differences: dict) -> str:
@@ -271,7 +291,6 @@ def _summary(scenario, res, metrics, status, message, out) -> None:
     for k in SUMMARY_KEYS.get(kind, SUMMARY_KEYS["depth_change"]):
         if isinstance(metrics.get(k), (int, float)):
             print(f"  {k:28s} {metrics[k]:10.3f}")
-    print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
 
 
 #: set (to anything but ``""`` or ``0``) to let a plot that fails fail the run (exit 3)

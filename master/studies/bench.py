@@ -409,7 +409,12 @@ _ROWS = (
 
 
 def table(r: dict[str, Any]) -> str:
-    lines = [f"{'quantity':36s} {'value':>10s} {'unit':4s}  {'target':30s} met"]
+    """The figures beside their targets; with ``quick`` (short runs) no target is
+    judged (the column says ``not judged``) and the table says so first."""
+    quick = bool(r.get("quick"))
+    lines = [f"QUICK MODE: runs of {r.get('stop_time_s', 0):g} s check the machinery; the figures are not "
+             "measurements and no target is judged (run without --quick)", ""] if quick else []
+    lines.append(f"{'quantity':36s} {'value':>10s} {'unit':4s}  {'target':30s} met")
     for key, label, unit in _ROWS:
         v = r.get(key)
         text = "null" if v is None else (f"{v:d}" if isinstance(v, int) else f"{v:.4g}")
@@ -417,13 +422,11 @@ def table(r: dict[str, Any]) -> str:
         if key in TARGETS:
             target = TARGETS[key][0]
             try:
-                met = "yes" if TARGETS[key][1](r) else "no"
+                met = "not judged" if quick else "yes" if TARGETS[key][1](r) else "no"
             except TypeError:   # a null figure
                 met = "n/a"
         lines.append(f"{label:36s} {text:>10s} {unit:4s}  {target:30s} {met}")
     extra = [f"reference best method: {r['reference_best_method']} (rtol {BEST_RTOL:g}, atol {BEST_ATOL:g})",
              f"plant right-hand side: {r['plant_backend']}; master step: {r['master_step']}",
              f"libcosim: {r['libcosim_note']}"]
-    if r.get("quick"):
-        extra.append("quick mode: short runs, figures not meaningful")
     return "\n".join(lines + [""] + extra)

@@ -142,8 +142,9 @@ def _plant_substep(system) -> float:
 
 
 def run_reference(scenario: Scenario, method: str = "rk4", step_s: float | None = None,
-                  rtol: float = 1e-9, atol: float = 1e-9) -> Results:
-    """Integrate the scenario monolithically; results on the record grid."""
+                  rtol: float = 1e-9, atol: float = 1e-9, progress=None) -> Results:
+    """Integrate the scenario monolithically; results on the record grid;
+    ``progress(t, t_end)`` (RK4) about a hundred times a run, as the co-simulation's."""
     wall0 = _time.perf_counter()
     mono = MonolithicSystem(scenario)
     t0, t1 = scenario.start_time_s, scenario.stop_time_s
@@ -174,6 +175,8 @@ def run_reference(scenario: Scenario, method: str = "rk4", step_s: float | None 
                 if not np.isfinite(X).all():
                     raise FloatingPointError(f"reference state not finite at t = {t:g} s")
                 rows.append(mono.record_row(t, X))
+                if progress is not None and (k % max(1, n_rec // 100) == 0 or k == n_rec):
+                    progress(t, t1)
         else:
             from scipy.integrate import solve_ivp
             cuts = [t0] + breakpoints(list(mono.signals.values()), t0, t1) + [t1]

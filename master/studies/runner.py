@@ -66,12 +66,14 @@ class Measured:
 def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | None = None,
                     adaptive: bool = False, coupling: str | None = None, exchange: str = "propagated",
                     progress: Callable[[float, float], None] | None = None, system=None,
-                    step: str | None = None, reference: bool = False, debug: bool = False) -> Measured:
+                    step: str | None = None, reference: bool = False, debug: bool = False,
+                    reference_progress: Callable[[float, float], None] | None = None) -> Measured:
     """Run ``scenario`` by co-simulation and measure it.  With ``reference``, a
     completed run is also run as the monolithic reference and compared (its failure
     is a warning and ``reference_error``, never the run's).  A Ctrl-C after the
     co-simulation (under :func:`master.cosim.execution.deferred_sigint`) makes the
-    status ``interrupted``; the results stay complete."""
+    status ``interrupted``; the results stay complete.  ``reference_progress``: the
+    reference's ``progress(t, t_end)``."""
     with deferred_sigint() as interrupted:
         res = run(scenario, algorithm=algorithm, step_s=step_s, adaptive=adaptive, coupling=coupling,
                   exchange=exchange, progress=progress, system=system, step=step)
@@ -81,7 +83,7 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
         ref = None
         if reference and status == "ok" and not interrupted.requested:
             try:
-                ref = run_reference(scenario, step_s=step_s)
+                ref = run_reference(scenario, step_s=step_s, progress=reference_progress)
                 extra["reference"] = compare(res, ref)
             except KeyboardInterrupt:
                 interrupted.requested, ref = True, None
