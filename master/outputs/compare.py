@@ -18,7 +18,7 @@ import numpy as np
 
 from master.errors import UsageError, nearest
 from master.outputs.files import read_csv
-from master.outputs.plots import DPI
+from master.outputs.plots import DPI, TIME_LABEL, axis_label_of
 
 #: the signals drawn by default, those recorded by at least one of the runs
 DEFAULT_SIGNALS = ("plant.depth_ft", "plant.pitch_deg", "actuators.bow_plane_deg", "actuators.stern_plane_deg")
@@ -82,7 +82,9 @@ def _value(v) -> str:
 
 
 def _axis_label(signal: str, unit: str) -> str:
-    return f"{signal} ({unit})" if unit else signal
+    """The thesis's label, as ``run``'s plots write it (``DEPTH (FT)``), or the
+    signal's name and unit."""
+    return axis_label_of(signal) or (f"{signal} ({unit})" if unit else signal)
 
 
 def plot_compare(runs: Sequence[RunFolderData], out: str | Path, signals: Sequence[str] | None = None,
@@ -121,7 +123,7 @@ def plot_compare(runs: Sequence[RunFolderData], out: str | Path, signals: Sequen
         ax.grid(True, lw=0.4, color="0.8")
         if signal.endswith("depth_ft"):
             ax.invert_yaxis()  # depth grows downwards, as in the thesis
-    axes[-1].set_xlabel("time (s)", fontsize=8)
+    axes[-1].set_xlabel(TIME_LABEL, fontsize=8)
     axes[-1].set_xlim(min(float(r.time[0]) for r in runs), max(float(r.time[-1]) for r in runs))
     axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
     fig.suptitle(title or f"{len(runs)} runs: " + ", ".join(sorted({r.name for r in runs})), fontsize=9)

@@ -42,6 +42,21 @@ PNG_COMPRESS_LEVEL = 1
 RUDDER_SIGNALS = ("actuators.rudder_deg", "rudder_actuator.angle_deg")
 
 
+#: the thesis's axis labels, by the closed-loop role of the signal
+#: (:data:`master.outputs.metrics.CLOSED_LOOP_DEFAULTS`): ``run``'s plots and ``compare``
+AXIS_LABELS = {"depth": "DEPTH (FT)", "ordered_depth": "ORDERED DEPTH (FT)", "pitch": "PITCH (DEG)",
+               "ordered_pitch": "ORDERED PITCH (DEG)", "bow_plane": "FAIRWATER (BOW) PLANE (DEG)",
+               "stern_plane": "STERN PLANE (DEG)", "speed": "SPEED (KN)", "yaw": "YAW (DEG)"}
+TIME_LABEL = "TIME (S)"
+
+
+def axis_label_of(signal: str) -> str | None:
+    """The thesis's axis label of a recorded signal of the default closed-loop names
+    (``plant.depth_ft``: ``DEPTH (FT)``), or None."""
+    role = next((r for r, name in CLOSED_LOOP_DEFAULTS.items() if name == signal), None)
+    return AXIS_LABELS.get(role) if role is not None else None
+
+
 @dataclass
 class Series:
     name: str          #: recorded signal
@@ -72,7 +87,7 @@ class Panel:
     ylabel: str
     series: list[Series]
     x: str | None = None           #: signal on the x axis (None: time)
-    xlabel: str = "TIME (S)"
+    xlabel: str = TIME_LABEL
     invert_y: bool = False         #: depth grows downwards, as in the thesis
     equal: bool = False            #: equal axis scales (the track)
     ylim: tuple[float, float] | None = None
@@ -89,15 +104,21 @@ def with_guides(ps: list[Panel], guides: Sequence[Guide] | None) -> list[Panel]:
     return ps
 
 
+#: the line style of a signal's reference by the style of its co-simulation line: each
+#: of a panel's references (bow, stern, rudder) in a style of its own, all orange
+REFERENCE_STYLES = {"-": ":", "--": "-.", "-.": "--", ":": "-"}
+
+
 def with_reference(ps: list[Panel], reference) -> list[Panel]:
     """``ps`` with the monolithic reference's run of each time series it recorded
-    beside the co-simulation's (dotted, orange)."""
+    beside the co-simulation's (orange, :data:`REFERENCE_STYLES`)."""
     if reference is None:
         return ps
     for p in ps:
         if p.x is not None:
             continue
-        p.series += [Series(s.name, f"{s.label} (REFERENCE)", ":", "tab:orange", (reference.time, reference[s.name]))
+        p.series += [Series(s.name, f"{s.label} (REFERENCE)", REFERENCE_STYLES[s.style], "tab:orange",
+                            (reference.time, reference[s.name]))
                      for s in list(p.series) if s.data is None and s.name in reference
                      and not s.name.endswith(("ordered_depth_ft", "ordered_pitch_deg"))]
     return ps
@@ -191,8 +212,8 @@ def panels(results) -> list[Panel]:
     depth = [Series(d["depth"], "DEPTH", "-", "k")]
     if have(d["ordered_depth"]):
         depth.append(Series(d["ordered_depth"], "ORDERED", ":", "0.4"))
-    out.append(Panel("depth", "DEPTH (FT)", [s for s in depth if have(s.name)], invert_y=True))
-    out.append(Panel("pitch", "PITCH (DEG)", [s for s in [Series(d["pitch"], "PITCH")] if have(s.name)]))
+    out.append(Panel("depth", AXIS_LABELS["depth"], [s for s in depth if have(s.name)], invert_y=True))
+    out.append(Panel("pitch", AXIS_LABELS["pitch"], [s for s in [Series(d["pitch"], "PITCH")] if have(s.name)]))
     spec = results.scenario.metrics if results.scenario is not None else {}
     planes = [Series(signal_of_role(results, spec, "bow_plane") or d["bow_plane"], "FAIRWATER (BOW)", "-", "k"),
               Series(signal_of_role(results, spec, "stern_plane") or d["stern_plane"], "STERN", "--", "tab:blue")]
@@ -201,7 +222,7 @@ def panels(results) -> list[Panel]:
         planes.append(Series(rudder, "RUDDER", "-.", "tab:green"))
     out.append(_planes_panel(results, [s for s in planes if have(s.name)]))
     if have(d["speed"]) and np.ptp(results[d["speed"]]) > 1e-9:
-        out.append(Panel("speed", "SPEED (KN)", [Series(d["speed"], "SPEED")]))
+        out.append(Panel("speed", AXIS_LABELS["speed"], [Series(d["speed"], "SPEED")]))
     if have("plant.x_ft") and have("plant.y_ft") and np.ptp(results["plant.y_ft"]) > 1.0:
         # a chart: the initial heading up the page, starboard to the right
         out.append(Panel("track", "X, NORTH (FT)", [Series("plant.x_ft", "TRACK")], x="plant.y_ft",

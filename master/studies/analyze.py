@@ -485,19 +485,21 @@ LOCUS_VIEW = (-0.3, 0.1, -0.2, 0.2)
 
 def _draw_locus(ax, data: Mapping[str, Any], title: str) -> None:
     loci, gains = np.asarray(data["loci"]), np.asarray(data["gains"])
-    for sign, style in ((1.0, "-"), (-1.0, "--")):
+    for sign, style, label in ((1.0, "-", "k > 0"), (-1.0, "--", "k < 0")):
         rows = gains * sign >= 0.0
         if rows.sum() > 1:
             part = loci[rows]
-            for j in range(part.shape[1]):
-                ax.plot(part[:, j].real, part[:, j].imag, style, lw=0.9, color="C0" if sign > 0 else "C1")
-    for key, marker in (("open_loop_poles", "x"), ("open_loop_zeros", "o")):
+            for j in range(part.shape[1]):   # one legend entry per sign, not per branch
+                ax.plot(part[:, j].real, part[:, j].imag, style, lw=0.9, color="C0" if sign > 0 else "C1",
+                        label=label if j == 0 else "_nolegend_")
+    for key, marker, label in (("open_loop_poles", "x", "open-loop poles"), ("open_loop_zeros", "o", "zeros")):
         pts = np.array(data[key]).reshape(-1, 2)
-        ax.plot(pts[:, 0], pts[:, 1], marker, color="k", mfc="none", ms=6)
+        if pts.size:
+            ax.plot(pts[:, 0], pts[:, 1], marker, color="k", mfc="none", ms=6, label=label)
     if "roots_at_design" in data:
         pts = np.array(data["roots_at_design"]).reshape(-1, 2)
         ax.plot(pts[:, 0], pts[:, 1], "s", color="C3", ms=4, label="design (k = 1)")
-        ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="lower left")
     x0, x1, y0, y1 = LOCUS_VIEW
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
