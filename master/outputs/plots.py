@@ -404,6 +404,23 @@ def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False
             legend.set_loc(legend_corner(ax, results, panel))
 
 
+#: a run's PNG: fixed margins (in) for the tick and axis labels and the title's lines
+RUN_LEFT_IN, RUN_BOTTOM_IN, RUN_TOP_IN, RUN_TITLE_LINE_IN, RUN_RIGHT_IN = 0.8, 0.55, 0.25, 0.17, 0.2
+
+
+def _run_layout(fig, ax, title_lines: int) -> None:
+    """The margins of a run's PNG, in inches, the right one as wide as the legend
+    beside the axes (measured, not drawn): ``tight_layout`` drew each figure once
+    more to find them, a tenth of a second a PNG."""
+    w, h = fig.get_size_inches()
+    right = RUN_RIGHT_IN
+    legend = ax.get_legend()
+    if legend is not None:
+        right += legend.get_window_extent(fig.canvas.get_renderer()).width / fig.dpi + 0.01 * w
+    top = RUN_TOP_IN + RUN_TITLE_LINE_IN * title_lines
+    fig.subplots_adjust(left=RUN_LEFT_IN / w, right=1.0 - right / w, bottom=RUN_BOTTOM_IN / h, top=1.0 - top / h)
+
+
 def plot_results(results, out_dir, title: str | None = None, *, reference=None,
                  guides: Sequence[Guide] | None = None) -> list[Path]:
     """Write one PNG per quantity of ``results`` into ``out_dir`` (``depth.png``,
@@ -420,7 +437,7 @@ def plot_results(results, out_dir, title: str | None = None, *, reference=None,
         ax = fig.subplots()
         _draw(ax, results, panel, outside=True)
         ax.set_title(title, fontsize=9)
-        fig.tight_layout()
+        _run_layout(fig, ax, title.count("\n") + 1)
         path = out / f"{panel.key}.png"
         fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
         paths.append(path)
