@@ -13,10 +13,16 @@ import os
 import shutil
 import signal
 import sys
+import time
 import traceback
-import zipfile
 from pathlib import Path
 
+#: when this process reached the command line (``run`` tells the whole time it took)
+_STARTED = time.perf_counter()
+
+# what ``run`` needs; each other sub-command imports its study module in its own
+# functions (the report, the specification suite, scipy and Dask cost a fresh ``run``
+# most of a second: see build_parser)
 from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
 from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError,
@@ -28,13 +34,8 @@ from master.scenario.loader import load_scenario
 from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
-from master.scenario.ssp import export_ssp
 from master.scenario.units import UNIT_SETS, describe, use_units
-from master.studies import bench, report, soe, specs, sweep
-from master.studies.report.bands import spec_guides
-from master.studies.report.specs_section import load_specs
 from master.studies.runner import run_and_measure
-from master.studies.sweep.progress import duration_text
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
 #: the errors of a user (exit 2, one line each, no traceback)
@@ -53,22 +54,46 @@ def _plain(text: str) -> str:
     return text.replace("``", "")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every sub-command, or with ``command`` (a sub-command's name) of
+    that one only: building the others imports their study modules (``analyze``
+    python-control, ``report`` and ``specs`` the compensators and scipy)."""
     p = _Parser(prog="python -m master", description=_plain(__doc__.splitlines()[0]), epilog=EPILOG)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     p.add_argument("--version", action="version", version=f"subpilot {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    ls = sub.add_parser("list", help="list the shipped scenarios, one line each", epilog=EPILOG,
+    # each ``add_*_parser(subparsers, epilog)`` adds its parser with
+    # ``set_defaults(handler=...)``; a handler returns the exit code
+    for add in dict.fromkeys(add for name, add in COMMANDS.items() if command in (None, name)):
+        add(sub, EPILOG)
+    return p
+
+
+def command_of(argv: list[str]) -> str | None:
+    """The sub-command ``argv`` names (its first word that is not an option), if it
+    is one; None otherwise (then the whole parser is built, to list them all)."""
+    word = next((a for a in argv if not a.startswith("-")), None)
+    return word if word in COMMANDS else None
+
+
+def add_list_parser(sub, epilog: str) -> None:
+    ls = sub.add_parser("list", help="list the shipped scenarios, one line each", epilog=epilog,
                         description="The shipped scenarios (scenarios/*.toml): name and description.")
     ls.set_defaults(handler=cmd_list)
-    cs = sub.add_parser("critical-speed", epilog=EPILOG,
+
+
+def add_critical_speed_parser(sub, epilog: str) -> None:
+    cs = sub.add_parser("critical-speed", epilog=epilog,
                         help="the speed at which each plane's steady effect on depth rate reverses",
                         description="Critical speeds of the stern and bow planes: where the steady (DC) gain of "
                                     "depth rate to the plane (pitch free, the other plane at zero) crosses zero "
                                     "in the linear model of the non-linear plant.")
     cs.add_argument("--json", action="store_true", help="JSON output")
     cs.set_defaults(handler=cmd_critical_speed)
-    r = sub.add_parser("run", help="run one scenario", epilog=EPILOG,
+
+
+def add_run_parser(sub, epilog: str) -> None:
+    r = sub.add_parser("run", help="run one scenario", epilog=epilog,
                        description="Run a scenario file (or a shipped scenario name) by co-simulation.")
     r.add_argument("scenario", help="scenario file, or a name in scenarios/ (e.g. depth_change)")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
@@ -92,9 +117,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="show tracebacks and write the generated step (step.py, step.c) into the run folder "
                         "(also: python -m master --debug run ...)")
+    r.set_defaults(handler=cmd_run)
+
+
+def add_analysis_parsers(sub, epilog: str) -> None:
+    """``linearize`` and ``roots``."""
     for name, text in (("linearize", "linearize the non-linear plant about its neutral trim; print A, B as JSON"),
                        ("roots", "print the linear model's roots, zeros and gains (Tables 06-10)")):
-        q = sub.add_parser(name, help=text, epilog=EPILOG, description=text)
+        q = sub.add_parser(name, help=text, epilog=epilog, description=text)
         if name == "linearize":
             q.add_argument("--speed-kn", type=float, default=9.0, help="command speed, kn (default 9)")
         else:
@@ -102,38 +132,35 @@ def build_parser() -> argparse.ArgumentParser:
                            help="speed, kn (repeatable; default 1 to 15 kn)")
         q.add_argument("--json", action="store_true", help="JSON output")
         q.set_defaults(handler=cmd_analysis)
-    r.set_defaults(handler=cmd_run)
-    # each ``add_*_parser(subparsers, epilog)`` adds its parser with
-    # ``set_defaults(handler=...)``; a handler returns the exit code
-    add_report_parser(sub, EPILOG)
-    add_sweep_parser(sub, EPILOG)
-    add_export_ssp_parser(sub, EPILOG)
-    add_bench_parser(sub, EPILOG)
-    add_compare_parser(sub, EPILOG)
-    add_specs_parser(sub, EPILOG)
-    add_analyze_parser(sub, EPILOG)
-    add_design_parser(sub, EPILOG)
-    add_soe_parser(sub, EPILOG)
-    return p
 
 
 class _Progress:
-    """The progress line of ``run`` on a terminal: simulated time, per cent done and
-    the wall time left, estimated from the wall time so far (redrawn in place)."""
+    """The progress line of ``run`` on a terminal: what runs (``label``: the
+    co-simulation, then the reference), simulated time, per cent done and the wall
+    time left, estimated from the wall time since the first step (redrawn in place).
+    Until the first step it says that the units are being set up."""
 
-    def __init__(self, start_time_s: float):
-        import time
+    def __init__(self, start_time_s: float, label: str = "", units: int = 0):
         self.clock = time.perf_counter
-        self.start_time_s, self.wall0 = start_time_s, self.clock()
+        self.start_time_s, self.label = start_time_s, label
+        self.wall0 = None
+        if units:
+            self._show(f"  setting up: loading {units} FMUs and the step ...")
+
+    def _show(self, text: str) -> None:
+        print("\r" + text.ljust(66), end="", file=sys.stderr, flush=True)
 
     def __call__(self, t: float, t_end: float) -> None:
-        span = t_end - self.start_time_s
-        done = min(1.0, max(0.0, (t - self.start_time_s) / span)) if span > 0 else 1.0
-        text = f"\r  t = {t:8.1f} / {t_end:g} s  {100 * done:3.0f} %"
+        from master.studies.sweep.progress import duration_text
+        if self.wall0 is None:   # the first step: the time left is estimated from here on
+            self.wall0, self.t0 = self.clock(), t
+        span = t_end - self.t0
+        done = min(1.0, max(0.0, (t - self.t0) / span)) if span > 0 else 1.0
+        text = f"  {self.label}t = {t:8.1f} / {t_end:g} s  {100 * done:3.0f} %"
         if done > 0:
             left = (self.clock() - self.wall0) * (1 - done) / done
             text += f"  about {duration_text(left)} left"
-        print(text.ljust(60), end="", file=sys.stderr, flush=True)
+        self._show(text)
 
 
 class _Checks:
@@ -199,10 +226,12 @@ def cmd_run(args) -> int:
     scenario, folder, system = _run_inputs(args)
     show = not args.quiet and sys.stderr.isatty()
     with deferred_sigint() as interrupted, folder as staging:
+        progress = _Progress(scenario.start_time_s, units=len(system.units)) if show else None
         measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
-                                   coupling=args.coupling, exchange=args.exchange,
-                                   progress=_Progress(scenario.start_time_s) if show else None, system=system,
-                                   reference=args.reference, debug=args.debug)
+                                   coupling=args.coupling, exchange=args.exchange, progress=progress,
+                                   system=system, reference=args.reference, debug=args.debug,
+                                   reference_progress=_Progress(scenario.start_time_s, "reference: ")
+                                   if show else None)
         res, metrics, status, message = measured.results, measured.metrics, measured.status, measured.message
         if show:
             print(file=sys.stderr)
@@ -226,7 +255,16 @@ def cmd_run(args) -> int:
     _summary(scenario, res, metrics, status, message, out)
     if "reference" in metrics:
         print("  " + reference_line(metrics["reference"]["max_abs_difference"]))
+    print("  " + wall_time_line(res.wall_time_s, metrics.get("reference", {}).get("reference_wall_time_s"),
+                                time.perf_counter() - _STARTED) + (f"; results in {out}" if status == "ok" else ""))
     return EXIT_OF_STATUS[status]
+
+
+def wall_time_line(cosim_s: float, reference_s: float | None, total_s: float) -> str:
+    """Where the command's time went: the co-simulation, the reference (if it ran),
+    and the whole command, set-up, files and plots included."""
+    parts = [f"co-simulation {cosim_s:.2f} s"] + ([f"reference {reference_s:.2f} s"] if reference_s else [])
+    return f"wall time {total_s:.2f} s in all ({', '.join(parts)}; the rest: start, files and plots)"
 
 
 def reference_line(differences: dict) -> str:
@@ -270,7 +308,6 @@ def _summary(scenario, res, metrics, status, message, out) -> None:
     for k in SUMMARY_KEYS.get(kind, SUMMARY_KEYS["depth_change"]):
         if isinstance(metrics.get(k), (int, float)):
             print(f"  {k:28s} {metrics[k]:10.3f}")
-    print(f"  wall time {res.wall_time_s:.2f} s; results in {out}")
 
 
 #: set (to anything but ``""`` or ``0``) to let a plot that fails fail the run (exit 3)
@@ -284,6 +321,7 @@ def _plots(res, staging: Path, debug: bool, reference=None) -> None:
     in a sub-folder and moved up only when all are done (an interrupted plot leaves
     no half-written PNG).  A plot that fails is skipped with a warning (the results
     are kept), or, with :data:`STRICT_PLOTS_ENV` set, raises."""
+    from master.studies.report.bands import spec_guides
     tmp = staging / ".plots"
     try:
         tmp.mkdir()
@@ -316,6 +354,8 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_export_ssp(args) -> int:
+    import zipfile
+    from master.scenario.ssp import export_ssp
     out = Path(args.out)
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
@@ -436,18 +476,20 @@ def roots_text(rows: list[dict]) -> str:
 # -- report ------------------------------------------------------------------------------
 def add_report_parser(subparsers, epilog: str) -> None:
     """``report``: the thesis suite (:mod:`master.studies.report`)."""
+    from master.studies import report
     p = subparsers.add_parser(
-        "report", help="run the thesis suite and write a Markdown report", epilog=epilog,
+        "report", help="run the thesis suite and write the report (report.md, report.html)", epilog=epilog,
         description="Run the thesis's runs (Tables 01-05 and 11-13, total decoupling, section V) from the "
-                    "shipped scenario files, in parallel processes, and write DIR/report.md, DIR/report.json "
-                    "and DIR/figures/.")
+                    "shipped scenario files, in parallel processes, compute Tables 06-10 from the linear model, "
+                    "and write DIR/report.md, DIR/report.html (the same, one self-contained page, figures "
+                    "embedded), DIR/report.json and DIR/figures/.")
     p.add_argument("--out", default="runs/report", help="output folder (default runs/report)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: os.cpu_count())")
     p.add_argument("--quick", action="store_true",
                    help=f"communication step {report.QUICK_STEP_S:g} s instead of the scenarios' 0.01 s (labelled)")
     p.add_argument("--only", action="append", default=[], metavar="GROUP",
-                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)}; "
-                        "specs: none (with --specs)")
+                   help=f"run only these groups (repeatable or comma-separated): {', '.join(report.GROUPS)} "
+                        "(roots: Tables 06-10, no runs); specs: none (with --specs)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures (about a fifth of the time)")
     p.add_argument("--specs", action="append", nargs="+", default=[], metavar="FILE",
                    help="add the compensators side by side from saved python -m master specs --json results "
@@ -459,6 +501,8 @@ def add_report_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_report(args) -> int:
+    from master.studies import report
+    from master.studies.report.specs_section import load_specs
     groups = [g.strip() for item in args.only for g in item.split(",") if g.strip()] or list(report.GROUPS)
     saved = load_specs([f for item in args.specs for f in item])
     if "specs" in groups:
@@ -515,6 +559,7 @@ def cmd_compare(args) -> int:
 # -- sweep -------------------------------------------------------------------------------
 def add_sweep_parser(subparsers, epilog: str) -> None:
     """The ``sweep`` sub-command of ``python -m master``."""
+    from master.studies import sweep
     p = subparsers.add_parser(
         "sweep", help="run a scenario over a grid or Monte Carlo sample of parameters on Dask",
         epilog=epilog + "; a sweep with failed runs completes and exits 3",
@@ -550,8 +595,9 @@ def add_sweep_parser(subparsers, epilog: str) -> None:
     p.set_defaults(handler=cmd_sweep)
 
 
-def design_from_args(args) -> sweep.Design:
+def design_from_args(args) -> "sweep.Design":
     """The design of ``sweep``'s arguments."""
+    from master.studies import sweep
     grid: dict[str, list] = {}
     for text in args.vary:
         key, values = sweep.parse_vary(text)
@@ -575,6 +621,7 @@ def design_from_args(args) -> sweep.Design:
 
 
 def cmd_sweep(args) -> int:
+    from master.studies import sweep
     try:
         design = design_from_args(args)
         plot = sweep.parse_plot(args.plot)
@@ -606,6 +653,9 @@ def cmd_sweep(args) -> int:
               + f": {r.get('message')}")
     if design.random and plot:
         print("\n".join(sweep.summary_lines(outcome.rows, plot)))
+    explained = [k for r in outcome.rows for k in (r.get(sweep.UNDEFINED) or {})]
+    for line in sweep.undefined_lines(outcome.rows, design, list(dict.fromkeys(plot + explained))):
+        print(f"warning: {line}", file=sys.stderr)
     if outcome.interrupted:
         print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -653,6 +703,7 @@ def cmd_analyze(args) -> int:
 
 # -- bench -------------------------------------------------------------------------------
 def cmd_bench(args) -> int:
+    from master.studies import bench
     result = bench.bench(quick=args.quick, repeat=args.repeat)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -662,6 +713,7 @@ def cmd_bench(args) -> int:
 
 
 def add_bench_parser(subparsers, epilog: str) -> None:
+    from master.studies import bench
     p = subparsers.add_parser(
         "bench", help="measure co-simulation, reference, libcosim and the master's overhead",
         epilog=epilog, description=_plain(bench.__doc__.splitlines()[0]))
@@ -676,6 +728,7 @@ def add_bench_parser(subparsers, epilog: str) -> None:
 # -- specs -------------------------------------------------------------------------------
 def add_specs_parser(subparsers, epilog: str) -> None:
     """``specs``: the specification suite (:mod:`master.studies.specs`)."""
+    from master.studies import specs
     p = subparsers.add_parser(
         "specs", help="judge compensators against the design specifications of section III (31 runs)",
         epilog="exit codes: 0 every run passes, 1 a run fails a criterion, 2 usage or scenario error, "
@@ -706,6 +759,7 @@ def add_specs_parser(subparsers, epilog: str) -> None:
 
 
 def cmd_specs(args) -> int:
+    from master.studies import specs
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
     out = Path(args.out) if args.out else None
@@ -731,7 +785,8 @@ def cmd_specs(args) -> int:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(command_of(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
@@ -798,6 +853,7 @@ def cmd_design(args) -> int:
 
 def add_soe_parser(subparsers, epilog: str) -> None:
     """The ``soe`` sub-command of ``python -m master``: the jammed-stern-plane envelope."""
+    from master.studies import soe
     p = subparsers.add_parser(
         "soe", help="safe operating envelope: the jammed-stern-plane recovery over speeds and jam angles",
         epilog=epilog + "; runs that reach the plant's limits are unrecovered cases, not failures",
@@ -821,6 +877,7 @@ def add_soe_parser(subparsers, epilog: str) -> None:
 
 
 def _grid_values(text: str, name: str) -> list:
+    from master.studies import sweep
     try:
         values = sweep.parse_range(text, name) if ":" in text else [float(v) for v in text.split(",") if v.strip()]
     except (sweep.SweepError, ValueError) as exc:
@@ -831,6 +888,7 @@ def _grid_values(text: str, name: str) -> list:
 
 
 def cmd_soe(args) -> int:
+    from master.studies import soe, sweep
     speeds = _grid_values(args.speeds, "--speeds")
     jams = _grid_values(args.jam_deg, "--jam-deg")
     if not (math.isfinite(args.depth_limit_ft) and args.depth_limit_ft > 0):
@@ -855,3 +913,11 @@ def cmd_soe(args) -> int:
         print("interrupted: every finished run is kept; run the same command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_FAILED if outcome.failed or outcome.total > len(outcome.rows) else EXIT_OK
+
+
+#: the sub-commands, in the order of ``--help``, and the function adding each one's parser
+COMMANDS = {"list": add_list_parser, "critical-speed": add_critical_speed_parser, "run": add_run_parser,
+            "linearize": add_analysis_parsers, "roots": add_analysis_parsers, "report": add_report_parser,
+            "sweep": add_sweep_parser, "export-ssp": add_export_ssp_parser, "bench": add_bench_parser,
+            "compare": add_compare_parser, "specs": add_specs_parser, "analyze": add_analyze_parser,
+            "design": add_design_parser, "soe": add_soe_parser}

@@ -32,14 +32,29 @@ DPI = 150
 #: dots per inch of the report's overview sheets (136 of them, embedded in report.html:
 #: 10 in wide, 900 px; at 150 dpi a sheet takes about twice as long to write)
 SHEET_DPI = 90
-#: zlib level of the overview sheets: level 1 writes them in about two thirds of
-#: the time of PIL's default 6, for files about 7 % larger
+#: zlib level of the PNGs (a run's and the overview sheets): level 1 writes them in
+#: about two thirds of the time of PIL's default 6, for files about 7 % larger
 PNG_COMPRESS_LEVEL = 1
 
 
 #: the rudder angle, by the first of these names recorded (the combined
 #: ``actuators`` unit, or the former separate ``rudder_actuator``)
 RUDDER_SIGNALS = ("actuators.rudder_deg", "rudder_actuator.angle_deg")
+
+
+#: the thesis's axis labels, by the closed-loop role of the signal
+#: (:data:`master.outputs.metrics.CLOSED_LOOP_DEFAULTS`): ``run``'s plots and ``compare``
+AXIS_LABELS = {"depth": "DEPTH (FT)", "ordered_depth": "ORDERED DEPTH (FT)", "pitch": "PITCH (DEG)",
+               "ordered_pitch": "ORDERED PITCH (DEG)", "bow_plane": "FAIRWATER (BOW) PLANE (DEG)",
+               "stern_plane": "STERN PLANE (DEG)", "speed": "SPEED (KN)", "yaw": "YAW (DEG)"}
+TIME_LABEL = "TIME (S)"
+
+
+def axis_label_of(signal: str) -> str | None:
+    """The thesis's axis label of a recorded signal of the default closed-loop names
+    (``plant.depth_ft``: ``DEPTH (FT)``), or None."""
+    role = next((r for r, name in CLOSED_LOOP_DEFAULTS.items() if name == signal), None)
+    return AXIS_LABELS.get(role) if role is not None else None
 
 
 @dataclass
@@ -72,7 +87,7 @@ class Panel:
     ylabel: str
     series: list[Series]
     x: str | None = None           #: signal on the x axis (None: time)
-    xlabel: str = "TIME (S)"
+    xlabel: str = TIME_LABEL
     invert_y: bool = False         #: depth grows downwards, as in the thesis
     equal: bool = False            #: equal axis scales (the track)
     ylim: tuple[float, float] | None = None
@@ -89,25 +104,34 @@ def with_guides(ps: list[Panel], guides: Sequence[Guide] | None) -> list[Panel]:
     return ps
 
 
+#: the line style of a signal's reference by the style of its co-simulation line: each
+#: of a panel's references (bow, stern, rudder) in a style of its own, all orange
+REFERENCE_STYLES = {"-": ":", "--": "-.", "-.": "--", ":": "-"}
+
+
 def with_reference(ps: list[Panel], reference) -> list[Panel]:
     """``ps`` with the monolithic reference's run of each time series it recorded
-    beside the co-simulation's (dotted, orange)."""
+    beside the co-simulation's (orange, :data:`REFERENCE_STYLES`)."""
     if reference is None:
         return ps
     for p in ps:
         if p.x is not None:
             continue
-        p.series += [Series(s.name, f"{s.label} (REFERENCE)", ":", "tab:orange", (reference.time, reference[s.name]))
+        p.series += [Series(s.name, f"{s.label} (REFERENCE)", REFERENCE_STYLES[s.style], "tab:orange",
+                            (reference.time, reference[s.name]))
                      for s in list(p.series) if s.data is None and s.name in reference
                      and not s.name.endswith(("ordered_depth_ft", "ordered_pitch_deg"))]
     return ps
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+def _figure(figsize: tuple[float, float]):
+    """A matplotlib Figure on an Agg canvas, without pyplot (whose import, a tenth
+    of a second or more, a run's plots do not need; nothing to close)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def _param(results, name, default=None):
@@ -188,8 +212,8 @@ def panels(results) -> list[Panel]:
     depth = [Series(d["depth"], "DEPTH", "-", "k")]
     if have(d["ordered_depth"]):
         depth.append(Series(d["ordered_depth"], "ORDERED", ":", "0.4"))
-    out.append(Panel("depth", "DEPTH (FT)", [s for s in depth if have(s.name)], invert_y=True))
-    out.append(Panel("pitch", "PITCH (DEG)", [s for s in [Series(d["pitch"], "PITCH")] if have(s.name)]))
+    out.append(Panel("depth", AXIS_LABELS["depth"], [s for s in depth if have(s.name)], invert_y=True))
+    out.append(Panel("pitch", AXIS_LABELS["pitch"], [s for s in [Series(d["pitch"], "PITCH")] if have(s.name)]))
     spec = results.scenario.metrics if results.scenario is not None else {}
     planes = [Series(signal_of_role(results, spec, "bow_plane") or d["bow_plane"], "FAIRWATER (BOW)", "-", "k"),
               Series(signal_of_role(results, spec, "stern_plane") or d["stern_plane"], "STERN", "--", "tab:blue")]
@@ -198,7 +222,7 @@ def panels(results) -> list[Panel]:
         planes.append(Series(rudder, "RUDDER", "-.", "tab:green"))
     out.append(_planes_panel(results, [s for s in planes if have(s.name)]))
     if have(d["speed"]) and np.ptp(results[d["speed"]]) > 1e-9:
-        out.append(Panel("speed", "SPEED (KN)", [Series(d["speed"], "SPEED")]))
+        out.append(Panel("speed", AXIS_LABELS["speed"], [Series(d["speed"], "SPEED")]))
     if have("plant.x_ft") and have("plant.y_ft") and np.ptp(results["plant.y_ft"]) > 1.0:
         # a chart: the initial heading up the page, starboard to the right
         out.append(Panel("track", "X, NORTH (FT)", [Series("plant.x_ft", "TRACK")], x="plant.y_ft",
@@ -241,28 +265,55 @@ def _style(ax) -> None:
 GUIDE_COLOR = "tab:purple"
 
 
-def _draw_guides(ax, panel: Panel) -> None:
+def _draw_guides(ax, panel: Panel) -> list[tuple[Guide, list]]:
+    """Draw the panel's guides; returns each with its artists."""
+    drawn = []
     for g in panel.guides:
         if g.dashed:
-            ax.plot(g.time, g.upper, "--", color=GUIDE_COLOR, lw=0.9, label=g.label)
-            ax.plot(g.time, g.lower, "--", color=GUIDE_COLOR, lw=0.9, label="_nolegend_")
+            artists = [ax.plot(g.time, g.upper, "--", color=GUIDE_COLOR, lw=0.9, label=g.label)[0],
+                       ax.plot(g.time, g.lower, "--", color=GUIDE_COLOR, lw=0.9, label="_nolegend_")[0]]
         else:
-            ax.fill_between(g.time, g.lower, g.upper, color=GUIDE_COLOR, alpha=0.15, lw=0, label=g.label)
+            artists = [ax.fill_between(g.time, g.lower, g.upper, color=GUIDE_COLOR, alpha=0.15, lw=0,
+                                       label=g.label)]
+        drawn.append((g, artists))
+    return drawn
+
+
+def _on_scale(ax, guide: Guide) -> bool:
+    """Whether any of ``guide`` shows within the y limits of ``ax`` (final): a dashed
+    guide's lines, a band's area."""
+    lo, hi = sorted(ax.get_ylim())
+    if guide.dashed:
+        return bool(any(np.any((y >= lo) & (y <= hi)) for y in (guide.lower, guide.upper)))
+    top, bottom = np.maximum(guide.lower, guide.upper), np.minimum(guide.lower, guide.upper)
+    return bool(np.any((top >= lo) & (bottom <= hi)))
 
 
 #: the corners a sheet's legend may take, in order of preference, and the share of the
-#: axes (width, height) a legend of a few entries covers there
+#: axes (width, height) a legend of a few entries covers there (when no legend is drawn
+#: to measure)
 CORNERS = ("upper right", "upper left", "lower left", "lower right")
 LEGEND_BOX = (0.42, 0.34)
 #: at most this many points of each line are looked at to place the legend
 LEGEND_SAMPLES = 600
+#: the most of a panel's height given to room for its legend above the lines, when
+#: every corner of the lines' own limits holds some of them
+LEGEND_HEADROOM_MAX = 0.45
 
 
-def legend_corner(ax, results, panel: Panel) -> str:
-    """The corner of ``ax`` (its limits final) whose legend-sized box holds the fewest
-    points of the panel's lines and bands: matplotlib's ``loc="best"`` in effect, from
-    a sample of each line instead of every vertex (``best`` over 40 000-point lines
-    costs more than drawing them)."""
+def _legend_box(ax) -> tuple[float, float]:
+    """The share of ``ax`` (width, height) its legend covers, its pad to the axes included."""
+    legend = ax.get_legend()
+    if legend is None:
+        return LEGEND_BOX
+    renderer = ax.get_figure().canvas.get_renderer()
+    box, frame = legend.get_window_extent(renderer), ax.get_window_extent(renderer)
+    pad = legend.borderaxespad * legend.prop.get_size_in_points() * ax.get_figure().dpi / 72.0
+    return (min(1.0, (box.width + pad) / frame.width), min(1.0, (box.height + pad) / frame.height))
+
+
+def _corner_points(ax, results, panel: Panel) -> tuple[np.ndarray, np.ndarray]:
+    """A sample of the points of the panel's lines and shown bands, in axes fractions."""
     x0, x1 = ax.get_xlim()
     y0, y1 = ax.get_ylim()
     fx, fy = [], []
@@ -274,16 +325,44 @@ def legend_corner(ax, results, panel: Panel) -> str:
         fx.append((np.asarray(xs, float) - x0) / ((x1 - x0) or 1.0))
         fy.append((np.asarray(ys, float) - y0) / ((y1 - y0) or 1.0))
     if not fx:
-        return CORNERS[0]
-    fx, fy = np.concatenate(fx), np.concatenate(fy)
-    w, h = LEGEND_BOX
+        return np.zeros(0), np.zeros(0)
+    return np.concatenate(fx), np.concatenate(fy)
 
-    def covered(corner: str) -> int:
-        in_x = fx >= 1.0 - w if "right" in corner else fx <= w
-        in_y = fy >= 1.0 - h if "upper" in corner else fy <= h
-        return int(np.count_nonzero(in_x & in_y & (fx >= 0) & (fx <= 1) & (fy >= 0) & (fy <= 1)))
 
-    return min(CORNERS, key=covered)
+def _covered(fx: np.ndarray, fy: np.ndarray, corner: str, box: tuple[float, float]) -> int:
+    w, h = box
+    in_x = fx >= 1.0 - w if "right" in corner else fx <= w
+    in_y = fy >= 1.0 - h if "upper" in corner else fy <= h
+    return int(np.count_nonzero(in_x & in_y & (fx >= 0) & (fx <= 1) & (fy >= 0) & (fy <= 1)))
+
+
+def _corners(panel: Panel) -> tuple[str, ...]:
+    """The corners open to a legend: the upper ones when notes take the bottom."""
+    return tuple(c for c in CORNERS if "upper" in c) if panel.notes else CORNERS
+
+
+def legend_corner(ax, results, panel: Panel) -> str:
+    """The corner of ``ax`` (its limits final) whose legend-sized box (the legend's
+    own, if drawn) holds the fewest points of the panel's lines and bands, never a
+    corner the notes take: matplotlib's ``loc="best"`` in effect, from a sample of
+    each line instead of every vertex (``best`` over 40 000-point lines costs more
+    than drawing them)."""
+    fx, fy = _corner_points(ax, results, panel)
+    box = _legend_box(ax)
+    return min(_corners(panel), key=lambda corner: _covered(fx, fy, corner, box))
+
+
+def _make_legend_room(ax, results, panel: Panel) -> None:
+    """When every open corner of ``ax`` holds some of the lines, raise the top of
+    the axes so that the legend's height above the lines is free (the y limits
+    widened, not the lines moved)."""
+    fx, fy = _corner_points(ax, results, panel)
+    box = _legend_box(ax)
+    if min(_covered(fx, fy, corner, box) for corner in _corners(panel)) == 0:
+        return
+    h = min(LEGEND_HEADROOM_MAX, box[1] + 0.02)
+    bottom, top = ax.get_ylim()          # (bottom, top) as drawn: inverted for depth
+    ax.set_ylim(bottom, bottom + (top - bottom) / (1.0 - h))
 
 
 def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False) -> None:
@@ -291,7 +370,7 @@ def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False
     (``styled``: :func:`_style` already applied); the legend right of the axes
     (``outside``) or where it covers the fewest lines."""
     x = results.time if panel.x is None else results[panel.x]
-    _draw_guides(ax, panel)
+    drawn = _draw_guides(ax, panel)
     for s in panel.series:
         xs, ys = s.data if s.data is not None else (x, results[s.name])
         ax.plot(xs, ys, s.style, color=s.color, lw=1.2, label=s.label)
@@ -309,12 +388,37 @@ def _draw(ax, results, panel: Panel, styled: bool = False, outside: bool = False
         ax.text(0.99, 0.03 + 0.08 * k, note, transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
     if panel.equal:
         ax.set_aspect("equal", adjustable="datalim")
-    if len(panel.series) + len(panel.guides) > 1:
+    shown = 0
+    for guide, artists in drawn:   # a band beyond the limits is not listed: it is not there to see
+        if _on_scale(ax, guide):
+            shown += 1
+        else:
+            for artist in artists:
+                artist.set_label("_nolegend_")
+    if len(panel.series) + shown > 1:
         if outside:
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
         else:
-            ax.legend(fontsize=7, loc=legend_corner(ax, results, panel), frameon=True, framealpha=0.85,
-                      edgecolor="0.8")
+            legend = ax.legend(fontsize=7, loc=CORNERS[0], frameon=True, framealpha=0.85, edgecolor="0.8")
+            _make_legend_room(ax, results, panel)
+            legend.set_loc(legend_corner(ax, results, panel))
+
+
+#: a run's PNG: fixed margins (in) for the tick and axis labels and the title's lines
+RUN_LEFT_IN, RUN_BOTTOM_IN, RUN_TOP_IN, RUN_TITLE_LINE_IN, RUN_RIGHT_IN = 0.8, 0.55, 0.25, 0.17, 0.2
+
+
+def _run_layout(fig, ax, title_lines: int) -> None:
+    """The margins of a run's PNG, in inches, the right one as wide as the legend
+    beside the axes (measured, not drawn): ``tight_layout`` drew each figure once
+    more to find them, a tenth of a second a PNG."""
+    w, h = fig.get_size_inches()
+    right = RUN_RIGHT_IN
+    legend = ax.get_legend()
+    if legend is not None:
+        right += legend.get_window_extent(fig.canvas.get_renderer()).width / fig.dpi + 0.01 * w
+    top = RUN_TOP_IN + RUN_TITLE_LINE_IN * title_lines
+    fig.subplots_adjust(left=RUN_LEFT_IN / w, right=1.0 - right / w, bottom=RUN_BOTTOM_IN / h, top=1.0 - top / h)
 
 
 def plot_results(results, out_dir, title: str | None = None, *, reference=None,
@@ -324,19 +428,18 @@ def plot_results(results, out_dir, title: str | None = None, *, reference=None,
     open-loop runs both plants on each), at :data:`DPI`, the legend right of the
     axes; with ``reference`` (the monolithic reference's results) its signals
     overlaid, with ``guides`` the specification bands; returns the paths."""
-    plt = _pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     title = title or title_of(results)
     paths = []
     for panel in with_reference(with_guides(panels(results), guides), reference):
-        fig, ax = plt.subplots(figsize=(8.4, 4.2) if not panel.equal else (7.4, 6.0))
+        fig = _figure((8.4, 4.2) if not panel.equal else (7.4, 6.0))
+        ax = fig.subplots()
         _draw(ax, results, panel, outside=True)
         ax.set_title(title, fontsize=9)
-        fig.tight_layout()
+        _run_layout(fig, ax, title.count("\n") + 1)
         path = out / f"{panel.key}.png"
-        fig.savefig(path, dpi=DPI)
-        plt.close(fig)
+        fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
         paths.append(path)
     kind = results.scenario.metrics.get("kind") if results.scenario else None
     if kind in ("turning_circle", "zigzag") and results.status == "ok":
@@ -371,26 +474,30 @@ TITLE_TOP_IN, TITLE_LINE_IN = 0.25, 0.2
 @dataclass
 class _Sheet:
     fig: object                   #: matplotlib Figure (Agg canvas)
-    axes: np.ndarray              #: (rows, cols) of Axes
+    axes: list                    #: the Axes, row by row; an odd last one spans its row
     title: object                 #: the suptitle Text
     extents: dict = field(default_factory=dict)  #: tick label (width, height) in pt by axis and text
 
 
-_SHEETS: dict[tuple[int, int], _Sheet] = {}
+_SHEETS: dict[tuple[int, int, int], _Sheet] = {}
 
 
-def _sheet(rows: int, cols: int) -> _Sheet:
-    """The process's sheet of ``rows`` x ``cols`` panels (made on first use)."""
-    sheet = _SHEETS.get((rows, cols))
+def _sheet(rows: int, cols: int, n: int) -> _Sheet:
+    """The process's sheet of ``n`` panels in ``rows`` x ``cols`` (made on first use):
+    an odd last panel takes the whole of its row (no empty panel beside it)."""
+    sheet = _SHEETS.get((rows, cols, n))
     if sheet is None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
         fig = Figure(figsize=(SHEET_WIDTH_IN, ROW_HEIGHT_IN * rows + TITLE_HEIGHT_IN), dpi=SHEET_DPI)
         FigureCanvasAgg(fig)
-        axes = fig.subplots(rows, cols, squeeze=False)
-        for ax in axes.flat:
+        grid = fig.add_gridspec(rows, cols)
+        axes = [fig.add_subplot(grid[k // cols, k % cols]) for k in range(n - n % cols if cols > 1 else n)]
+        if cols > 1 and n % cols:
+            axes.append(fig.add_subplot(grid[rows - 1, :]))
+        for ax in axes:
             _style(ax)
-        sheet = _SHEETS[(rows, cols)] = _Sheet(fig, axes, fig.suptitle("", fontsize=10))
+        sheet = _SHEETS[(rows, cols, n)] = _Sheet(fig, axes, fig.suptitle("", fontsize=10))
     return sheet
 
 
@@ -469,7 +576,8 @@ def _fits(fig, used: dict, title) -> bool:
 
     for (r, c), ax in used.items():
         left = box[(r, c - 1)].x1 if (r, c - 1) in box else 0.0
-        floor = top((r + 1, c)) if (r + 1, c) in box else 0.0
+        below = (r + 1, c) if (r + 1, c) in box else (r + 1, 0)   # (r + 1, 0): a panel spanning the row
+        floor = top(below) if below in box else 0.0
         if extent(ax.yaxis.label).x0 < left - tol or extent(ax.xaxis.label).y0 < floor - tol:
             return False
         if r == 0 and (extent(title).y0 < top((r, c)) - tol or top((r, c)) > height + tol):
@@ -492,18 +600,16 @@ def _overview(results, path, title: str | None = None, guides: Sequence[Guide] |
     n = len(ps)
     cols = 2 if n > 1 else 1
     rows = (n + cols - 1) // cols
-    sheet = _sheet(rows, cols)
+    sheet = _sheet(rows, cols, n)
     fig = sheet.fig
-    used = {}
-    for k, ax in enumerate(sheet.axes.flat):
-        _reset(ax)
-        ax.set_visible(k < n)
-        if k < n:
-            _draw(ax, results, ps[k], styled=True)
-            used[divmod(k, cols)] = ax
     text = title or title_of(results)
     sheet.title.set_text(text)
-    _layout(fig, rows, cols, text.count("\n") + 1)
+    _layout(fig, rows, cols, text.count("\n") + 1)   # first: the legends are placed in the final axes
+    used = {}
+    for k, ax in enumerate(sheet.axes):
+        _reset(ax)
+        _draw(ax, results, ps[k], styled=True)
+        used[divmod(k, cols)] = ax
     renderer = fig.canvas.get_renderer()
     for (r, c), ax in used.items():
         if ps[r * cols + c].equal:
