@@ -115,6 +115,36 @@ def total_decoupling_elements() -> dict[str, StateSpace]:
     }
 
 
+def steady_state_system(K1: float, K2: float, depth_zero_rad_s: float, depth_pole_rad_s: float,
+                        pitch_zero_rad_s: float, pitch_pole_rad_s: float) -> StateSpace:
+    """The filter of :class:`SteadyStateDecoupling`: errors (e_th rad, e_z ft) -> plane
+    commands (stern, bow) in deg, the signs of the DSL (traced into the native unit,
+    fmus/native/generate.py)."""
+    gc11 = depth_compensator(K1, depth_zero_rad_s, depth_pole_rad_s)
+    gc22 = pitch_compensator(K2, pitch_zero_rad_s, pitch_pole_rad_s)
+    return block_diagonal(gc22, gc11).scaled(-DEG_PER_RAD)
+
+
+def total_decoupling_system(elements: dict[str, StateSpace] | None = None) -> StateSpace:
+    """The filter of :class:`TotalDecoupling`: errors (e_z ft, e_th rad) -> plane commands
+    (stern, bow) in deg, from :func:`total_decoupling_elements`."""
+    e = total_decoupling_elements() if elements is None else elements
+    return from_transfer_matrix([[e["c21"], e["c22"]], [e["c11"], e["c12"]]]).scaled(DEG_PER_RAD)
+
+
+def ordered_minus_measured(ordered_depth_ft: float, ordered_pitch_deg: float, depth_ft: float,
+                           pitch_deg: float) -> tuple[float, float]:
+    """(depth error ft, pitch error rad), ordered minus measured, unlimited (DSL ``LCZER``,
+    ``LCPER``; traced into the native units)."""
+    return ordered_depth_ft - depth_ft, (ordered_pitch_deg - pitch_deg) * RAD_PER_DEG
+
+
+def ramp_limit_ft(limit_initial_ft: float, limit_rate_ft_s: float, limit_ramp_start_s: float, t: float) -> float:
+    """The rising part of total decoupling's depth-error limit, ft, at absolute time ``t``
+    (s) (traced into the native unit)."""
+    return limit_initial_ft + limit_rate_ft_s * (t - limit_ramp_start_s)
+
+
 # -- the units ----------------------------------------------------------------------
 #: the error limiter's switch, a parameter of either compensator
 _ERROR_LIMIT_ON_DOC = ("Limit the depth error (LIM(U) for steady-state decoupling; the time schedule for total "
@@ -178,8 +208,7 @@ class _LinearCompensator(Unit):
 
     def _raw_errors(self, t: float, inputs: Sequence[float]) -> tuple[float, float]:
         """(depth error ft, pitch error rad), ordered minus measured, unlimited."""
-        e_z = inputs[0] - inputs[2]
-        e_th = (inputs[1] - inputs[3]) * RAD_PER_DEG
+        e_z, e_th = ordered_minus_measured(inputs[0], inputs[1], inputs[2], inputs[3])
         if not (math.isfinite(e_z) and math.isfinite(e_th)):
             raise ModelError(f"{type(self).__name__}: non-finite input at t = {t:g} s: "
                              f"{dict(zip(self.INPUTS, inputs))}")
@@ -315,8 +344,8 @@ class SteadyStateDecoupling(_LinearCompensator):
 
         self.gc11 = depth_compensator(self.K1, self.depth_zero_rad_s, self.depth_pole_rad_s)
         self.gc22 = pitch_compensator(self.K2, self.pitch_zero_rad_s, self.pitch_pole_rad_s)
-        # inputs (e_th rad, e_z ft) -> outputs (stern, bow) in deg, signs of the DSL
-        self._setup(block_diagonal(self.gc22, self.gc11).scaled(-DEG_PER_RAD))
+        self._setup(steady_state_system(self.K1, self.K2, self.depth_zero_rad_s, self.depth_pole_rad_s,
+                                        self.pitch_zero_rad_s, self.pitch_pole_rad_s))
 
     def error_limit_at(self, t: float, speed_fps: float) -> float:
         """The depth-error limit (ft) in force at time ``t`` for the measured speed
@@ -403,10 +432,7 @@ class TotalDecoupling(_LinearCompensator):
         self.limit_final_ft = check_number("limit_final_ft", limit_final_ft,
                                            minimum=self.limit_initial_ft)
         self.elements = total_decoupling_elements()
-        e = self.elements
-        # inputs (e_z ft, e_th rad) -> outputs (stern, bow) in deg
-        self._setup(from_transfer_matrix([[e["c21"], e["c22"]],
-                                          [e["c11"], e["c12"]]]).scaled(DEG_PER_RAD))
+        self._setup(total_decoupling_system(self.elements))
 
     def error_limit_at(self, t: float) -> float:
         """The depth-error limit (ft) at absolute time ``t`` (s); inf if off."""
@@ -415,7 +441,7 @@ class TotalDecoupling(_LinearCompensator):
         if t < self.limit_ramp_start_s:
             return self.limit_initial_ft
         return min(self.limit_final_ft,
-                   self.limit_initial_ft + self.limit_rate_ft_s * (t - self.limit_ramp_start_s))
+                   ramp_limit_ft(self.limit_initial_ft, self.limit_rate_ft_s, self.limit_ramp_start_s, t))
 
     def _errors(self, t: float, inputs: Sequence[float]) -> tuple[float, float]:
         e_z, e_th = self._raw_errors(t, inputs)

@@ -13,6 +13,12 @@ written once, block by block as in the DSL, and used twice:
   ``[[A, B], [0, 0]] h``), cached per step size.  For inputs held over the step it
   is exact at any communication step, however fast the poles (gc22 has one at
   -10 rad/s, a time constant of 0.1 s); there is no explicit Euler anywhere.
+
+The building blocks and their composition are dtype-neutral: given floats they work on
+float arrays (``dtype=float``, as always); given a symbol (sympy, the native build's
+trace, fmus/native/generate.py) on object arrays, so that the same code gives the
+matrices of a compensator as expressions of its parameters.  The float results do not
+depend on that: a float array stays a float array and takes the same operations.
 """
 from __future__ import annotations
 
@@ -26,9 +32,23 @@ import numpy as np
 import scipy.linalg
 
 
+def _array(value) -> np.ndarray:
+    """``np.array(value, dtype=float)``, or an object array when ``value`` holds a
+    symbol (something ``float`` cannot convert: the native build's trace)."""
+    try:
+        return np.array(value, dtype=float)
+    except TypeError:
+        return np.array(value, dtype=object)
+
+
+def _zeros(shape, *like: np.ndarray) -> np.ndarray:
+    """``np.zeros(shape)`` of the arrays' common dtype (float, or object for symbols)."""
+    return np.zeros(shape, dtype=np.result_type(float, *like))
+
+
 def _matrix(value, shape: tuple[int, int], name: str) -> np.ndarray:
-    array = np.array(value, dtype=float).reshape(shape)
-    if not np.all(np.isfinite(array)):
+    array = _array(value).reshape(shape)
+    if array.dtype == float and not np.all(np.isfinite(array)):
         raise ValueError(f"{name} must be finite, got {array!r}")
     array.setflags(write=False)
     return array
@@ -44,8 +64,8 @@ class StateSpace:
     D: np.ndarray
 
     def __post_init__(self) -> None:
-        a = np.asarray(self.A, dtype=float)
-        d = np.atleast_2d(np.asarray(self.D, dtype=float))
+        a = _array(self.A)
+        d = np.atleast_2d(_array(self.D))
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
             raise ValueError(f"A must be square, got shape {a.shape}")
         n, (p, m) = a.shape[0], d.shape
@@ -104,22 +124,22 @@ class StateSpace:
 def transfer_function(num: Sequence[float], den: Sequence[float]) -> StateSpace:
     """Controllable canonical realisation of the proper SISO transfer function
     ``num(s) / den(s)`` (coefficients in descending powers of ``s``)."""
-    num = np.trim_zeros(np.atleast_1d(np.asarray(num, dtype=float)), "f")
-    den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+    num = np.trim_zeros(np.atleast_1d(_array(num)), "f")
+    den = np.trim_zeros(np.atleast_1d(_array(den)), "f")
     if den.size == 0:
         raise ValueError("transfer_function: the denominator is zero")
     if num.size > den.size:
         raise ValueError(f"transfer_function: improper, numerator degree {num.size - 1} "
                          f"> denominator degree {den.size - 1}")
     if num.size == 0:
-        num = np.zeros(1)
-    num = np.concatenate([np.zeros(den.size - num.size), num]) / den[0]
+        num = _zeros(1, den)
+    num = np.concatenate([_zeros(den.size - num.size, num), num]) / den[0]
     den = den / den[0]
     n = den.size - 1
     d = num[0]
     if n == 0:
         return StateSpace(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), [[d]])
-    a = np.zeros((n, n))
+    a = _zeros((n, n), den)
     a[0, :] = -den[1:]
     a[1:, :-1] = np.eye(n - 1)
     b = np.zeros((n, 1))
@@ -162,7 +182,7 @@ def series(*systems: StateSpace) -> StateSpace:
         if nxt.n_inputs != total.n_outputs:
             raise ValueError(f"series: {total.n_outputs} outputs into {nxt.n_inputs} inputs")
         n1, n2 = total.n_states, nxt.n_states
-        a = np.zeros((n1 + n2, n1 + n2))
+        a = _zeros((n1 + n2, n1 + n2), total.A, total.C, nxt.A, nxt.B)
         a[:n1, :n1] = total.A
         a[n1:, :n1] = nxt.B @ total.C
         a[n1:, n1:] = nxt.A
