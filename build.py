@@ -48,7 +48,8 @@ DIGESTS = OUT_DIR / "digests.json"
 #: the native (C) FMUs: the native twins of fmus/native/build_units.py (``<Name>Native``, its
 #: NATIVE_UNITS, in that order; tests/subpilot/test_native_units.py holds the two lists equal);
 #: each depends on its sources under fmus/native and on the subpilot sources it is traced from
-NATIVE_FMUS = ("SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative")
+NATIVE_FMUS = ("SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative",
+               "SteadyStateDecouplingNative", "TotalDecouplingNative")
 
 
 class BuildError(RuntimeError):

@@ -4,7 +4,7 @@ A native unit is three things compiled together with the system compiler
 (``build_native.compile_command``: ``-ffp-contract=off``, ``-lm`` and nothing else):
 
 * the one runtime, ``runtime/fmi2_runtime.c`` (the FMI 2.0 API) and
-  ``runtime/numerics.c`` (RK4, sub-steps, the inverse), for every unit;
+  ``runtime/numerics.c`` (RK4, sub-steps, the inverse, the solve, expm), for every unit;
 * the unit's hand-written ``model.c`` (what is not an equation), e.g.
   ``submarine_plant/model.c``;
 * two generated headers: ``<unit>_generated.h``, the unit's equations traced from the
@@ -92,9 +92,14 @@ NATIVE_UNITS: dict[str, NativeUnit] = {u.name: u for u in (
                {"trim_mode": _trim_modes()}),
     NativeUnit("LinearPlantNative", "LinearPlant", "linear_plant", _generated("linear_plant_c")),
     NativeUnit("PlaneActuatorNative", "PlaneActuator", "plane_actuator", _generated("actuator_c"),
-               header="actuator_generated.h", shared=("actuator/actuator_step.h",)),
+               header="actuator_generated.h", shared=("actuator/actuator_step.h", "compensator/error_limit.h")),
     NativeUnit("PlaneActuatorsNative", "PlaneActuators", "plane_actuators", _generated("actuator_c"),
-               header="actuator_generated.h", shared=("actuator/actuator_step.h",)),
+               header="actuator_generated.h", shared=("actuator/actuator_step.h", "compensator/error_limit.h")),
+    NativeUnit("SteadyStateDecouplingNative", "SteadyStateDecoupling", "steady_state_decoupling",
+               _generated("steady_state_decoupling_c"), {"limit_speed_source": ("measured", "command")},
+               shared=("compensator/compensator_step.h", "compensator/error_limit.h")),
+    NativeUnit("TotalDecouplingNative", "TotalDecoupling", "total_decoupling", _generated("total_decoupling_c"),
+               shared=("compensator/compensator_step.h",)),
 )}
 
 #: Python model name -> the model name of its native twin

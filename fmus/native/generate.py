@@ -275,6 +275,60 @@ def linear_plant_c() -> str:
         *(f.c(printer()) for f in linear_plant_functions())])
 
 
+def _matrix_assignments(name: str, matrix) -> list[tuple[str, sp.Expr]]:
+    return [(f"{name}[{i}][{j}]", matrix[i, j]) for i in range(matrix.shape[0]) for j in range(matrix.shape[1])]
+
+
+def _filter_function(name: str, system, parameters: Sequence[str], doc: str) -> CFunction:
+    """``void name(parameters..., a, b, c, d)``: the matrices of the StateSpace ``system``."""
+    n = system.n_states
+    args = "".join(f"double {p}, " for p in parameters)
+    return CFunction(f"void {name}({args}double a[{n}][{n}], double b[{n}][2], double c[2][{n}], double d[2][2])",
+                     [*_matrix_assignments("a", system.A), *_matrix_assignments("b", system.B),
+                      *_matrix_assignments("c", system.C), *_matrix_assignments("d", system.D)], doc=doc)
+
+
+def _compensator_c(system_function: CFunction, n_states: int, *limit: CFunction) -> str:
+    """A compensator's generated header: its filter's matrices, the errors and its limit's arithmetic."""
+    c = compensators
+    errors = c.ordered_minus_measured(*(symbol(a) for a in ("ordered_depth_ft", "ordered_pitch_deg", "depth_ft",
+                                                             "pitch_deg")))
+    return _header("subpilot.compensators, subpilot.lti and subpilot.conversions", [
+        f"#define FILTER_STATES {n_states}", *error_limit_constants(),
+        CFunction("void ordered_minus_measured(double ordered_depth_ft, double ordered_pitch_deg, double depth_ft, "
+                  "double pitch_deg, double e[2])", [("e[0]", errors[0]), ("e[1]", errors[1])],
+                  doc="subpilot.compensators.ordered_minus_measured: (depth error ft, pitch error rad)").c(printer()),
+        *(f.c(printer()) for f in limit), system_function.c(printer())])
+
+
+#: the parameters of subpilot.compensators.steady_state_system, by their names in the unit
+STEADY_STATE_PARAMETERS = ("K1", "K2", "depth_zero_rad_s", "depth_pole_rad_s", "pitch_zero_rad_s", "pitch_pole_rad_s")
+
+
+def steady_state_decoupling_c() -> str:
+    """The generated header of SteadyStateDecoupling: its filter's matrices as expressions of
+    its parameters (subpilot.compensators.steady_state_system through subpilot.lti's object
+    arrays), the errors and the line of LIM(U)."""
+    system = compensators.steady_state_system(*(symbol(p) for p in STEADY_STATE_PARAMETERS))
+    return _compensator_c(_filter_function("steady_state_matrices", system, STEADY_STATE_PARAMETERS,
+                                           "subpilot.compensators.steady_state_system: A, B, C, D"),
+                          system.n_states,
+                          _scalar("limit_line_ft", "subpilot.compensators.limit_line_ft", compensators.limit_line_ft,
+                                  "speed_fps"),
+                          _scalar("kn_to_fps", "subpilot.conversions.kn_to_fps", conversions.kn_to_fps, "speed_kn"))
+
+
+def total_decoupling_c() -> str:
+    """The generated header of TotalDecoupling: its filter's matrices (numbers: the c_ij are
+    printed for 9 kn, no parameter changes them), the errors and the limit's ramp."""
+    system = compensators.total_decoupling_system()
+    return _compensator_c(_filter_function("total_decoupling_matrices", system, (),
+                                           "subpilot.compensators.total_decoupling_system: A, B, C, D"),
+                          system.n_states,
+                          _scalar("ramp_limit_ft", "subpilot.compensators.ramp_limit_ft", compensators.ramp_limit_ft,
+                                  "limit_initial_ft", "limit_rate_ft_s", "limit_ramp_start_s", "t"))
+
+
 def _struct(name: str, fields: Iterable[str], doc: str) -> str:
     body = "\n".join(f"    double {f};" for f in fields)
     return f"/* {doc} */\ntypedef struct {{\n{body}\n}} {name};"

@@ -95,6 +95,8 @@ class Driven:
         for name, value in params.items():
             if types[name] == "Boolean":
                 self.slave.setBoolean([self.vr[name]], [bool(value)])
+            elif types[name] == "String":
+                self.slave.setString([self.vr[name]], [value])
             else:
                 self.slave.setReal([self.vr[name]], [float(value)])
         self.set(inputs)
@@ -238,9 +240,22 @@ def test_a_scenario_on_native_units_equals_its_python_run(name, built_fmus):
 
 
 def test_run_units_native_says_which_units_stay_python(built_fmus, tmp_path):
-    out = subprocess.run([__import__("sys").executable, "-m", "master", "run", "depth_change", "--units", "native",
-                          "--set", "stop_time_s=2", "--out", str(tmp_path / "r"), "--no-plots", "--quiet"],
+    """depth_change runs all native; a unit given as a path to an FMU outside the build is never
+    swapped, and stderr says so."""
+    import shutil
+    import sys
+    base = ["-m", "master", "run", "--units", "native", "--set", "stop_time_s=2", "--no-plots", "--quiet"]
+    out = subprocess.run([sys.executable, *base, "depth_change", "--out", str(tmp_path / "r")],
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
-    assert "units: native plant (SubmarinePlantNative)" in out.stderr
+    assert ("units: native plant (SubmarinePlantNative), compensator (SteadyStateDecouplingNative), "
+            "actuators (PlaneActuatorsNative)\n") in out.stderr
+    scenario = tmp_path / "pinned.toml"
+    text = (ROOT / "scenarios/depth_change.toml").read_text()
+    assert 'fmu = "SteadyStateDecoupling"' in text
+    pinned = shutil.copy(built_fmus / "SteadyStateDecoupling.fmu", tmp_path)
+    scenario.write_text(text.replace('fmu = "SteadyStateDecoupling"', f'fmu = "{pinned}"'))
+    out = subprocess.run([sys.executable, *base, str(scenario), "--out", str(tmp_path / "p")],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
     assert "Python, no native twin: compensator (SteadyStateDecoupling)" in out.stderr

@@ -14,7 +14,9 @@
 #include <math.h>
 
 #include "model.h"
+#include "numerics.h"
 #include "actuator_generated.h"
+#include "error_limit.h"
 
 /* one channel: PlaneActuator's parameters as its constructor keeps them, and its angle */
 typedef struct {
@@ -23,8 +25,6 @@ typedef struct {
     double decay_h, decay;   /* exp(-h/T) of the last step size h (PlaneActuator._decay) */
     double x;                /* the angle, deg */
 } Actuator;
-
-static double clamp(double x, double lim) { return x < -lim ? -lim : (x > lim ? lim : x); }
 
 /* PlaneActuator.__init__ (what RANGES does not check); 0 and why on failure */
 static int actuator_setup(Actuator *a, const double *v, int vr_T, int vr_limiter, int vr_command_limit,
@@ -51,17 +51,8 @@ static int actuator_setup(Actuator *a, const double *v, int vr_T, int vr_limiter
 static int angle_limit_deg(const Actuator *a, double t, double speed_fps, double *lim, char *why) {
     if (!a->limiter_on) { *lim = INFINITY; return 1; }
     if (!a->speed_schedule_on) { *lim = a->max_angle_deg; return 1; }
-    if (!isfinite(speed_fps)) {
-        say(why, "PlaneActuator: speed_fps = %.17g at t = %g s is not finite", speed_fps, t);
-        return 0;
-    }
-    const double lim_ft = speed_fps < LIMIT_BREAK_SPEED_FPS ? LIMIT_LOW_SPEED_FT : limit_line_ft(speed_fps);
-    if (lim_ft <= 0.0) {
-        say(why, "PlaneActuator: the error limit LIM(U) = %.4g ft is undefined (<= 0) at U = %.4g ft/s "
-            "(%.3g kn), t = %g s; the thesis's limiter is defined below %.4g ft/s (%.3g kn)", lim_ft,
-            speed_fps, speed_fps * KN_PER_FPS, t, LIMIT_ZERO_SPEED_FPS, LIMIT_ZERO_SPEED_FPS * KN_PER_FPS);
-        return 0;
-    }
+    double lim_ft;
+    if (!positive_error_limit_ft("PlaneActuator", t, speed_fps, &lim_ft, why)) return 0;
     *lim = scheduled_limit_deg(a->max_angle_deg, a->schedule_deg_per_ft, lim_ft);
     return 1;
 }

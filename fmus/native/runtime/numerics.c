@@ -28,32 +28,133 @@ void rk4_advance(Rhs f, const void *ctx, int n_states, double *x, int n, double 
     }
 }
 
-int invert(int n, const double *a, double *inv) {
-    /* Gauss-Jordan elimination on [a | I] with partial pivoting */
-    double w[16][32];
-    if (n < 1 || n > 16) return 0;
+int solve(int n, int m, const double *a, const double *b, double *x) {
+    /* Gauss-Jordan elimination on [a | b] with partial pivoting */
+    double w[NUMERICS_MAX_N][2 * NUMERICS_MAX_N];
+    if (n < 1 || n > NUMERICS_MAX_N || m < 1 || m > NUMERICS_MAX_N) return 0;
+    const int width = n + m;
     for (int i = 0; i < n; i++)
-        for (int j = 0; j < 2 * n; j++) w[i][j] = j < n ? a[i * n + j] : (j - n == i ? 1.0 : 0.0);
+        for (int j = 0; j < width; j++) w[i][j] = j < n ? a[i * n + j] : b[i * m + j - n];
     for (int col = 0; col < n; col++) {
         int pivot = col;
         for (int r = col + 1; r < n; r++)
             if (fabs(w[r][col]) > fabs(w[pivot][col])) pivot = r;
         if (!(fabs(w[pivot][col]) > 0.0) || !isfinite(w[pivot][col])) return 0;
         if (pivot != col) {
-            double t[32];
+            double t[2 * NUMERICS_MAX_N];
             memcpy(t, w[col], sizeof t);
             memcpy(w[col], w[pivot], sizeof t);
             memcpy(w[pivot], t, sizeof t);
         }
         const double p = w[col][col];
-        for (int j = 0; j < 2 * n; j++) w[col][j] /= p;
+        for (int j = 0; j < width; j++) w[col][j] /= p;
         for (int r = 0; r < n; r++) {
             if (r == col || w[r][col] == 0.0) continue;
             const double factor = w[r][col];
-            for (int j = 0; j < 2 * n; j++) w[r][j] -= factor * w[col][j];
+            for (int j = 0; j < width; j++) w[r][j] -= factor * w[col][j];
         }
     }
     for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) inv[i * n + j] = w[i][j + n];
+        for (int j = 0; j < m; j++) x[i * m + j] = w[i][j + n];
+    return 1;
+}
+
+int invert(int n, const double *a, double *inv) {
+    double identity[NUMERICS_MAX_N * NUMERICS_MAX_N] = {0.0};
+    if (n < 1 || n > NUMERICS_MAX_N) return 0;
+    for (int i = 0; i < n; i++) identity[i * n + i] = 1.0;
+    return solve(n, n, a, identity, inv);
+}
+
+/* -- the matrix exponential: Pade scaling and squaring (Higham 2005) ------------------------- */
+static void matmul(int n, const double *a, const double *b, double *out) {
+    double r[NUMERICS_MAX_N * NUMERICS_MAX_N];
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            double s = 0.0;
+            for (int k = 0; k < n; k++) s += a[i * n + k] * b[k * n + j];
+            r[i * n + j] = s;
+        }
+    memcpy(out, r, sizeof(double) * n * n);
+}
+
+/* out = sum_k c[k] * p[k] (n x n), the terms of a Pade polynomial; identity for p[k] == NULL */
+static void combine(int n, int count, const double *c, const double *const *p, double *out) {
+    for (int i = 0; i < n * n; i++) out[i] = 0.0;
+    for (int k = 0; k < count; k++)
+        for (int i = 0; i < n * n; i++)
+            out[i] += c[k] * (p[k] ? p[k][i] : (i % (n + 1) == 0 ? 1.0 : 0.0));
+}
+
+int expm(int n, const double *a, double *out) {
+    /* the degrees and 1-norm bounds theta_m of Higham (2005), Table 2.3, and the Pade
+       coefficients b_0 .. b_m of each degree */
+    static const double THETA[5] = {1.495585217958292e-2, 2.539398330063230e-1, 9.504178996162932e-1,
+                                    2.097847961257068e0, 5.371920351148152e0};
+    static const int DEGREE[5] = {3, 5, 7, 9, 13};
+    static const double B3[4] = {120.0, 60.0, 12.0, 1.0};
+    static const double B5[6] = {30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0};
+    static const double B7[8] = {17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0};
+    static const double B9[10] = {17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0,
+                                  2162160.0, 110880.0, 3960.0, 90.0, 1.0};
+    static const double B13[14] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0,
+                                   1187353796428800.0, 129060195264000.0, 10559470521600.0, 670442572800.0,
+                                   33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0};
+    static const double *const B[5] = {B3, B5, B7, B9, B13};
+    enum { N2 = NUMERICS_MAX_N * NUMERICS_MAX_N };
+    double s_a[N2], pw[7][N2], u[N2], v[N2], t[N2], p[N2], q[N2];
+    if (n < 1 || n > NUMERICS_MAX_N) return 0;
+    double norm = 0.0;   /* the 1-norm: the largest column sum of |a| */
+    for (int j = 0; j < n; j++) {
+        double column = 0.0;
+        for (int i = 0; i < n; i++) column += fabs(a[i * n + j]);
+        if (column > norm || isnan(column)) norm = column;
+    }
+    if (!isfinite(norm)) return 0;
+    int degree = 4, squarings = 0;
+    for (int d = 0; d < 4; d++)
+        if (norm <= THETA[d]) { degree = d; break; }
+    memcpy(s_a, a, sizeof(double) * n * n);
+    if (degree == 4 && norm > THETA[4]) {
+        squarings = (int)ceil(log2(norm / THETA[4]));
+        const double scale = ldexp(1.0, -squarings);
+        for (int i = 0; i < n * n; i++) s_a[i] *= scale;
+    }
+    const double *b = B[degree];
+    /* the even powers A^2, A^4, A^6 (and A^8 for degree 9) */
+    matmul(n, s_a, s_a, pw[2]);
+    const int m = DEGREE[degree];
+    if (m >= 5) matmul(n, pw[2], pw[2], pw[4]);
+    if (m >= 7) matmul(n, pw[4], pw[2], pw[6]);
+    if (m == 13) {
+        /* U = A [A6 (b13 A6 + b11 A4 + b9 A2) + b7 A6 + b5 A4 + b3 A2 + b1 I],
+           V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I */
+        const double *even[4] = {pw[6], pw[4], pw[2], NULL};
+        const double cu1[3] = {b[13], b[11], b[9]}, cu2[4] = {b[7], b[5], b[3], b[1]};
+        const double cv1[3] = {b[12], b[10], b[8]}, cv2[4] = {b[6], b[4], b[2], b[0]};
+        combine(n, 3, cu1, even, t);
+        matmul(n, pw[6], t, t);
+        combine(n, 4, cu2, even, p);
+        for (int i = 0; i < n * n; i++) t[i] += p[i];
+        matmul(n, s_a, t, u);
+        combine(n, 3, cv1, even, t);
+        matmul(n, pw[6], t, t);
+        combine(n, 4, cv2, even, p);
+        for (int i = 0; i < n * n; i++) v[i] = t[i] + p[i];
+    } else {
+        /* U = A sum_k b_{2k+1} A^{2k}, V = sum_k b_{2k} A^{2k} */
+        const double *powers[5] = {NULL, pw[2], pw[4], pw[6], NULL};
+        if (m == 9) { matmul(n, pw[6], pw[2], pw[0]); powers[4] = pw[0]; }
+        double cu[5], cv[5];
+        const int terms = (m + 1) / 2;
+        for (int k = 0; k < terms; k++) cu[k] = b[2 * k + 1], cv[k] = b[2 * k];
+        combine(n, terms, cu, powers, t);
+        matmul(n, s_a, t, u);
+        combine(n, terms, cv, powers, v);
+    }
+    /* r = (V - U)^-1 (V + U), then squared */
+    for (int i = 0; i < n * n; i++) q[i] = v[i] - u[i], p[i] = v[i] + u[i];
+    if (!solve(n, n, q, p, out)) return 0;
+    for (int k = 0; k < squarings; k++) matmul(n, out, out, out);
     return 1;
 }
