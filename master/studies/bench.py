@@ -32,6 +32,11 @@ In one process and one run, on this machine:
   ``master_overhead_python_step_us_per_fmu_step`` are the same figures with the
   step in Python (the baseline), and ``cosim_python_step_to_cosim`` and
   ``master_python_step_to_master`` the ratios, in the same run;
+* ``cosim_native_units_wall_s``: the same co-simulation with every unit that has a native
+  twin on it (``--units native``, :mod:`master.scenario.units`; all of them for this
+  scenario), the master's step as above; ``cosim_native_units_to_cosim`` its ratio to
+  ``cosim_wall_s`` (the Python units), in the same run, and ``native_units`` which units ran
+  native;
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the
   compiled path pays for itself, its start-up included (null when numba is
@@ -56,9 +61,10 @@ from typing import Any, Callable
 
 from master.cosim import codegen as native_step
 from master.cosim.fmi import extracted_dir
-from master.scenario.document import ROOT, from_document
+from master.scenario.document import ROOT, fmu_dir, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import export_ssp
+from master.scenario.units import describe, use_units
 from master.studies.reference import run_reference
 from master.studies.runner import run_and_measure
 
@@ -123,9 +129,12 @@ def _best(times: list[float]) -> float:
     return min(times)
 
 
-def measure_cosim(repeat: int, stop_time_s: float | None) -> tuple[float, float, int, Any]:
-    """(cold wall s, best warm wall s, steps, last results) of the depth change."""
+def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python") -> tuple[float, float, int, Any]:
+    """(cold wall s, best warm wall s, steps, last results) of the depth change on the unit set
+    ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
+    then says which)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
+    choices = use_units(sc, units, fmu_dir())
     runs = []
     res = None
     for _ in range(1 + repeat):
@@ -134,6 +143,7 @@ def measure_cosim(repeat: int, stop_time_s: float | None) -> tuple[float, float,
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
+    res.info["units"] = describe(choices)
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
 
 
@@ -320,6 +330,7 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     cold, cosim, steps, res = measure_cosim(repeat, stop)
     with python_master_step():    # the same, with the master's step in Python (the baseline)
         _, cosim_py_step, _, _ = measure_cosim(repeat, stop)
+    _, cosim_native_units, _, native_res = measure_cosim(repeat, stop, "native")
     step_s = float(res.info["step_s"])
     reference = measure_reference(repeat, stop)
     best_method, best = None, math.inf
@@ -376,6 +387,9 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
         "cosim_python_step_to_cosim": cosim_py_step / cosim,
         "master_overhead_python_step_us_per_fmu_step": overhead_py_step,
         "master_python_step_to_master": overhead_py_step / overhead,
+        "cosim_native_units_wall_s": cosim_native_units,
+        "cosim_native_units_to_cosim": cosim_native_units / cosim,
+        "native_units": native_res.info["units"],
         "scenario": SCENARIO,
         "stop_time_s": float(res.time[-1]),
         "step_s": step_s,
@@ -391,6 +405,8 @@ _ROWS = (
     ("cosim_cold_wall_s", "  first run in the process", "s"),
     ("cosim_python_step_wall_s", "  master step in Python (baseline)", "s"),
     ("cosim_python_step_to_cosim", "  Python step / compiled step", ""),
+    ("cosim_native_units_wall_s", "  units native (--units native)", "s"),
+    ("cosim_native_units_to_cosim", "  native twins / Python units", ""),
     ("reference_wall_s", "reference, RK4 at the plant's step", "s"),
     ("reference_best_wall_s", "reference, best adaptive solver", "s"),
     ("libcosim_wall_s", "libcosim, from the SSP export", "s"),
@@ -428,5 +444,6 @@ def table(r: dict[str, Any]) -> str:
         lines.append(f"{label:36s} {text:>10s} {unit:4s}  {target:30s} {met}")
     extra = [f"reference best method: {r['reference_best_method']} (rtol {BEST_RTOL:g}, atol {BEST_ATOL:g})",
              f"plant right-hand side: {r['plant_backend']}; master step: {r['master_step']}",
+             f"--units native row: {r.get('native_units')}",
              f"libcosim: {r['libcosim_note']}"]
     return "\n".join(lines + [""] + extra)

@@ -272,11 +272,14 @@ def test_bench_json_has_the_issue_keys(built_fmus):
     for key in KEYS:
         assert key in result
     for key in ("cosim_wall_s", "reference_wall_s", "reference_best_wall_s", "fmpy_loop_us_per_fmu_step",
-                "cosim_to_reference"):
+                "cosim_to_reference", "cosim_native_units_wall_s", "cosim_native_units_to_cosim"):
         assert isinstance(result[key], float) and result[key] > 0
     # a difference of two short runs: a float, of any sign in quick mode
     assert isinstance(result["master_overhead_us_per_fmu_step"], float)
     assert result["steps"] == 200
+    # the native-twin row ran every unit of the scenario native
+    assert result["native_units"].startswith("units: native plant (SubmarinePlantNative)")
+    assert "Python, no native twin" not in result["native_units"]
     assert (result["libcosim_wall_s"] is None) == (result["cosim_to_libcosim"] is None)
 
 
