@@ -1,6 +1,6 @@
 """The first hour of a new user (issue 13): exact times in results.csv, progress on a
 terminal, plain help text, typo hints that point to the valid name, sweep values
-checked before anything runs, and the README's sweep example as a script."""
+checked before anything runs, and the user guide's sweep example as a script."""
 from __future__ import annotations
 
 import decimal
@@ -233,18 +233,18 @@ def test_sweep_progress_shows_per_cent_and_time_left_on_a_terminal_only():
             assert stream.text == ""
 
 
-# -- f. the README's sweep example runs as a script, as written -------------------------------
+# -- f. the user guide's sweep example runs as a script, as written -------------------------------
 def _readme_block(marker: str) -> str:
     from pathlib import Path
-    text = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    text = (Path(__file__).resolve().parents[2] / "docs" / "guide" / "sweeps.md").read_text(encoding="utf-8")
     blocks = text.split("```python\n")[1:]
     found = [b.split("```", 1)[0] for b in blocks if b.startswith(marker)]
-    assert len(found) == 1, f"README.md: one ```python block starting with {marker!r}"
+    assert len(found) == 1, f"docs/guide/sweeps.md: one ```python block starting with {marker!r}"
     return found[0]
 
 
 def test_readme_sweep_example_runs_as_a_script(tmp_path, built_fmus):
-    """The README's sweep_speeds.py, written to a file and run as ``python
+    """The user guide's sweep_speeds.py (docs/guide/sweeps.md), written to a file and run as ``python
     sweep_speeds.py``: its top-level run_sweep (no ``if __name__ == "__main__":``)
     starts its worker processes without their importing the script again."""
     import re
