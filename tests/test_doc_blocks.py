@@ -35,9 +35,13 @@ PAGES = [p for p in PAGES if "_build" not in p.parts and "generated" not in p.pa
 #: listing is compared); the full runs' figures and times: docs/reference/doc-blocks.md
 SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
     # the suite runs in the install: no second pip install, build.py finds every FMU up to date
-    "python -m pip install -e '.[test]' && python build.py": ([("python -m pip install -e '.[test]' && ", "")], True),
+    "python -m pip install -e . && python build.py": ([("python -m pip install -e . && ", "")], True),
     # the suite itself: one file of it
     "python -m pytest -q": ([("python -m pytest -q", "python -m pytest -q -n 0 -p no:cacheprovider tests/master/test_layers.py")], False),
+    # the suite itself (installed): one file of it
+    "python -m pip install -e '.[test]' && python -m pytest -q": (
+        [("python -m pip install -e '.[test]' && python -m pytest -q",
+          "python -m pytest -q -n 0 -p no:cacheprovider tests/master/test_layers.py")], False),
     # the documentation: tests/test_docs.py builds it
     "python -m sphinx -W": ([("python -m sphinx -W --keep-going -q -b html docs docs/_build/html", "python -m sphinx --version")], False),
     # the headline tables: Tables 06-10 alone (no runs), 195 of the 285 values
