@@ -81,15 +81,9 @@ def _generated(function: str) -> Callable[[], str]:
     return lambda: getattr(_sibling("generate"), function)()
 
 
-def _trim_modes() -> tuple[str, ...]:
-    from subpilot.plant import TRIM_MODES
-    return TRIM_MODES
-
-
 #: model name -> its native unit
 NATIVE_UNITS: dict[str, NativeUnit] = {u.name: u for u in (
-    NativeUnit("SubmarinePlantNative", "SubmarinePlant", "submarine_plant", _generated("submarine_plant_c"),
-               {"trim_mode": _trim_modes()}),
+    NativeUnit("SubmarinePlantNative", "SubmarinePlant", "submarine_plant", _generated("submarine_plant_c")),
     NativeUnit("LinearPlantNative", "LinearPlant", "linear_plant", _generated("linear_plant_c")),
     NativeUnit("PlaneActuatorNative", "PlaneActuator", "plane_actuator", _generated("actuator_c"),
                header="actuator_generated.h", shared=("actuator/actuator_step.h",)),
@@ -137,6 +131,9 @@ def config_h(unit: NativeUnit, root: ET.Element) -> str:
         if typ.tag == "Real":
             start = float(typ.get("start", "0"))
             kind, choice = "TYPE_REAL", "NULL, 0"
+        elif typ.tag == "Integer":
+            start = float(int(typ.get("start", "0")))
+            kind, choice = "TYPE_INTEGER", "NULL, 0"
         elif typ.tag == "Boolean":
             start = 1.0 if typ.get("start") == "true" else 0.0
             kind, choice = "TYPE_BOOLEAN", "NULL, 0"

@@ -43,6 +43,8 @@ LIMIT_INTERCEPT_FT = 59.6875
 #: the speed at which LIM(U) reaches zero (about 35.84 ft/s = 21.2 kn); above it the
 #: limiter of the thesis is undefined (its design covers 1-15 kn)
 LIMIT_ZERO_SPEED_FPS = -LIMIT_INTERCEPT_FT / LIMIT_SLOPE_S
+#: the speeds U the error limiter LIM(U) may read (SteadyStateDecoupling's limit_speed_source)
+LIMIT_SPEED_SOURCES = ("measured", "command")
 
 
 def error_limit_ft(speed_fps: float) -> float:
@@ -281,6 +283,7 @@ class SteadyStateDecoupling(_LinearCompensator):
                             "constant speed); the error limiter uses it when limit_speed_source = 'command'",
     }
     UNITS_OF = {"K1": "rad/ft", "K2": "1"}
+    CHOICES = {"limit_speed_source": LIMIT_SPEED_SOURCES}
     #: errors (e_th rad, e_z ft) = (-pitch_deg in rad, -depth_ft) with the orders at zero
     _MEASURED_TO_ERRORS = np.array([[0.0, -RAD_PER_DEG], [-1.0, 0.0]])
     RANGES = {"K1": Range(0.0), "K2": Range(0.0),
@@ -301,7 +304,7 @@ class SteadyStateDecoupling(_LinearCompensator):
         self.pitch_zero_rad_s = check_range("pitch_zero_rad_s", pitch_zero_rad_s, r["pitch_zero_rad_s"])
         self.pitch_pole_rad_s = check_range("pitch_pole_rad_s", pitch_pole_rad_s, r["pitch_pole_rad_s"])
         self.error_limit_on = check_bool("error_limit_on", error_limit_on)
-        if limit_speed_source not in ("measured", "command"):
+        if limit_speed_source not in LIMIT_SPEED_SOURCES:
             raise ValueError(f"limit_speed_source = {limit_speed_source!r}: must be "
                              f"'measured' or 'command'")
         self.limit_speed_source = limit_speed_source

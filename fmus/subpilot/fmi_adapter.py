@@ -17,6 +17,10 @@ the model):
 * outputs are computed in ``exit_initialization_mode`` (valid before the first
   step) and after every step; for units with direct feedthrough, when they are
   read after a step or after an input changed;
+* a parameter of named values (the unit's ``CHOICES``) is an Integer, the index
+  of the name, its values in the description and min/max, and its names in the
+  model description (``<Annotations><Tool name="subpilot"><Choices><Choice
+  value="0" name="..."/>...``); the unit gets the name;
 * a unit's optional inputs (``INPUT_DEFAULTS``) are marked in the model
   description (``<Annotations><Tool name="subpilot"><OptionalInput default=...>``);
   one the host never sets takes the unit's default when initialization ends (a
@@ -48,7 +52,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave as _PythonFmuSlave, Fmi2Variability, Real, String
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave as _PythonFmuSlave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 import subpilot
@@ -59,6 +63,9 @@ from subpilot.unit import ModelError, Unit
 #: <Annotations><Tool name="subpilot"><OptionalInput default="..."/></Tool></Annotations>
 ANNOTATION_TOOL = "subpilot"
 OPTIONAL_INPUT_TAG = "OptionalInput"
+#: the names of an Integer parameter that stands for one (Unit.CHOICES):
+#: <Annotations><Tool name="subpilot"><Choices><Choice value="0" name="neutral"/>...</Choices></Tool></Annotations>
+CHOICES_TAG, CHOICE_TAG = "Choices", "Choice"
 
 #: file, inside an FMU's resources folder, holding the stamp of its subpilot copy
 STAMP_FILE = "subpilot_build_stamp.txt"
@@ -126,16 +133,24 @@ def parameters_of(unit_cls: type[Unit]) -> tuple[Parameter, ...]:
         if p.default is inspect.Parameter.empty:
             raise TypeError(f"{unit_cls.__name__}.{name} has no default")
         default = p.default
-        if isinstance(default, int) and not isinstance(default, bool):
-            default = float(default)
         if default is None:
             raise TypeError(f"{unit_cls.__name__}.{name}: default None cannot be an FMU parameter")
         if not unit_cls.PARAMETERS.get(name):
             raise TypeError(f"{unit_cls.__name__}.{name}: no description in {unit_cls.__name__}.PARAMETERS")
+        description = unit_cls.PARAMETERS[name]
         allowed = unit_cls.RANGES.get(name)
-        params.append(Parameter(name, default, unit_cls.PARAMETERS[name], unit_cls.UNITS_OF.get(name),
-                                None if allowed is None else allowed.minimum,
-                                None if allowed is None else allowed.maximum))
+        lo, hi = (None, None) if allowed is None else (allowed.minimum, allowed.maximum)
+        choices = tuple(unit_cls.CHOICES.get(name, ()))
+        if choices:   # a name: the Integer index of it
+            if default not in choices:
+                raise TypeError(f"{unit_cls.__name__}.{name}: default {default!r} is not one of {choices}")
+            default, lo, hi = choices.index(default), 0, len(choices) - 1
+            description += " (" + ", ".join(f"{k} = {c}" for k, c in enumerate(choices)) + ")"
+        elif name in unit_cls.INTEGER_PARAMETERS:
+            default = int(default)
+        elif isinstance(default, int) and not isinstance(default, bool):
+            default = float(default)
+        params.append(Parameter(name, default, description, unit_cls.UNITS_OF.get(name), lo, hi, choices))
     return tuple(params)
 
 
@@ -165,6 +180,8 @@ class Parameter:
     unit: str | None = None  #: default: from the name suffix; "1" for dimensionless reals
     minimum: float | None = None  #: declared as the variable's min (the unit's RANGES)
     maximum: float | None = None  #: declared as its max
+    #: the names an Integer parameter stands for (its value is the index of one; Unit.CHOICES)
+    choices: tuple[str, ...] = ()
 
     @property
     def kind(self) -> str:
@@ -172,7 +189,19 @@ class Parameter:
             return "Boolean"
         if isinstance(self.start, str):
             return "String"
+        if isinstance(self.start, int):
+            return "Integer"
         return "Real"
+
+    def unit_value(self, value: Any) -> Any:
+        """The constructor keyword's value for the FMU variable's ``value``: the name
+        of a choice's index (:class:`ValueError` for an index out of range)."""
+        if not self.choices:
+            return value
+        if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < len(self.choices):
+            raise ValueError(f"{self.name} = {value!r}: must be one of "
+                             + ", ".join(f"{k} ({c})" for k, c in enumerate(self.choices)))
+        return self.choices[value]
 
     @property
     def real_unit(self) -> str:
@@ -246,7 +275,7 @@ class UnitSlave(_PythonFmuSlave):
             self._add(Real(name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
                            initial=Fmi2Initial.calculated, description=self._doc(name)), 0.0, "output")
         for p in cls.PARAMETERS:
-            var_cls = {"Real": Real, "Boolean": Boolean, "String": String}[p.kind]
+            var_cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[p.kind]
             self._add(var_cls(p.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                               initial=Fmi2Initial.exact, description=p.description), p.start, "parameter")
         self._param_slice = slice(self._n_in + self._n_out, len(self._values))
@@ -399,9 +428,10 @@ class UnitSlave(_PythonFmuSlave):
                 return
 
     def parameters(self) -> dict[str, Any]:
-        """Current parameter values by name (the unit constructor's keywords)."""
-        return {self._names[i]: self._values[i]
-                for i in range(self._param_slice.start, self._param_slice.stop)}
+        """Current parameter values by name, as the unit constructor's keywords (a
+        choice's name for its Integer index; :class:`ValueError` for an index out of range)."""
+        return {p.name: p.unit_value(value)
+                for p, value in zip(type(self).PARAMETERS, self._values[self._param_slice])}
 
     # -- FMI life cycle ---------------------------------------------------------
     def setup_experiment(self, start_time: float, stop_time: float | None = None,
@@ -510,7 +540,7 @@ class UnitSlave(_PythonFmuSlave):
         root.insert(pos, unit_defs)
         root.insert(pos + 1, type_defs)
 
-        ranges = {p.name: (p.minimum, p.maximum) for p in cls.PARAMETERS if p.kind == "Real"}
+        parameters = {p.name: p for p in cls.PARAMETERS}
         index_of: dict[str, int] = {}
         for i, sv in enumerate(root.find("ModelVariables"), start=1):
             name = sv.get("name")
@@ -519,11 +549,20 @@ class UnitSlave(_PythonFmuSlave):
             if real is not None:
                 real.set("declaredType", declared_type(real_units[name]))
                 real.set("unit", real_units[name])
-                bounds = ranges.get(name)
-                if bounds is not None:
-                    for attr, bound in zip(("min", "max"), bounds):
-                        if bound is not None:
-                            real.set(attr, repr(float(bound)))
+            p = parameters.get(name)
+            typed = sv.find(p.kind) if p is not None and p.kind in ("Real", "Integer") else None
+            if typed is not None:
+                number = float if p.kind == "Real" else int
+                for attr, bound in (("min", p.minimum), ("max", p.maximum)):
+                    if bound is not None:
+                        typed.set(attr, repr(number(bound)))
+            if p is not None and p.choices:
+                # the names of an Integer choice, by value (subpilot's master reads them); one
+                # element in the Tool (the FMI 2.0 schema allows one there)
+                tool = SubElement(SubElement(sv, "Annotations"), "Tool", name=ANNOTATION_TOOL)
+                names = SubElement(tool, CHOICES_TAG)
+                for k, choice in enumerate(p.choices):
+                    SubElement(names, CHOICE_TAG, value=str(k), name=choice)
             if sv.get("causality") == "input" and name in cls.UNIT.INPUT_DEFAULTS:
                 # an optional input: unconnected, it keeps its default (subpilot's master reads this)
                 default = cls.UNIT.INPUT_DEFAULTS[name]

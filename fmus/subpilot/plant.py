@@ -206,6 +206,7 @@ class SixDofPlant(_PlantUnit):
                              "derivative_seed = 0",
     }
     UNITS_OF = {"derivative_seed": "1", "derivative_spread": "1"}
+    CHOICES = {"trim_mode": TRIM_MODES}
     RANGES = {**_PlantUnit.RANGES, "derivative_seed": Range(0.0, 2.0 ** 32 - 1.0),
               "derivative_spread": Range(0.0, 1.0)}
     STATE_NAMES = STATE_NAMES + ("blown_lb",)

@@ -13,9 +13,20 @@ meaning as the keys of a scenario's ``[signals."unit.input"]`` table):
 ``step``      ``time_s``, ``initial``, ``final``            final from time_s on
 ``pulse``     ``value``, ``start_s``, ``duration_s``, ``base``
               value on [start_s, start_s + duration_s), base elsewhere
-``piecewise`` ``times_s``, ``values`` (numbers separated by spaces or commas, as
-              strings: FMI 2.0 has no arrays), ``interpolation`` = hold | linear;
+``piecewise`` ``breakpoints`` = n (1 ... :data:`MAX_BREAKPOINTS`), the breakpoints
+              ``time_1_s`` ... ``time_<n>_s`` (non-decreasing) and their values
+              ``value_1`` ... ``value_<n>``, ``interpolation`` = hold | linear;
               before the first time, the first value
+
+``kind`` and ``interpolation`` are Integer parameters of the FMU, the index of the
+name in :data:`KINDS` (0 constant, 1 step, 2 pulse, 3 piecewise, 4 sine) and
+:data:`INTERPOLATIONS` (0 hold, 1 linear); in Python they are the names.  FMI 2.0
+has no arrays, and the piecewise table is Real parameters, a fixed maximum of
+:data:`MAX_BREAKPOINTS` pairs and the Integer count ``breakpoints`` of those read
+(the parameters past the count are ignored): every host sets Reals and Integers,
+not every one Strings (OMSimulator has none).  A scenario's ``times_s`` and
+``values`` lists are translated by the master (``master/scenario/ssp.py``);
+:func:`breakpoint_parameters` does it here.
 ``sine``      ``amplitude``, ``omega_rad_s``, ``phase_rad``, ``offset``, ``start_s``
               offset + amplitude sin(omega (t - start_s) + phase) from start_s on,
               offset before
@@ -37,11 +48,11 @@ is the signal at t; the unit has no state and no inputs.
 from __future__ import annotations
 
 import bisect
+import inspect
 import math
-import re
 from typing import Sequence
 
-from .checks import check_number
+from .checks import Range, check_number
 from .unit import ModelError, StatelessUnit
 
 #: communication points are k*h; a jump at T is taken at the point within this of T
@@ -50,12 +61,17 @@ TIME_TOLERANCE_S = 1e-9
 KINDS = ("constant", "step", "pulse", "piecewise", "sine")
 INTERPOLATIONS = ("hold", "linear")
 
+#: the most breakpoints of a piecewise signal (Real parameters time_<k>_s, value_<k> of the FMU)
+MAX_BREAKPOINTS = 16
+TIME_PARAMETERS = tuple(f"time_{k}_s" for k in range(1, MAX_BREAKPOINTS + 1))
+VALUE_PARAMETERS = tuple(f"value_{k}" for k in range(1, MAX_BREAKPOINTS + 1))
+
 #: the parameters each kind reads (all others are ignored)
 KIND_PARAMETERS: dict[str, tuple[str, ...]] = {
     "constant": ("value",),
     "step": ("time_s", "initial", "final"),
     "pulse": ("value", "start_s", "duration_s", "base"),
-    "piecewise": ("times_s", "values", "interpolation"),
+    "piecewise": ("breakpoints", *TIME_PARAMETERS, *VALUE_PARAMETERS, "interpolation"),
     "sine": ("amplitude", "omega_rad_s", "phase_rad", "offset", "start_s"),
 }
 
@@ -63,27 +79,16 @@ KIND_PARAMETERS: dict[str, tuple[str, ...]] = {
 OUTPUT_UNITS = {"y": "1", "y_ft": "ft", "y_deg": "deg", "y_deg_s": "deg/s", "y_rad_s": "rad/s",
                 "y_fps": "ft/s", "y_kn": "kn", "y_lb": "lb", "y_s": "s"}
 
-_SEPARATORS = re.compile(r"[\s,;]+")
 
-
-def parse_numbers(name: str, text: str) -> list[float]:
-    """``"0 10, 20"`` -> [0.0, 10.0, 20.0]; :class:`ValueError` naming the parameter
-    for anything that is not a list of finite numbers."""
-    if not isinstance(text, str):
-        raise ValueError(f"{name} = {text!r}: must be a string of numbers separated by spaces or commas")
-    items = [s for s in _SEPARATORS.split(text.strip().strip("[]")) if s]
-    try:
-        numbers = [float(s) for s in items]
-    except ValueError:
-        raise ValueError(f"{name} = {text!r}: must be numbers separated by spaces or commas") from None
-    if not all(math.isfinite(x) for x in numbers):
-        raise ValueError(f"{name} = {text!r}: numbers must be finite")
-    return numbers
-
-
-def format_numbers(values: Sequence[float]) -> str:
-    """The inverse of :func:`parse_numbers`, exact (``repr`` of each float)."""
-    return " ".join(repr(float(v)) for v in values)
+def breakpoint_parameters(times_s: Sequence[float], values: Sequence[float]) -> dict[str, float | int]:
+    """A piecewise table as the parameters of the generator: ``breakpoints`` and the
+    first ``time_<k>_s``, ``value_<k>``; :class:`ValueError` for tables of unequal
+    length, empty or longer than :data:`MAX_BREAKPOINTS`."""
+    if not 1 <= len(times_s) <= MAX_BREAKPOINTS or len(times_s) != len(values):
+        raise ValueError(f"times_s = {list(times_s)!r}, values = {list(values)!r}: need the same number, "
+                         f"1 to {MAX_BREAKPOINTS}, of times and values")
+    return {"breakpoints": len(times_s), **dict(zip(TIME_PARAMETERS, map(float, times_s))),
+            **dict(zip(VALUE_PARAMETERS, map(float, values)))}
 
 
 class SignalGenerator(StatelessUnit):
@@ -99,9 +104,11 @@ class SignalGenerator(StatelessUnit):
         step time (s), value before it and from it on.
     start_s, duration_s, base : float
         pulse (and sine) start (s), pulse length (s, >= 0), value outside the pulse.
-    times_s, values : str
-        piecewise breakpoints (s, non-decreasing) and values, as space- or
-        comma-separated numbers of equal count (at least one).
+    breakpoints : int
+        piecewise: the number n of breakpoints read, 1 to :data:`MAX_BREAKPOINTS`.
+    time_1_s ... time_16_s, value_1 ... value_16 : float
+        piecewise: the breakpoints (s, the first n non-decreasing) and their values
+        (:func:`breakpoint_parameters` makes them from two lists).
     interpolation : str
         piecewise: hold (value of the last breakpoint passed) or linear.
     amplitude, omega_rad_s, phase_rad, offset : float
@@ -116,7 +123,7 @@ class SignalGenerator(StatelessUnit):
                  + "; every output has the same value, each declares another unit (connect the one of the input)"
                  for name, unit in OUTPUT_UNITS.items()}
     PARAMETERS = {
-        "kind": "constant, step, pulse, piecewise or sine (each reads only its own parameters)",
+        "kind": "The signal's kind, each reading only its own parameters",
         "value": "constant: the value; pulse: the value on [start_s, start_s + duration_s)",
         "time_s": "step: the time from which the signal is final, s",
         "initial": "step: the value before time_s",
@@ -124,9 +131,12 @@ class SignalGenerator(StatelessUnit):
         "start_s": "pulse: start of the pulse, s; sine: start of the sine (offset before), s",
         "duration_s": "pulse: length of the pulse, s (>= 0)",
         "base": "pulse: the value outside the pulse",
-        "times_s": "piecewise: breakpoint times, s, non-decreasing, as numbers separated by spaces or commas",
-        "values": "piecewise: the values at times_s, as many, separated by spaces or commas",
-        "interpolation": "piecewise: 'hold' (last breakpoint's value) or 'linear'; before the first time the first "
+        "breakpoints": f"piecewise: the number n of breakpoints read (time_1_s, value_1 ... time_n_s, value_n), "
+                       f"1 to {MAX_BREAKPOINTS}",
+        **{t: f"piecewise: time of breakpoint {k}, s (the first n non-decreasing)"
+           for k, t in enumerate(TIME_PARAMETERS, 1)},
+        **{v: f"piecewise: value at breakpoint {k}" for k, v in enumerate(VALUE_PARAMETERS, 1)},
+        "interpolation": "piecewise: hold (last breakpoint's value) or linear; before the first time the first "
                          "value",
         "amplitude": "sine: amplitude A of offset + A sin(omega (t - start_s) + phase)",
         "omega_rad_s": "sine: angular frequency omega, rad/s",
@@ -135,13 +145,20 @@ class SignalGenerator(StatelessUnit):
     }
     #: the signal's values carry the unit of the output read; rad counts as dimensionless
     UNITS_OF = {"y": "1", "value": "1", "initial": "1", "final": "1", "base": "1", "amplitude": "1",
-                "offset": "1", "phase_rad": "1"}
+                "offset": "1", "phase_rad": "1", **{v: "1" for v in VALUE_PARAMETERS}}
+    CHOICES = {"kind": KINDS, "interpolation": INTERPOLATIONS}
+    INTEGER_PARAMETERS = ("breakpoints",)
+    RANGES = {"breakpoints": Range(1.0, float(MAX_BREAKPOINTS))}
 
     def __init__(self, *, kind: str = "constant", value: float = 0.0, time_s: float = 0.0,
                  initial: float = 0.0, final: float = 0.0, start_s: float = 0.0, duration_s: float = 0.0,
-                 base: float = 0.0, times_s: str = "0", values: str = "0", interpolation: str = "hold",
+                 base: float = 0.0, breakpoints: int = 1, interpolation: str = "hold",
                  amplitude: float = 0.0, omega_rad_s: float = 0.0, phase_rad: float = 0.0,
-                 offset: float = 0.0) -> None:
+                 offset: float = 0.0, **table: float) -> None:
+        # ``table``: time_<k>_s and value_<k>, keywords of the signature set below the class
+        unknown = sorted(set(table) - set(TIME_PARAMETERS) - set(VALUE_PARAMETERS))
+        if unknown:
+            raise TypeError(f"SignalGenerator: unexpected keyword(s) {', '.join(unknown)}")
         if kind not in KINDS:
             raise ValueError(f"kind = {kind!r}: must be one of {', '.join(KINDS)}")
         self.kind = kind
@@ -159,16 +176,16 @@ class SignalGenerator(StatelessUnit):
         if interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation = {interpolation!r}: must be one of {', '.join(INTERPOLATIONS)}")
         self.interpolation = interpolation
-        self.times = parse_numbers("times_s", times_s)
-        self.values = parse_numbers("values", values)
+        if isinstance(breakpoints, bool) or not isinstance(breakpoints, (int, float)) or breakpoints != int(breakpoints) \
+                or not 1 <= breakpoints <= MAX_BREAKPOINTS:
+            raise ValueError(f"breakpoints = {breakpoints!r}: must be an integer from 1 to {MAX_BREAKPOINTS}")
+        n = int(breakpoints)
+        self.times = [check_number(t, table.get(t, 0.0)) for t in TIME_PARAMETERS[:n]]
+        self.values = [check_number(v, table.get(v, 0.0)) for v in VALUE_PARAMETERS[:n]]
         if kind == "pulse" and self.duration_s < 0.0:
             raise ValueError(f"duration_s = {duration_s!r}: must be >= 0")
-        if kind == "piecewise":
-            if not self.times or len(self.times) != len(self.values):
-                raise ValueError(f"times_s = {times_s!r}, values = {values!r}: need the same number "
-                                 f"(at least one) of times and values")
-            if any(b < a for a, b in zip(self.times, self.times[1:])):
-                raise ValueError(f"times_s = {times_s!r}: must be non-decreasing")
+        if kind == "piecewise" and any(b < a for a, b in zip(self.times, self.times[1:])):
+            raise ValueError(f"time_1_s ... time_{n}_s = {self.times!r}: must be non-decreasing")
         self._shifted = [x - TIME_TOLERANCE_S for x in self.times]
 
     # -- the signal ------------------------------------------------------------
@@ -222,3 +239,13 @@ class SignalGenerator(StatelessUnit):
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         if not dt >= 0.0:
             raise ModelError(f"SignalGenerator: step dt = {dt!r} at t = {t:g} s must be >= 0")
+
+
+# the breakpoint table's keywords, explicit in the signature (what subpilot.fmi_adapter.parameters_of
+# reads: every FMU parameter is a constructor keyword with its default)
+_signature = inspect.signature(SignalGenerator.__init__)
+SignalGenerator.__init__.__signature__ = _signature.replace(parameters=[
+    *(p for p in _signature.parameters.values() if p.kind != inspect.Parameter.VAR_KEYWORD),
+    *(inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=0.0, annotation=float)
+      for name in TIME_PARAMETERS + VALUE_PARAMETERS)])
+del _signature

@@ -20,6 +20,13 @@ Conventions
   ... :func:`subpilot.fmi_adapter.unit_of`); ``UNITS_OF`` declares the unit of a
   real name that has no such suffix (``"1"`` for dimensionless).  The FMU of a unit
   (:mod:`subpilot.registry`) takes its variables, descriptions and units from here.
+* A parameter that takes one of a few named values (the signal's ``kind``, the
+  plant's ``trim_mode``) is a string keyword of the constructor, its names listed
+  in ``CHOICES``; its FMU variable is an Integer, the index of the name in that
+  list (the model description documents the values and carries the names, see
+  :mod:`subpilot.fmi_adapter`), so that hosts without String variables
+  (OMSimulator) set it.  ``INTEGER_PARAMETERS`` names the keywords that are counts
+  (an Integer FMU variable); every other number is a Real.
 * ``FEEDTHROUGH`` maps each output name to the input names it depends on
   *directly* (at the same instant); the master uses it to order Gauss-Seidel
   stepping and to find algebraic loops, and the build writes it into the
@@ -58,6 +65,10 @@ class Unit(abc.ABC):
     #: real constructor keyword -> the values it may take (a subpilot.checks.Range): the
     #: constructor checks them, the FMU declares them as min/max
     RANGES: ClassVar[Mapping[str, Any]] = {}
+    #: constructor keyword -> the names it may take; its FMU variable is the Integer index of the name
+    CHOICES: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+    #: constructor keywords that are counts (Integer FMU variables, their RANGES declared as min/max)
+    INTEGER_PARAMETERS: ClassVar[tuple[str, ...]] = ()
     #: optional inputs -> their value when nothing drives them: a number, or the name of
     #: a parameter whose value they take (:meth:`default_input`); the FMU marks them
     #: optional in its model description, and the master lets them stay unconnected

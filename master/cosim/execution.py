@@ -88,7 +88,7 @@ def _set_parameters(slave: Fmu2Slave, system: System, name: str) -> None:
         v = unit.info.variables[pname]
         vrs, vals = by_type.setdefault(v.type, ([], []))
         vrs.append(v.value_reference)
-        vals.append(value)
+        vals.append(v.fmu_value(value))   # a choice's name -> its Integer
     for typ, (vrs, vals) in by_type.items():
         if typ == "Real":
             slave.set_real(vr_array(vrs), len(vrs), real_array(len(vals), [float(x) for x in vals]))

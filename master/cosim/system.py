@@ -57,6 +57,15 @@ class Variable:
     description: str = ""
     minimum: float | None = None  #: the model description's min (inclusive), if any
     maximum: float | None = None  #: the model description's max (inclusive), if any
+    #: an Integer that stands for a name: the names by value (0, 1, ...), from the
+    #: ``<Annotations><Tool name="subpilot"><Choices><Choice value= name=/>`` of its ScalarVariable
+    choices: tuple[str, ...] = ()
+
+    def fmu_value(self, value: Any) -> Any:
+        """The value to set for ``value``: a choice's Integer for its name, else ``value``."""
+        if self.choices and isinstance(value, str):
+            return self.choices.index(value)
+        return value
 
 
 @dataclass
@@ -88,12 +97,13 @@ class ModelInfo:
             raise ValueError(f"cannot read the model description of {path}: {exc}") from None
         if md.coSimulation is None:
             raise ValueError(f"{path} is not a co-simulation FMU")
+        optional, choices = _our_annotations(path)
         variables: dict[str, Variable] = {}
         for v in md.modelVariables:
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
             variables[v.name] = Variable(v.name, v.valueReference, v.causality, v.variability,
                                          v.type, unit, v.start, v.description or "",
-                                         *_limits(v))
+                                         *_limits(v), choices.get(v.name, ()) if v.type == "Integer" else ())
         inputs = tuple(v.name for v in md.modelVariables if v.causality == "input")
         outputs = tuple(v.name for v in md.modelVariables if v.causality == "output")
         input_set = set(inputs)
@@ -110,28 +120,35 @@ class ModelInfo:
             exps = tuple(int(getattr(b, k, 0) or 0) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
             unit_definitions[u.name] = (exps, float(b.factor or 1.0), float(b.offset or 0.0))
         return cls(path, md.modelName, variables, inputs, outputs, feedthrough, unit_definitions,
-                   bool(md.coSimulation.canGetAndSetFMUstate), md, _optional_inputs(path, input_set))
+                   bool(md.coSimulation.canGetAndSetFMUstate), md, optional & input_set)
 
 
-#: the annotation that marks an optional input (written by subpilot.fmi_adapter)
-OPTIONAL_INPUT_TOOL, OPTIONAL_INPUT_TAG = "subpilot", "OptionalInput"
+#: the annotations of a ScalarVariable written by subpilot.fmi_adapter: an optional input,
+#: the names of an Integer choice
+OPTIONAL_INPUT_TOOL, OPTIONAL_INPUT_TAG, CHOICE_PATH = "subpilot", "OptionalInput", "Choices/Choice"
 
 
-def _optional_inputs(path: str, inputs: set[str]) -> frozenset:
-    """The inputs whose ScalarVariable carries the optional-input annotation."""
+def _our_annotations(path: str) -> tuple[frozenset, dict[str, tuple[str, ...]]]:
+    """The variables whose ScalarVariable carries the optional-input annotation, and
+    the names of each Integer choice (variable -> names by value 0, 1, ...)."""
     import zipfile
     from xml.etree import ElementTree
     try:
         with zipfile.ZipFile(path) as z:
             root = ElementTree.fromstring(z.read("modelDescription.xml"))
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):
-        return frozenset()
-    found = set()
+        return frozenset(), {}
+    optional, choices = set(), {}
     for sv in root.iter("ScalarVariable"):
-        if sv.get("name") in inputs and sv.find(
-                f"Annotations/Tool[@name='{OPTIONAL_INPUT_TOOL}']/{OPTIONAL_INPUT_TAG}") is not None:
-            found.add(sv.get("name"))
-    return frozenset(found)
+        tool = sv.find(f"Annotations/Tool[@name='{OPTIONAL_INPUT_TOOL}']")
+        if tool is None:
+            continue
+        if tool.find(OPTIONAL_INPUT_TAG) is not None:
+            optional.add(sv.get("name"))
+        named = {c.get("value"): c.get("name") for c in tool.findall(CHOICE_PATH)}
+        if named and set(named) == {str(k) for k in range(len(named))} and all(named.values()):
+            choices[sv.get("name")] = tuple(named[str(k)] for k in range(len(named)))
+    return frozenset(optional), choices
 
 
 _MODEL_CACHE: dict[tuple, ModelInfo] = {}
@@ -452,6 +469,9 @@ def _type_problem(v: Variable, value: Any) -> str | None:
     if v.type == "Real":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return f"expects a number, got {value!r}"
+    elif v.choices and isinstance(value, str):
+        if value not in v.choices:
+            return f"expects one of {', '.join(v.choices)}, got {value!r}"
     elif v.type in ("Integer", "Enumeration"):
         if isinstance(value, bool) or not isinstance(value, int):
             return f"expects an integer, got {value!r}"

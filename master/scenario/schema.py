@@ -49,8 +49,9 @@ FMU variables given as ``[units.<name>.parameters]``, ``start`` or ``--set
 <instance>.<variable>=VALUE`` are checked against the FMU's model description
 (:func:`fmu_value_problems`): the variable exists (else the nearest one is named),
 is a parameter (or an input, for a start value), and the value has its type -- a
-Real is a finite number, an Integer an integer, a Boolean ``true``/``false``, a
-String a string, one of :data:`STRING_CHOICES` where the model's values are known.
+Real is a finite number, an Integer an integer, or one of the names the model
+description gives its values (the signal's ``kind``, the plant's ``trim_mode``,
+:data:`STRING_CHOICES`), a Boolean ``true``/``false``, a String a string.
 """
 from __future__ import annotations
 
@@ -115,8 +116,9 @@ VARIABLE_RANGES: dict[str, tuple[float, float, bool, str]] = {
     "initial_angle_deg": (-35.0, 35.0, True, "within +-35 deg (the planes' travel)"),
 }
 
-#: (model name, String variable) -> its allowed values, as the models define them
-#: (subpilot.plant.TRIM_MODES; subpilot.compensators.SteadyStateDecoupling)
+#: (model name, variable) -> its allowed names, as the models define them (subpilot.plant.TRIM_MODES;
+#: subpilot.compensators.LIMIT_SPEED_SOURCES); their FMUs take the Integer index of the name (the
+#: names are in the model description, :attr:`master.cosim.system.Variable.choices`)
 STRING_CHOICES: dict[tuple[str, str], tuple[str, ...]] = {
     ("SubmarinePlant", "trim_mode"): ("neutral", "explicit"),
     ("SteadyStateDecoupling", "limit_speed_source"): ("measured", "command"),
@@ -371,6 +373,10 @@ def fmu_value_problems(unit: str, info, parameters: Mapping[str, Any], start: Ma
                 problems.append(f"{where}: '{unit}.{name}' is an {v.causality}, not a parameter; it cannot be set")
                 continue
             ok = True
+            if v.choices and isinstance(value, str):   # a name for its Integer (subpilot's choices)
+                if value not in v.choices:
+                    problems.append(f"{where}: '{unit}.{name}' = {value!r}; allowed: {', '.join(v.choices)}")
+                continue
             if v.type == "Real":
                 ok = is_number(value) and _finite(value)
             elif v.type in ("Integer", "Enumeration"):

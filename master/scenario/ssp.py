@@ -127,18 +127,34 @@ def signal_generator_fmu() -> Path:
     return fmu_dir() / f"{SIGNAL_GENERATOR}.fmu"
 
 
-def _generator_parameters(spec: Mapping[str, Any]) -> dict[str, Any]:
-    """A resolved signal table -> the SignalGenerator's parameter values (lists of
-    numbers become space-separated strings: FMI 2.0 has no arrays)."""
+def _generator_parameters(spec: Mapping[str, Any], generator: ModelInfo) -> dict[str, Any]:
+    """A resolved signal table -> the SignalGenerator's parameter values: the
+    piecewise lists ``times_s``, ``values`` become the count ``breakpoints`` and
+    the Reals ``time_<k>_s``, ``value_<k>`` (FMI 2.0 has no arrays; the generator
+    has as many of them as its model description lists); the names of ``kind`` and
+    ``interpolation`` stay names (written as their Integers)."""
     out: dict[str, Any] = {}
     for key, value in spec.items():
-        if isinstance(value, (list, tuple)):
-            out[key] = " ".join(_number(v) for v in value)
-        elif isinstance(value, bool) or isinstance(value, str):
-            out[key] = value
-        else:
-            out[key] = float(value)
+        if key in ("times_s", "values"):
+            continue
+        out[key] = value if isinstance(value, (bool, str)) else float(value)
+    if "times_s" in spec:
+        times, values = list(spec["times_s"]), list(spec["values"])
+        if _breakpoint_room(generator) < len(times) or len(times) != len(values):
+            raise SspError(f"a piecewise signal of {len(times)} breakpoints: the SignalGenerator FMU takes "
+                           f"at most {_breakpoint_room(generator)}, as many times as values")
+        out["breakpoints"] = len(times)
+        for k, (t, v) in enumerate(zip(times, values), start=1):
+            out[f"time_{k}_s"], out[f"value_{k}"] = float(t), float(v)
     return out
+
+
+def _breakpoint_room(generator: ModelInfo) -> int:
+    """How many breakpoints the SignalGenerator FMU has parameters for."""
+    k = 0
+    while f"time_{k + 1}_s" in generator.variables:
+        k += 1
+    return k
 
 
 def _generator_output(generator: ModelInfo, target_unit: str | None, target_defs: Mapping) -> tuple[str, float, float]:
@@ -195,7 +211,7 @@ def _plan(scenario: Scenario, system: System) -> tuple[list[_Component], list[tu
         while name in taken:
             name, k = f"{SIGNAL_PREFIX}{uname}_{var}_{k}", k + 1
         taken.add(name)
-        params = _generator_parameters(spec)
+        params = _generator_parameters(spec, generator_info)
         unknown = [p for p in params if p not in generator_info.variables]
         if unknown:
             raise SspError(f"signal '{target}': the SignalGenerator FMU has no parameter(s) {unknown}")
@@ -222,7 +238,10 @@ def _parameter_value(var, value: Any) -> tuple[str, str]:
             raise SspError(f"'{var.name}' expects a number, got {value!r}")
         return "Real", _number(value)
     if var.type in ("Integer", "Enumeration"):
-        return "Integer", str(int(value))
+        value = var.fmu_value(value)   # a choice's name -> its Integer
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SspError(f"'{var.name}' expects an integer, got {value!r}")
+        return "Integer", str(value)
     if var.type == "Boolean":
         return "Boolean", "true" if value else "false"
     return "String", str(value)
@@ -533,10 +552,17 @@ def _component_values(el: ET.Element, info: ModelInfo, ssd_dir: Path,
         if var.causality == "input":
             start[pname] = value
         elif var.causality == "parameter":
-            parameters[pname] = float(value) if var.type == "Real" else value
+            parameters[pname] = float(value) if var.type == "Real" else _choice_name(var, value)
         else:
             raise SspError(f"{cw}: parameter binding {pname!r}: a {var.causality} cannot be set")
     return parameters, start
+
+
+def _choice_name(var, value: Any) -> Any:
+    """The name an Integer choice's ``value`` stands for (the scenario's form), else ``value``."""
+    if var.choices and isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(var.choices):
+        return var.choices[value]
+    return value
 
 
 def _read_components(system: ET.Element, ssd_dir: Path,
@@ -709,8 +735,10 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
         if not fed or any(not _same_unit(info, s.partition(".")[2], infos[t.partition(".")[0]], t.partition(".")[2])
                           for t, s in fed):
             continue  # kept as a unit
-        values = {v: info.variables[v].start for v in info.variables if info.variables[v].causality == "parameter"}
+        values = {v: _choice_name(info.variables[v], info.variables[v].start)
+                  for v in info.variables if info.variables[v].causality == "parameter"}
         values.update(units[name]["parameters"])
+        _breakpoints_to_lists(values)
         kind = values.get("kind")
         try:
             keys = signal_keys(kind)[1:]  # the generator's parameters are the signal's keys
@@ -721,8 +749,9 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
         spec: dict[str, Any] = {"kind": kind}
         for key in keys:
             value = values[key]
-            if key in ("times_s", "values"):  # numbers in a string (FMI 2.0 has no arrays)
-                value = [float(x) for x in re.split(r"[\s,;]+", str(value).strip().strip("[]")) if x]
+            if key in ("times_s", "values"):
+                if isinstance(value, str):   # an older archive: numbers in a String parameter
+                    value = [float(x) for x in re.split(r"[\s,;]+", value.strip().strip("[]")) if x]
             elif key != "interpolation":
                 value = float(value)
             spec[key] = value
@@ -731,6 +760,20 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
             del connections[target]
         del units[name]
     return signals
+
+
+def _breakpoints_to_lists(values: dict[str, Any]) -> None:
+    """A generator's ``breakpoints`` and ``time_<k>_s``, ``value_<k>`` (the Integer
+    count and the Reals of its FMU) as the scenario's lists ``times_s``, ``values``,
+    in place; a generator of String lists (older archives) is left as it is."""
+    n = values.get("breakpoints")
+    if "times_s" in values or isinstance(n, bool) or not isinstance(n, (int, float)):
+        return
+    n = int(n)
+    if not all(f"time_{k}_s" in values and f"value_{k}" in values for k in range(1, n + 1)):
+        return
+    values["times_s"] = [float(values[f"time_{k}_s"]) for k in range(1, n + 1)]
+    values["values"] = [float(values[f"value_{k}"]) for k in range(1, n + 1)]
 
 
 def _same_unit(a: ModelInfo, av: str, b: ModelInfo, bv: str) -> bool:

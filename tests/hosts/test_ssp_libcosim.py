@@ -281,9 +281,12 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
         return {p.get("name"): next(iter(p)).get("value")
                 for p in el.iterfind(".//{http://ssp-standard.org/SSP1/SystemStructureParameterValues}Parameter")}
     # the physical boat starts submerged at 400 ft (scenarios/depth_change.toml)
-    assert bound("sig_compensator_ordered_depth_ft") == {"kind": "step", "time_s": "0.0", "initial": "400.0",
+    # kind step = 1, trim_mode neutral = 0: no String anywhere (OMSimulator imports none)
+    assert bound("sig_compensator_ordered_depth_ft") == {"kind": "1", "time_s": "0.0", "initial": "400.0",
                                                          "final": "500.0"}
-    assert bound("plant")["command_speed_kn"] == "11.0" and bound("plant")["trim_mode"] == "neutral"
+    assert bound("plant")["command_speed_kn"] == "11.0" and bound("plant")["trim_mode"] == "0"
+    assert bound("compensator")["limit_speed_source"] == "0"
+    assert not [el for el in root.iter() if el.tag.endswith("}String")]
     assert bound("actuators") == {"limiter_on": "true", "speed_schedule_on": "true", "max_angle_deg": "35.0",
                                   "command_limit_on": "true", "rate_limit_deg_s": "52.5"}   # the physical actuator
     # one parameter-set name for the whole system, the scenario's: Ecos applies one
@@ -299,7 +302,7 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
 def test_signal_generator_is_the_master_signal_for_every_kind():
     """subpilot.signal_generator (inside the FMU) and master.signals (the master's
     own signals) agree exactly, jumps within 1e-9 s of their time included."""
-    from subpilot.signal_generator import SignalGenerator, format_numbers
+    from subpilot.signal_generator import SignalGenerator, breakpoint_parameters
     specs = [
         {"kind": "constant", "value": -3.5},
         {"kind": "step", "time_s": 2.0, "initial": 1.0, "final": 101.0},
@@ -313,16 +316,21 @@ def test_signal_generator_is_the_master_signal_for_every_kind():
                                                      for d in (-2e-9, -5e-10, 0.0, 5e-10, 2e-9)})
     for spec in specs:
         signal = make_signal(spec)
-        kwargs = {k: (format_numbers(v) if isinstance(v, list) else v) for k, v in spec.items()}
+        kwargs = {k: v for k, v in spec.items() if k not in ("times_s", "values")}
+        if "times_s" in spec:
+            kwargs.update(breakpoint_parameters(spec["times_s"], spec["values"]))
         unit = SignalGenerator(**kwargs)
         for t in times:
             assert unit.outputs(t, []) == [signal.value(t)] * len(SignalGenerator.OUTPUTS), (spec, t)
         assert unit.breakpoints == signal.breakpoints
-    for bad in ({"kind": "ramp"}, {"kind": "pulse", "duration_s": -1.0}, {"kind": "piecewise", "times_s": "0 1"},
-                {"kind": "piecewise", "times_s": "1 0", "values": "0 1"}, {"times_s": "0 x"},
+    for bad in ({"kind": "ramp"}, {"kind": "pulse", "duration_s": -1.0}, {"kind": "piecewise", "breakpoints": 0},
+                {"kind": "piecewise", "breakpoints": 2, "time_1_s": 1.0, "time_2_s": 0.0},
+                {"breakpoints": 17}, {"breakpoints": 1.5}, {"time_1_s": math.inf},
                 {"value": math.nan}, {"interpolation": "cubic"}):
         with pytest.raises(ValueError):
             SignalGenerator(**bad)
+    with pytest.raises(ValueError):
+        breakpoint_parameters([0.0] * 17, [0.0] * 17)
 
 
 def _all_kinds_doc() -> dict:

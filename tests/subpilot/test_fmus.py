@@ -15,6 +15,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi1 import FMICallException
+from master.cosim.system import model_info
 from fmpy.validation import validate_fmu
 
 import subpilot
@@ -51,6 +52,8 @@ def _open(path: Path, name: str, instance: str = "u", params: dict | None = None
             slave.setReal([v.valueReference], [float(value)])
         elif v.type == "Boolean":
             slave.setBoolean([v.valueReference], [bool(value)])
+        elif v.type == "Integer":   # a count, or a choice given by its name
+            slave.setInteger([v.valueReference], [model_info(path).variables[key].fmu_value(value)])
         else:
             slave.setString([v.valueReference], [str(value)])
     for key, value in (inputs or {}).items():

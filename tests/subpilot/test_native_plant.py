@@ -19,6 +19,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from master.cosim.system import model_info
 from tests.subpilot.test_native_actuator import LogCapture
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -133,6 +134,7 @@ class Plant:
     def __init__(self, path: Path, instance: str = "boat"):
         md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.info = model_info(path)
         self.outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
         self.log = LogCapture()
         self.slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
@@ -143,8 +145,8 @@ class Plant:
 
     def set(self, **values):
         for name, value in values.items():
-            if isinstance(value, str):
-                self.slave.setString([self.vr[name]], [value])
+            if isinstance(value, str):   # a choice (trim_mode): the Integer of the name
+                self.slave.setInteger([self.vr[name]], [self.info.variables[name].fmu_value(value)])
             else:
                 self.slave.setReal([self.vr[name]], [float(value)])
 

@@ -1,7 +1,7 @@
 /*
  * The FMI 2.0 Co-Simulation API, written once for every native unit of subpilot
  * (the shape of the FMI Reference FMUs' src/fmi2Functions.c): instances, phases,
- * get/set of Real and String variables by value reference, the unit's RANGES checked
+ * get/set of Real, Integer, Boolean and String variables by value reference, the unit's RANGES checked
  * when initialization ends, optional inputs that follow their default, FMU state
  * get/set/serialize, and logging that names the instance, the variable, the value and
  * the time.  It knows a unit only by config.h (its variable table, generated from the
@@ -108,12 +108,13 @@ static int allowed(Instance *inst, const char *function, unsigned phases) {
         if ((nvr) > 0 && (!(vr) || !(value))) return fail(inst, fmi2Error, "%s: null array", f); \
     } while (0)
 
-/* the unit's RANGES and the finiteness of every Real parameter; 0 and why if one fails, in
- * the words of subpilot.checks.check_range ("x = 0: must be a finite number > 0") */
+/* the unit's RANGES and the finiteness of every Real parameter, the min/max of every Integer
+ * one; 0 and why if one fails, in the words of subpilot.checks.check_range ("x = 0: must be a
+ * finite number > 0") */
 static int check_parameters(const State *s, char *why) {
     for (int vr = 0; vr < N_VARIABLES; vr++) {
         const Variable *var = &VARIABLES[vr];
-        if (var->causality != CAUSALITY_PARAMETER || var->type != TYPE_REAL) continue;
+        if (var->causality != CAUSALITY_PARAMETER || (var->type != TYPE_REAL && var->type != TYPE_INTEGER)) continue;
         const double x = s->v[vr];
         const int low = var->has_min && (var->exclusive_min ? !(x > var->min) : !(x >= var->min));
         const int high = var->has_max && !(x <= var->max);
@@ -303,7 +304,8 @@ static int known_vr(Instance *inst, const char *function, fmi2ValueReference vr,
     }
     if (VARIABLES[vr].type != type) {
         fail(inst, fmi2Error, "%s: %s (value reference %u) is not a %s", function, VARIABLES[vr].name,
-             (unsigned)vr, type == TYPE_REAL ? "Real" : type == TYPE_BOOLEAN ? "Boolean" : "String");
+             (unsigned)vr, type == TYPE_REAL ? "Real" : type == TYPE_INTEGER ? "Integer" :
+             type == TYPE_BOOLEAN ? "Boolean" : "String");
         return 0;
     }
     return 1;
@@ -414,19 +416,29 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return fmi2OK;
 }
 
-static fmi2Status no_variables_of_type(fmi2Component c, const char *function, const char *type, size_t nvr) {
-    CHECK_INSTANCE(c);
-    return nvr == 0 ? fmi2OK : fail(c, fmi2Error, "%s: this FMU has no %s variables", function, type);
-}
-
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
-    (void)vr, (void)value;
-    return no_variables_of_type(c, "fmi2GetInteger", "Integer", nvr);
+    Instance *inst = c;
+    CHECK_INSTANCE(inst);
+    CHECK_ARRAY(inst, "fmi2GetInteger", vr, nvr, value);
+    for (size_t i = 0; i < nvr; i++) {
+        if (!known_vr(inst, "fmi2GetInteger", vr[i], TYPE_INTEGER)) return fmi2Error;
+        value[i] = (fmi2Integer)inst->s->v[vr[i]];
+    }
+    return fmi2OK;
 }
 
+/* an Integer parameter's min/max are checked with the RANGES, at fmi2ExitInitializationMode */
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
-    (void)vr, (void)value;
-    return no_variables_of_type(c, "fmi2SetInteger", "Integer", nvr);
+    Instance *inst = c;
+    CHECK_INSTANCE(inst);
+    CHECK_ARRAY(inst, "fmi2SetInteger", vr, nvr, value);
+    if (!allowed(inst, "fmi2SetInteger", IN_INSTANTIATED | IN_INIT)) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        if (!known_vr(inst, "fmi2SetInteger", vr[i], TYPE_INTEGER) || !settable(inst, "fmi2SetInteger", vr[i]))
+            return fmi2Error;
+        inst->s->v[vr[i]] = value[i];
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {

@@ -6,14 +6,15 @@
  * functions below; a model.c knows no FMI.
  *
  * Every variable's value lives in one array by value reference (v[vr]); a Boolean's slot
- * holds 0 or 1, a String parameter's the index of its value among its choices.
+ * holds 0 or 1, an Integer's its value, a String parameter's the index of its value among its
+ * choices.
  */
 #ifndef SUBPILOT_MODEL_H
 #define SUBPILOT_MODEL_H
 
 #include <stddef.h>
 
-typedef enum { TYPE_REAL, TYPE_BOOLEAN, TYPE_STRING } VariableType;
+typedef enum { TYPE_REAL, TYPE_INTEGER, TYPE_BOOLEAN, TYPE_STRING } VariableType;
 typedef enum { CAUSALITY_INPUT, CAUSALITY_OUTPUT, CAUSALITY_PARAMETER } Causality;
 
 #define NOT_OPTIONAL (-2)   /* Variable.follows: an input the host must drive */
@@ -23,9 +24,9 @@ typedef struct {
     const char *name;
     VariableType type;
     Causality causality;
-    double start;                 /* Real: start; Boolean: 0 or 1; String: index of its start among choices */
+    double start;                 /* Real, Integer: start; Boolean: 0 or 1; String: index of its start among choices */
     int has_min, has_max, exclusive_min;
-    double min, max;              /* the unit's RANGES (exclusive_min: the value itself is refused) */
+    double min, max;              /* the unit's RANGES, an Integer's min/max (exclusive_min: the value itself is refused) */
     int follows;                  /* optional input: vr of the parameter it follows, or the two above */
     const char *const *choices;   /* String: the values it may take */
     int n_choices;
