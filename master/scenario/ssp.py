@@ -34,8 +34,14 @@ What the export holds, from the resolved scenario (``--set`` applied):
   the input's unit connected to the input;
 * ``ssd:DefaultExperiment`` with the start and stop times and libcosim's
   annotation ``osp:FixedStepAlgorithm baseStepSize`` = the scenario's step;
-* an annotation ``org.subpilot.scenario`` (JSON: name, algorithm, coupling,
-  record interval, metrics) that only our master reads.
+* on the ``ssd:System``, first OMSimulator's annotation ``org.openmodelica``
+  (``oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster
+  description="oms-ma" stepSize=<step>``: a weakly coupled system, its fixed-step
+  master; OMSimulator reads the type from the system's first annotation, and
+  refuses any element at the SSD's root but the system, units and default
+  experiment), then ours, ``org.subpilot.scenario`` (JSON: name, algorithm,
+  coupling, record interval, metrics), that only our master reads (older exports
+  wrote it at the root; both are read).
 
 Reading (``run FILE.ssp``): components, their parameter bindings (inline or in
 ``.ssv`` files), connections and the default experiment become a scenario
@@ -86,9 +92,12 @@ SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+#: OMSimulator's namespace, as its own exports declare it (src/OMSimulatorLib/Model.cpp, exportToSSD)
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 SUBPILOT_NS = "urn:subpilot:ssp"
-#: libcosim's parser matches these prefixes literally (boost property_tree has no namespaces)
-PREFIXES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS, "subpilot": SUBPILOT_NS}
+#: libcosim's and OMSimulator's parsers match these prefixes literally (boost property_tree and
+#: pugixml have no namespaces)
+PREFIXES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS, "oms": OMS_NS, "subpilot": SUBPILOT_NS}
 for _prefix, _uri in PREFIXES.items():
     ET.register_namespace(_prefix, _uri)
 
@@ -96,6 +105,11 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 ANNOTATION_TYPE = "org.subpilot.scenario"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+OMS_ANNOTATION_TYPE = "org.openmodelica"
+#: OMSimulator's fixed-step master of a weakly coupled system (SystemWC.cpp: "oms-ma")
+OMS_FIXED_STEP_SOLVER = "oms-ma"
+#: the relative tolerance OMSimulator writes by default with it (it steps with a fixed step)
+OMS_RELATIVE_TOLERANCE = 1e-4
 #: model name of the SignalGenerator FMU (its row in fmus/subpilot/registry.py; build.py builds it)
 SIGNAL_GENERATOR = "SignalGenerator"
 SIGNAL_PREFIX = "sig_"
@@ -305,6 +319,7 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
         if factor != 1.0 or offset != 0.0:
             c.set("suppressUnitConversion", "true")
             ET.SubElement(c, _q("ssc", "LinearTransformation"), factor=_number(factor), offset=_number(offset))
+    _system_annotations(system, scenario)
     if units_used:
         units = ET.SubElement(root, _q("ssd", "Units"))
         for uname in sorted(units_used):
@@ -322,7 +337,20 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
     osp = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION_TYPE)
     algorithm = ET.SubElement(osp, _q("osp", "Algorithm"))
     ET.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"), baseStepSize=_number(scenario.step_s))
-    ours = ET.SubElement(ET.SubElement(root, _q("ssd", "Annotations")), _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
+    ET.indent(root)
+    return ET.ElementTree(root)
+
+
+def _system_annotations(system: ET.Element, scenario: Scenario) -> None:
+    """The ``ssd:Annotations`` of the system: OMSimulator's first (it reads the
+    system's type, weakly coupled, and its fixed step from the first annotation
+    only, and refuses annotations at the SSD's root), then ours."""
+    annotations = ET.SubElement(system, _q("ssd", "Annotations"))
+    oms = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OMS_ANNOTATION_TYPE)
+    information = ET.SubElement(ET.SubElement(oms, _q("oms", "Annotations")), _q("oms", "SimulationInformation"))
+    ET.SubElement(information, _q("oms", "FixedStepMaster"), description=OMS_FIXED_STEP_SOLVER,
+                  stepSize=_number(scenario.step_s), relativeTolerance=_number(OMS_RELATIVE_TOLERANCE))
+    ours = ET.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
     settings = ET.SubElement(ours, _q("subpilot", "Scenario"))
     settings.text = json.dumps({
         "name": scenario.name, "description": scenario.description, "file": str(scenario.path or ""),
@@ -330,8 +358,6 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
         "algorithm": scenario.algorithm, "coupling": scenario.coupling,
         "record_interval_s": scenario.record_interval_s, "order": scenario.order, "metrics": scenario.metrics,
     }, default=str)
-    ET.indent(root)
-    return ET.ElementTree(root)
 
 
 def export_ssp(scenario: Scenario, out: str | Path, system: System | None = None) -> Path:
@@ -666,8 +692,11 @@ def _read_experiment(root: ET.Element, where: str) -> tuple[dict[str, Any], dict
 
 def _our_settings(root: ET.Element, where: str) -> dict[str, Any] | None:
     """The JSON of our own annotation (:data:`ANNOTATION_TYPE`, written by
-    :func:`export_ssp`), or None when the archive has none."""
-    ours = _annotation(root, ANNOTATION_TYPE)
+    :func:`export_ssp` on the ``ssd:System``; older exports wrote it at the SSD's
+    root), or None when the archive has none."""
+    ours = _annotation(root.find(_q("ssd", "System")), ANNOTATION_TYPE)
+    if ours is None:
+        ours = _annotation(root, ANNOTATION_TYPE)
     settings_el = None if ours is None else ours.find(_q("subpilot", "Scenario"))
     if settings_el is None or not settings_el.text:
         return None

@@ -74,7 +74,7 @@ from master.cosim.fmi import Fmu2Slave
 from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.cosim.signals import make_signal
-from master.scenario.ssp import SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
+from master.scenario.ssp import OMS_NS, SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
 
 ROOT = Path(__file__).resolve().parents[2]
 STOP_S = 60.0            #: shortened depth change (the full run is 400 s)
@@ -297,6 +297,38 @@ def test_export_is_a_schema_valid_ssp_archive_with_the_scenario(depth_change_ssp
     assert float(experiment.get("stopTime")) == STOP_S
     fixed = experiment.find(".//{http://opensimulationplatform.com/SSP/OSPAnnotations}FixedStepAlgorithm")
     assert float(fixed.get("baseStepSize")) == STEP_S
+    # OMSimulator: the system's first annotation says weakly coupled, fixed step (Model::getSystemType
+    # reads the first ssc:Annotation only); nothing at the root but the system, units and experiment
+    first = root.find("ssd:System/ssd:Annotations/ssc:Annotation", NS)
+    assert first.get("type") == "org.openmodelica"
+    master = first.find(f"{{{OMS_NS}}}Annotations/{{{OMS_NS}}}SimulationInformation/{{{OMS_NS}}}FixedStepMaster")
+    assert master.get("description") == "oms-ma" and float(master.get("stepSize")) == STEP_S
+    assert [child.tag.rpartition("}")[2] for child in root] == ["System", "Units", "DefaultExperiment"]
+    types = [a.get("type") for a in root.iterfind("ssd:System/ssd:Annotations/ssc:Annotation", NS)]
+    assert types == ["org.openmodelica", "org.subpilot.scenario"]
+    with zipfile.ZipFile(depth_change_ssp) as z:
+        prefixes = z.read("SystemStructure.ssd").decode()
+    assert "<oms:FixedStepMaster" in prefixes and "<ssc:Annotation" in prefixes   # pugixml: literal prefixes
+
+
+def test_an_archive_with_our_annotation_at_the_root_still_reads(depth_change_ssp, tmp_path):
+    """Exports before the annotation moved onto the system carried it at the SSD's root."""
+    with zipfile.ZipFile(depth_change_ssp) as z:
+        files = {n: z.read(n) for n in z.namelist()}
+    root = ET.fromstring(files["SystemStructure.ssd"])
+    system_annotations = root.find("ssd:System/ssd:Annotations", NS)
+    ours = system_annotations.find("ssc:Annotation[@type='org.subpilot.scenario']", NS)
+    system_annotations.remove(ours)
+    ET.SubElement(root, f"{{{SSD_NS}}}Annotations").append(ours)
+    old = tmp_path / "old.ssp"
+    with zipfile.ZipFile(old, "w") as z:
+        for name, data in files.items():
+            z.writestr(name, ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+                       if name == "SystemStructure.ssd" else data)
+    new, back = scenario_from_ssp(depth_change_ssp), scenario_from_ssp(old)
+    assert (back.name, back.algorithm, back.coupling, back.record_interval_s, back.metrics) == \
+        (new.name, new.algorithm, new.coupling, new.record_interval_s, new.metrics)
+    assert back.signal_specs == new.signal_specs
 
 
 def test_signal_generator_is_the_master_signal_for_every_kind():
