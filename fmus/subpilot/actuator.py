@@ -162,6 +162,8 @@ class PlaneActuator(Unit):
     INPUTS = ("command_deg", "speed_fps")
     OUTPUTS = ("angle_deg",)
     FEEDTHROUGH: dict[str, tuple[str, ...]] = {}
+    #: the initial angle is clamped to the limit at the initial speed (initialize)
+    INITIAL_FEEDTHROUGH = {"angle_deg": ("speed_fps",)}
     VARIABLES = {
         "command_deg": "Commanded plane or rudder angle, deg",
         "speed_fps": "Measured forward speed, ft/s, for the speed-dependent limit schedule",
@@ -307,6 +309,9 @@ class PlaneActuators(Unit):
     INPUTS = ("stern_plane_command_deg", "bow_plane_command_deg", "rudder_command_deg", "speed_fps")
     OUTPUTS = ("stern_plane_deg", "bow_plane_deg", "rudder_deg")
     FEEDTHROUGH: dict[str, tuple[str, ...]] = {}
+    #: the planes' initial angles are clamped to their limit at the initial speed (initialize;
+    #: the rudder's limit is fixed)
+    INITIAL_FEEDTHROUGH = {"stern_plane_deg": ("speed_fps",), "bow_plane_deg": ("speed_fps",)}
     VARIABLES = {
         "stern_plane_command_deg": "Commanded stern plane angle, deg",
         "bow_plane_command_deg": "Commanded bow plane angle, deg",

@@ -231,6 +231,9 @@ class DesignedCompensator(Unit):
     OUTPUTS = ("stern_plane_command_deg", "bow_plane_command_deg")
     FEEDTHROUGH = {"stern_plane_command_deg": ("ordered_pitch_deg", "depth_ft", "pitch_deg", "speed_fps"),
                    "bow_plane_command_deg": ("ordered_pitch_deg", "depth_ft", "pitch_deg", "speed_fps")}
+    #: the reference generator starts at the measured depth (initialize): the initial depth error,
+    #: and so the initial commands, do not depend on it
+    INITIAL_FEEDTHROUGH = {name: ("ordered_pitch_deg", "pitch_deg", "speed_fps") for name in FEEDTHROUGH}
     VARIABLES = {
         "ordered_depth_ft": "Ordered depth, ft, positive down (shaped by the internal reference generator)",
         "ordered_pitch_deg": "Ordered pitch angle, deg, positive bow up",

@@ -13,7 +13,11 @@ the model):
   descriptions;
 * ``to_xml`` completes pythonfmu's model description: ``UnitDefinitions``,
   ``TypeDefinitions``, ``unit``/``declaredType`` on every real, output
-  dependencies (the unit's ``FEEDTHROUGH``) and ``InitialUnknowns``;
+  dependencies (the unit's ``FEEDTHROUGH``) and ``InitialUnknowns`` with theirs:
+  the inputs of ``FEEDTHROUGH``, or of ``INITIAL_FEEDTHROUGH`` where
+  ``initialize`` changes them, and every parameter (they all are initial="exact"; which ones an
+  output's initial value reads is not declared, so all are listed, which FMI 2.0
+  allows and which makes no loop: parameters are never unknowns);
 * outputs are computed in ``exit_initialization_mode`` (valid before the first
   step) and after every step; for units with direct feedthrough, when they are
   read after a step or after an input changed;
@@ -575,10 +579,17 @@ class UnitSlave(_PythonFmuSlave):
             structure.remove(child)
         outputs = SubElement(structure, "Outputs")
         initial = Element("InitialUnknowns")
+        # FMI 2.0, 2.2.8: an initial unknown may depend on inputs and on variables with
+        # initial="exact" (every parameter here); our FMUs have no states in the ModelStructure
+        parameter_indices = [index_of[p.name] for p in cls.PARAMETERS]
         for name in cls.UNIT.OUTPUTS:
-            deps = " ".join(str(index_of[d]) for d in cls.UNIT.FEEDTHROUGH.get(name, ()))
-            SubElement(outputs, "Unknown", index=str(index_of[name]), dependencies=deps)
-            SubElement(initial, "Unknown", index=str(index_of[name]))
+            direct = cls.UNIT.FEEDTHROUGH.get(name, ())
+            at_start = set(cls.UNIT.initial_feedthrough(name))
+            SubElement(outputs, "Unknown", index=str(index_of[name]),
+                       dependencies=" ".join(str(index_of[d]) for d in direct))
+            inputs = [index_of[i] for i in cls.UNIT.INPUTS if i in at_start]
+            SubElement(initial, "Unknown", index=str(index_of[name]),
+                       dependencies=" ".join(str(i) for i in inputs + parameter_indices))
         structure.append(initial)
 
         experiment = root.find("DefaultExperiment")

@@ -30,7 +30,9 @@ Conventions
 * ``FEEDTHROUGH`` maps each output name to the input names it depends on
   *directly* (at the same instant); the master uses it to order Gauss-Seidel
   stepping and to find algebraic loops, and the build writes it into the
-  model description's ``ModelStructure``.
+  model description's ``ModelStructure`` (``Outputs``; ``InitialUnknowns`` the
+  same, or ``INITIAL_FEEDTHROUGH`` where :meth:`Unit.initialize` changes what an
+  initial output reads, and the parameters).
 * A failure during integration (non-finite state, a state the model cannot
   represent) raises :class:`ModelError` with a message that says what and when.
 """
@@ -65,6 +67,16 @@ class Unit(abc.ABC):
     #: real constructor keyword -> the values it may take (a subpilot.checks.Range): the
     #: constructor checks them, the FMU declares them as min/max
     RANGES: ClassVar[Mapping[str, Any]] = {}
+    #: output name -> the inputs its *initial* value (at the end of initialization) depends on,
+    #: where :meth:`initialize` makes that differ from FEEDTHROUGH (an actuator's initial angle
+    #: is clamped to the limit at the initial speed); the model description's InitialUnknowns
+    #: list these (:meth:`initial_feedthrough`)
+    INITIAL_FEEDTHROUGH: ClassVar[Mapping[str, tuple[str, ...]]] = {}
+
+    @classmethod
+    def initial_feedthrough(cls, output: str) -> tuple[str, ...]:
+        """The inputs the initial value of ``output`` depends on."""
+        return tuple(cls.INITIAL_FEEDTHROUGH.get(output, cls.FEEDTHROUGH.get(output, ())))
     #: constructor keyword -> the names it may take; its FMU variable is the Integer index of the name
     CHOICES: ClassVar[Mapping[str, tuple[str, ...]]] = {}
     #: constructor keywords that are counts (Integer FMU variables, their RANGES declared as min/max)
