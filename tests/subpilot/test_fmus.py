@@ -477,3 +477,17 @@ def test_model_description_declares_the_ranges(model, built_fmus):
         v = by_name[name]
         assert (float(v.min) if v.min is not None else None) == allowed.minimum, name
         assert (float(v.max) if v.max is not None else None) == allowed.maximum, name
+
+
+def test_signal_generator_integers_and_breakpoints_round_trip_through_fmpy(built_fmus):
+    """kind and interpolation as their Integers, the piecewise table as the count and
+    Reals: fmpy's simulate_fmu sets them and gets the unit's own signal."""
+    from fmpy import simulate_fmu
+    from subpilot.signal_generator import INTERPOLATIONS, KINDS, SignalGenerator, breakpoint_parameters
+    table = breakpoint_parameters([0.5, 1.0, 1.0, 4.0], [1.0, 2.0, 5.0, -3.0])
+    start = {"kind": KINDS.index("piecewise"), "interpolation": INTERPOLATIONS.index("linear"), **table}
+    result = simulate_fmu(str(built_fmus / "SignalGenerator.fmu"), start_values=start, stop_time=5.0,
+                          output_interval=0.25, output=["y"])
+    unit = SignalGenerator(kind="piecewise", interpolation="linear", **table)
+    assert [float(y) for y in result["y"]] == [unit.value_at(float(t)) for t in result["time"]]
+    assert len(set(result["y"])) > 4
