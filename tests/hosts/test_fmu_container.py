@@ -47,6 +47,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from master.cosim.system import model_info
 from master.scenario.simulate import run
 from master.scenario.document import from_document
 from master.scenario.loader import load_scenario
@@ -81,8 +82,11 @@ def build_container(scenario, fmu_dir: Path, work: Path, sequential: bool) -> tu
     for unit in scenario.units.values():
         shutil.copy(unit.fmu, work / unit.fmu.name)
         node.add_fmu(f"{unit.name}.fmu", unit.fmu.name)
+        variables = model_info(unit.fmu).variables
         for name, value in {**unit.parameters, **unit.start}.items():
-            node.add_start_value(f"{unit.name}.fmu", name, _start_text(value))
+            text = str(variables[name].fmu_value(value)) if variables[name].type == "Integer" \
+                else _start_text(value)   # a choice's name: its Integer
+            node.add_start_value(f"{unit.name}.fmu", name, text)
         for var in read_model_description(str(unit.fmu)).modelVariables:
             if var.causality == "output":
                 port = f"{unit.name}_{var.name}"

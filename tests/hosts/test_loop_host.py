@@ -161,7 +161,7 @@ def write_plan(ssp: Path, workdir: Path, extra: list[tuple[str, str, object]] = 
             elif var.type == "Boolean":
                 lines.append(f"boolean\t{name}\t{vr}\t{int(bool(value))}")
             elif var.type in ("Integer", "Enumeration"):
-                lines.append(f"integer\t{name}\t{vr}\t{int(value)}")
+                lines.append(f"integer\t{name}\t{vr}\t{int(var.fmu_value(value))}")   # a choice: its Integer
             else:
                 lines.append(f"string\t{name}\t{vr}\t{_escape(str(value))}")
     for c in system.connections:
