@@ -34,8 +34,14 @@ What the export holds, from the resolved scenario (``--set`` applied):
   the input's unit connected to the input;
 * ``ssd:DefaultExperiment`` with the start and stop times and libcosim's
   annotation ``osp:FixedStepAlgorithm baseStepSize`` = the scenario's step;
-* an annotation ``org.subpilot.scenario`` (JSON: name, algorithm, coupling,
-  record interval, metrics) that only our master reads.
+* on the ``ssd:System``, first OMSimulator's annotation ``org.openmodelica``
+  (``oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster
+  description="oms-ma" stepSize=<step>``: a weakly coupled system, its fixed-step
+  master; OMSimulator reads the type from the system's first annotation, and
+  refuses any element at the SSD's root but the system, units and default
+  experiment), then ours, ``org.subpilot.scenario`` (JSON: name, algorithm,
+  coupling, record interval, metrics), that only our master reads (older exports
+  wrote it at the root; both are read).
 
 Reading (``run FILE.ssp``): components, their parameter bindings (inline or in
 ``.ssv`` files), connections and the default experiment become a scenario
@@ -86,9 +92,12 @@ SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+#: OMSimulator's namespace, as its own exports declare it (src/OMSimulatorLib/Model.cpp, exportToSSD)
+OMS_NS = "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"
 SUBPILOT_NS = "urn:subpilot:ssp"
-#: libcosim's parser matches these prefixes literally (boost property_tree has no namespaces)
-PREFIXES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS, "subpilot": SUBPILOT_NS}
+#: libcosim's and OMSimulator's parsers match these prefixes literally (boost property_tree and
+#: pugixml have no namespaces)
+PREFIXES = {"ssd": SSD_NS, "ssc": SSC_NS, "ssv": SSV_NS, "osp": OSP_NS, "oms": OMS_NS, "subpilot": SUBPILOT_NS}
 for _prefix, _uri in PREFIXES.items():
     ET.register_namespace(_prefix, _uri)
 
@@ -96,6 +105,11 @@ SSD_NAME = "SystemStructure.ssd"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 ANNOTATION_TYPE = "org.subpilot.scenario"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+OMS_ANNOTATION_TYPE = "org.openmodelica"
+#: OMSimulator's fixed-step master of a weakly coupled system (SystemWC.cpp: "oms-ma")
+OMS_FIXED_STEP_SOLVER = "oms-ma"
+#: the relative tolerance OMSimulator writes by default with it (it steps with a fixed step)
+OMS_RELATIVE_TOLERANCE = 1e-4
 #: model name of the SignalGenerator FMU (its row in fmus/subpilot/registry.py; build.py builds it)
 SIGNAL_GENERATOR = "SignalGenerator"
 SIGNAL_PREFIX = "sig_"
@@ -127,18 +141,34 @@ def signal_generator_fmu() -> Path:
     return fmu_dir() / f"{SIGNAL_GENERATOR}.fmu"
 
 
-def _generator_parameters(spec: Mapping[str, Any]) -> dict[str, Any]:
-    """A resolved signal table -> the SignalGenerator's parameter values (lists of
-    numbers become space-separated strings: FMI 2.0 has no arrays)."""
+def _generator_parameters(spec: Mapping[str, Any], generator: ModelInfo) -> dict[str, Any]:
+    """A resolved signal table -> the SignalGenerator's parameter values: the
+    piecewise lists ``times_s``, ``values`` become the count ``breakpoints`` and
+    the Reals ``time_<k>_s``, ``value_<k>`` (FMI 2.0 has no arrays; the generator
+    has as many of them as its model description lists); the names of ``kind`` and
+    ``interpolation`` stay names (written as their Integers)."""
     out: dict[str, Any] = {}
     for key, value in spec.items():
-        if isinstance(value, (list, tuple)):
-            out[key] = " ".join(_number(v) for v in value)
-        elif isinstance(value, bool) or isinstance(value, str):
-            out[key] = value
-        else:
-            out[key] = float(value)
+        if key in ("times_s", "values"):
+            continue
+        out[key] = value if isinstance(value, (bool, str)) else float(value)
+    if "times_s" in spec:
+        times, values = list(spec["times_s"]), list(spec["values"])
+        if _breakpoint_room(generator) < len(times) or len(times) != len(values):
+            raise SspError(f"a piecewise signal of {len(times)} breakpoints: the SignalGenerator FMU takes "
+                           f"at most {_breakpoint_room(generator)}, as many times as values")
+        out["breakpoints"] = len(times)
+        for k, (t, v) in enumerate(zip(times, values), start=1):
+            out[f"time_{k}_s"], out[f"value_{k}"] = float(t), float(v)
     return out
+
+
+def _breakpoint_room(generator: ModelInfo) -> int:
+    """How many breakpoints the SignalGenerator FMU has parameters for."""
+    k = 0
+    while f"time_{k + 1}_s" in generator.variables:
+        k += 1
+    return k
 
 
 def _generator_output(generator: ModelInfo, target_unit: str | None, target_defs: Mapping) -> tuple[str, float, float]:
@@ -195,7 +225,7 @@ def _plan(scenario: Scenario, system: System) -> tuple[list[_Component], list[tu
         while name in taken:
             name, k = f"{SIGNAL_PREFIX}{uname}_{var}_{k}", k + 1
         taken.add(name)
-        params = _generator_parameters(spec)
+        params = _generator_parameters(spec, generator_info)
         unknown = [p for p in params if p not in generator_info.variables]
         if unknown:
             raise SspError(f"signal '{target}': the SignalGenerator FMU has no parameter(s) {unknown}")
@@ -222,7 +252,10 @@ def _parameter_value(var, value: Any) -> tuple[str, str]:
             raise SspError(f"'{var.name}' expects a number, got {value!r}")
         return "Real", _number(value)
     if var.type in ("Integer", "Enumeration"):
-        return "Integer", str(int(value))
+        value = var.fmu_value(value)   # a choice's name -> its Integer
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise SspError(f"'{var.name}' expects an integer, got {value!r}")
+        return "Integer", str(value)
     if var.type == "Boolean":
         return "Boolean", "true" if value else "false"
     return "String", str(value)
@@ -286,6 +319,7 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
         if factor != 1.0 or offset != 0.0:
             c.set("suppressUnitConversion", "true")
             ET.SubElement(c, _q("ssc", "LinearTransformation"), factor=_number(factor), offset=_number(offset))
+    _system_annotations(system, scenario)
     if units_used:
         units = ET.SubElement(root, _q("ssd", "Units"))
         for uname in sorted(units_used):
@@ -303,7 +337,20 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
     osp = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION_TYPE)
     algorithm = ET.SubElement(osp, _q("osp", "Algorithm"))
     ET.SubElement(algorithm, _q("osp", "FixedStepAlgorithm"), baseStepSize=_number(scenario.step_s))
-    ours = ET.SubElement(ET.SubElement(root, _q("ssd", "Annotations")), _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
+    ET.indent(root)
+    return ET.ElementTree(root)
+
+
+def _system_annotations(system: ET.Element, scenario: Scenario) -> None:
+    """The ``ssd:Annotations`` of the system: OMSimulator's first (it reads the
+    system's type, weakly coupled, and its fixed step from the first annotation
+    only, and refuses annotations at the SSD's root), then ours."""
+    annotations = ET.SubElement(system, _q("ssd", "Annotations"))
+    oms = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OMS_ANNOTATION_TYPE)
+    information = ET.SubElement(ET.SubElement(oms, _q("oms", "Annotations")), _q("oms", "SimulationInformation"))
+    ET.SubElement(information, _q("oms", "FixedStepMaster"), description=OMS_FIXED_STEP_SOLVER,
+                  stepSize=_number(scenario.step_s), relativeTolerance=_number(OMS_RELATIVE_TOLERANCE))
+    ours = ET.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
     settings = ET.SubElement(ours, _q("subpilot", "Scenario"))
     settings.text = json.dumps({
         "name": scenario.name, "description": scenario.description, "file": str(scenario.path or ""),
@@ -311,8 +358,6 @@ def ssd_tree(scenario: Scenario, components: list[_Component],
         "algorithm": scenario.algorithm, "coupling": scenario.coupling,
         "record_interval_s": scenario.record_interval_s, "order": scenario.order, "metrics": scenario.metrics,
     }, default=str)
-    ET.indent(root)
-    return ET.ElementTree(root)
 
 
 def export_ssp(scenario: Scenario, out: str | Path, system: System | None = None) -> Path:
@@ -533,10 +578,17 @@ def _component_values(el: ET.Element, info: ModelInfo, ssd_dir: Path,
         if var.causality == "input":
             start[pname] = value
         elif var.causality == "parameter":
-            parameters[pname] = float(value) if var.type == "Real" else value
+            parameters[pname] = float(value) if var.type == "Real" else _choice_name(var, value)
         else:
             raise SspError(f"{cw}: parameter binding {pname!r}: a {var.causality} cannot be set")
     return parameters, start
+
+
+def _choice_name(var, value: Any) -> Any:
+    """The name an Integer choice's ``value`` stands for (the scenario's form), else ``value``."""
+    if var.choices and isinstance(value, int) and not isinstance(value, bool) and 0 <= value < len(var.choices):
+        return var.choices[value]
+    return value
 
 
 def _read_components(system: ET.Element, ssd_dir: Path,
@@ -640,8 +692,11 @@ def _read_experiment(root: ET.Element, where: str) -> tuple[dict[str, Any], dict
 
 def _our_settings(root: ET.Element, where: str) -> dict[str, Any] | None:
     """The JSON of our own annotation (:data:`ANNOTATION_TYPE`, written by
-    :func:`export_ssp`), or None when the archive has none."""
-    ours = _annotation(root, ANNOTATION_TYPE)
+    :func:`export_ssp` on the ``ssd:System``; older exports wrote it at the SSD's
+    root), or None when the archive has none."""
+    ours = _annotation(root.find(_q("ssd", "System")), ANNOTATION_TYPE)
+    if ours is None:
+        ours = _annotation(root, ANNOTATION_TYPE)
     settings_el = None if ours is None else ours.find(_q("subpilot", "Scenario"))
     if settings_el is None or not settings_el.text:
         return None
@@ -709,8 +764,10 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
         if not fed or any(not _same_unit(info, s.partition(".")[2], infos[t.partition(".")[0]], t.partition(".")[2])
                           for t, s in fed):
             continue  # kept as a unit
-        values = {v: info.variables[v].start for v in info.variables if info.variables[v].causality == "parameter"}
+        values = {v: _choice_name(info.variables[v], info.variables[v].start)
+                  for v in info.variables if info.variables[v].causality == "parameter"}
         values.update(units[name]["parameters"])
+        _breakpoints_to_lists(values)
         kind = values.get("kind")
         try:
             keys = signal_keys(kind)[1:]  # the generator's parameters are the signal's keys
@@ -721,8 +778,9 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
         spec: dict[str, Any] = {"kind": kind}
         for key in keys:
             value = values[key]
-            if key in ("times_s", "values"):  # numbers in a string (FMI 2.0 has no arrays)
-                value = [float(x) for x in re.split(r"[\s,;]+", str(value).strip().strip("[]")) if x]
+            if key in ("times_s", "values"):
+                if isinstance(value, str):   # an older archive: numbers in a String parameter
+                    value = [float(x) for x in re.split(r"[\s,;]+", value.strip().strip("[]")) if x]
             elif key != "interpolation":
                 value = float(value)
             spec[key] = value
@@ -731,6 +789,20 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
             del connections[target]
         del units[name]
     return signals
+
+
+def _breakpoints_to_lists(values: dict[str, Any]) -> None:
+    """A generator's ``breakpoints`` and ``time_<k>_s``, ``value_<k>`` (the Integer
+    count and the Reals of its FMU) as the scenario's lists ``times_s``, ``values``,
+    in place; a generator of String lists (older archives) is left as it is."""
+    n = values.get("breakpoints")
+    if "times_s" in values or isinstance(n, bool) or not isinstance(n, (int, float)):
+        return
+    n = int(n)
+    if not all(f"time_{k}_s" in values and f"value_{k}" in values for k in range(1, n + 1)):
+        return
+    values["times_s"] = [float(values[f"time_{k}_s"]) for k in range(1, n + 1)]
+    values["values"] = [float(values[f"value_{k}"]) for k in range(1, n + 1)]
 
 
 def _same_unit(a: ModelInfo, av: str, b: ModelInfo, bv: str) -> bool:

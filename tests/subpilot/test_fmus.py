@@ -15,6 +15,7 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi1 import FMICallException
+from master.cosim.system import model_info
 from fmpy.validation import validate_fmu
 
 import subpilot
@@ -52,6 +53,8 @@ def _open(path: Path, name: str, instance: str = "u", params: dict | None = None
             slave.setReal([v.valueReference], [float(value)])
         elif v.type == "Boolean":
             slave.setBoolean([v.valueReference], [bool(value)])
+        elif v.type == "Integer":   # a count, or a choice given by its name
+            slave.setInteger([v.valueReference], [model_info(path).variables[key].fmu_value(value)])
         else:
             slave.setString([v.valueReference], [str(value)])
     for key, value in (inputs or {}).items():
@@ -475,3 +478,17 @@ def test_model_description_declares_the_ranges(model, built_fmus):
         v = by_name[name]
         assert (float(v.min) if v.min is not None else None) == allowed.minimum, name
         assert (float(v.max) if v.max is not None else None) == allowed.maximum, name
+
+
+def test_signal_generator_integers_and_breakpoints_round_trip_through_fmpy(built_fmus):
+    """kind and interpolation as their Integers, the piecewise table as the count and
+    Reals: fmpy's simulate_fmu sets them and gets the unit's own signal."""
+    from fmpy import simulate_fmu
+    from subpilot.signal_generator import INTERPOLATIONS, KINDS, SignalGenerator, breakpoint_parameters
+    table = breakpoint_parameters([0.5, 1.0, 1.0, 4.0], [1.0, 2.0, 5.0, -3.0])
+    start = {"kind": KINDS.index("piecewise"), "interpolation": INTERPOLATIONS.index("linear"), **table}
+    result = simulate_fmu(str(built_fmus / "SignalGenerator.fmu"), start_values=start, stop_time=5.0,
+                          output_interval=0.25, output=["y"])
+    unit = SignalGenerator(kind="piecewise", interpolation="linear", **table)
+    assert [float(y) for y in result["y"]] == [unit.value_at(float(t)) for t in result["time"]]
+    assert len(set(result["y"])) > 4
