@@ -101,9 +101,8 @@ def _report(*args, cwd=ROOT):
                           text=True, timeout=600)
 
 
-def test_report_quick_table11_writes_table_with_verdicts(built_fmus, tmp_path):
-    out = tmp_path / "report"
-    proc = _report("--quick", "--only", "table11", "--out", str(out), "--workers", "2", "--quiet")
+def test_report_quick_table11_writes_table_with_verdicts(report_quick_table11):
+    proc, out = report_quick_table11     # tests/master/conftest.py: also read by test_report_html
     assert proc.returncode == 0, proc.stderr
     md = (out / "report.md").read_text()
     assert "QUICK RUN: communication step 0.05 s" in md

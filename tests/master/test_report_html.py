@@ -5,18 +5,12 @@ from __future__ import annotations
 import base64
 import json
 import re
-import subprocess
-import sys
-from pathlib import Path
-
-import pytest
 
 from master.studies.report import markdown as md
 from master.studies.report.html import markdown_to_html
 from master.studies.report.suite import RunSpec
 from tests.helpers import assert_png
 
-ROOT = Path(__file__).resolve().parents[2]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -65,11 +59,8 @@ def test_html_of_the_markdown_subset_embeds_figures(tmp_path):
     assert '<a href="figures/b.png">missing</a>' in page     # a missing one stays a link
 
 
-def test_report_writes_html_with_verdict_first_and_every_figure_embedded(built_fmus, tmp_path):
-    out = tmp_path / "report"
-    proc = subprocess.run([sys.executable, "-m", "master", "report", "--quick", "--only", "table11", "--out",
-                           str(out), "--workers", "2", "--quiet"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600)
+def test_report_writes_html_with_verdict_first_and_every_figure_embedded(report_quick_table11):
+    proc, out = report_quick_table11     # report --quick --only table11 (tests/master/conftest.py)
     assert proc.returncode == 0, proc.stderr
     assert "report.html" in proc.stdout
     text = (out / "report.md").read_text()
