@@ -62,3 +62,13 @@ def assert_png(path, figsize_in: tuple[float, float], dpi: float) -> None:
     want = (figsize_in[0] * dpi, figsize_in[1] * dpi)
     assert abs(width_px - want[0]) < 1.0 and abs(height_px - want[1]) < 1.0, \
         f"{path}: {width_px} x {height_px} px, expected {want[0]:g} x {want[1]:g} ({figsize_in} in at {dpi:g} dpi)"
+
+
+def side_by_side(*calls, at_once: int = 2) -> list:
+    """Call each of ``calls`` (no arguments; each starts a process and waits for it,
+    e.g. a ``subprocess.run``), ``at_once`` at a time in threads: their results, in
+    the order given; the first exception is raised.  For independent processes
+    that the tests ran one after another (two cores: two at a time)."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=at_once) as pool:
+        return list(pool.map(lambda call: call(), calls))

@@ -7,12 +7,13 @@ import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import pytest
 
 from master.studies.sweep import Design, Distribution, SweepError, parse_random, parse_range, parse_vary, scenario_digest
-from tests.helpers import assert_png
+from tests.helpers import assert_png, side_by_side
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -90,13 +91,14 @@ def test_run_id_is_a_hash_of_the_scenario_and_the_parameter_set():
 
 
 def test_sweep_usage_errors_are_one_line(built_fmus, tmp_path):
-    for args in (["--vary", "speed_kn=1:5:0"], ["--vary", "sped_kn=7,9"], ["--vary", "compensator.K9=1,2"],
-                 ["--vary", "speed_kn=7,9", "--plot", "overshoot"], ["--random", "speed_kn=normal(9,1)"]):
-        r = cli("sweep", "linear_depth_change", *args, "--out", str(tmp_path / "s"))
+    cases = (["--vary", "speed_kn=1:5:0"], ["--vary", "sped_kn=7,9"], ["--vary", "compensator.K9=1,2"],
+             ["--vary", "speed_kn=7,9", "--plot", "overshoot"], ["--random", "speed_kn=normal(9,1)"])
+    answers = side_by_side(*(partial(cli, "sweep", "linear_depth_change", *args, "--out", str(tmp_path / f"s{k}"))
+                             for k, args in enumerate(cases)))
+    for args, r in zip(cases, answers):
         assert r.returncode == 2, (args, r.stderr)
         assert "Traceback" not in r.stderr and r.stderr.strip().startswith("error:"), r.stderr
-    assert "did you mean 'speed_kn'" in cli("sweep", "linear_depth_change", "--vary", "sped_kn=7,9",
-                                            "--out", str(tmp_path / "s")).stderr
+    assert "did you mean 'speed_kn'" in answers[1].stderr      # --vary sped_kn=7,9
 
 
 # -- whole sweeps on local Dask workers ---------------------------------------------------
@@ -194,8 +196,10 @@ def test_interrupted_sweep_resumes_with_every_row_once(built_fmus, tmp_path, how
 def test_monte_carlo_sweep_is_reproducible_and_extends(built_fmus, tmp_path):
     mc = ["out_of_trim", "--set", "stop_time_s=3", "--seed", "5", "--workers", "2",
           "--random", "weight_error_lb=normal(0,1000)", "--random", "forward_trim_lb=uniform(-800,800)"]
-    a = cli("sweep", *mc, "--samples", "4", "--out", str(tmp_path / "a"), "--plot", "max_pitch_deg,max_depth_deviation_ft")
-    b = cli("sweep", *mc, "--samples", "4", "--out", str(tmp_path / "b"), "--quiet")
+    a, b = side_by_side(  # two sweeps of the same design, each on its own local cluster
+        partial(cli, "sweep", *mc, "--samples", "4", "--out", str(tmp_path / "a"),
+                "--plot", "max_pitch_deg,max_depth_deviation_ft"),
+        partial(cli, "sweep", *mc, "--samples", "4", "--out", str(tmp_path / "b"), "--quiet"))
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
     rows_a, rows_b = read_rows(tmp_path / "a" / "sweep.csv"), read_rows(tmp_path / "b" / "sweep.csv")
