@@ -7,6 +7,7 @@ import json
 import re
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 
 from master import load_scenario, run
 from master.outputs.plots import GUIDE_COLOR, _draw, _overview, panels, plot_results, with_guides, with_reference
-from tests.helpers import assert_png
+from tests.helpers import assert_png, side_by_side
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -122,32 +123,33 @@ def test_run_reference_prints_one_line_comparison(built_fmus, tmp_path):
     assert (out / "reference.csv").is_file() and _png_dpi(out / "depth.png") == pytest.approx(150.0, abs=0.5)
 
 
-def test_compare_overlays_runs_with_legend_from_scenario_and_parameters(built_fmus, tmp_path):
+def test_compare_overlays_runs_with_legend_from_scenario_and_parameters(built_fmus, tmp_path, capsys):
+    """Three run folders (made in this process: ``compare`` is the command under
+    test, in processes of its own) overlaid."""
+    from master.cli import main
     from master.outputs.compare import labels, load_run
-    dirs = []
-    for kn in (7, 11, 15):
-        d = tmp_path / f"dc{kn}"
-        proc = _master("run", "depth_change", "--set", f"speed_kn={kn}", "--set", "stop_time_s=40", "--no-plots",
-                       "--quiet", "--out", str(d))
-        assert proc.returncode == 0, proc.stderr
-        dirs.append(str(d))
+    dirs = [str(tmp_path / f"dc{kn}") for kn in (7, 11, 15)]
+    for kn, d in zip((7, 11, 15), dirs):
+        assert main(["run", "depth_change", "--set", f"speed_kn={kn}", "--set", "stop_time_s=40", "--no-plots",
+                     "--quiet", "--out", d]) == 0, capsys.readouterr().err
     runs = [load_run(d) for d in dirs]
     assert labels(runs) == ["depth_change, speed_kn = 7", "depth_change, speed_kn = 11",
                             "depth_change, speed_kn = 15"]
-    proc = _master("compare", *dirs, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "depth.png"
+    (tmp_path / "empty").mkdir()
+    every, depth, misspelt, empty = side_by_side(    # four compares of the same runs, each its own file
+        partial(_master, "compare", *dirs, cwd=tmp_path),
+        partial(_master, "compare", *dirs, "--signal", "plant.depth_ft", "--out", str(out)),
+        partial(_master, "compare", *dirs, "--signal", "plant.depth"),
+        partial(_master, "compare", str(tmp_path / "empty")))
+    assert every.returncode == 0, every.stderr
     assert _png_dpi(tmp_path / "compare.png") == pytest.approx(150, abs=0.5)
     assert_png(tmp_path / "compare.png", (10.0, 0.6 + 2.4 * 4), 150)     # four signals: 2.4 in each
-    assert "depth_change, speed_kn = 11" in proc.stdout
-    out = tmp_path / "depth.png"
-    proc = _master("compare", *dirs, "--signal", "plant.depth_ft", "--out", str(out))
-    assert proc.returncode == 0, proc.stderr
+    assert "depth_change, speed_kn = 11" in every.stdout
+    assert depth.returncode == 0, depth.stderr
     assert_png(out, (10.0, 0.6 + 2.4), 150)
-    proc = _master("compare", *dirs, "--signal", "plant.depth")
-    assert proc.returncode == 2 and "plant.depth_ft" in proc.stderr and "Traceback" not in proc.stderr
-    (tmp_path / "empty").mkdir()
-    proc = _master("compare", str(tmp_path / "empty"))
-    assert proc.returncode == 2 and "empty: no results.csv" in proc.stderr
+    assert misspelt.returncode == 2 and "plant.depth_ft" in misspelt.stderr and "Traceback" not in misspelt.stderr
+    assert empty.returncode == 2 and "empty: no results.csv" in empty.stderr
 
 
 def test_sweep_plot_axes_name_metric_and_unit_and_count_whole_runs():
