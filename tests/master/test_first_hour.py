@@ -4,11 +4,13 @@ checked before anything runs, and the README's sweep example as a script."""
 from __future__ import annotations
 
 import decimal
+from functools import partial
 
 import pytest
 
 from master.cli import main as cli_main
 from master.outputs.files import time_texts
+from tests.helpers import side_by_side
 
 
 def _exact(k: int, interval: str) -> str:
@@ -172,15 +174,16 @@ def test_run_progress_shows_per_cent_and_time_left_on_a_terminal_only(tmp_path, 
     import subprocess
     import sys
     args = ["run", "linear_depth_change", "--set", "stop_time_s=200", "--no-plots", "--force"]
-    code, err = _on_a_terminal(args + ["--out", str(tmp_path / "tty")])
+    (code, err), plain = side_by_side(    # the same run on a terminal and into a pipe
+        partial(_on_a_terminal, args + ["--out", str(tmp_path / "tty")]),
+        partial(subprocess.run, [sys.executable, "-m", "master", *args, "--out", str(tmp_path / "pipe")],
+                capture_output=True, text=True, timeout=120))
     assert code == 0, err
     lines = re.findall(r"t = +([\d.]+) / 200 s +(\d+) %  about (\d+):(\d\d):(\d\d) left", err)
     assert len(lines) >= 50, err
     t, pct = float(lines[-1][0]), int(lines[-1][1])
     assert t == pytest.approx(200.0, abs=2.1) and pct == pytest.approx(100 * t / 200, abs=1)
     assert int(lines[-1][2]) == 0 and int(lines[-1][3]) == 0   # a 200 s linear run takes seconds
-    plain = subprocess.run([sys.executable, "-m", "master", *args, "--out", str(tmp_path / "pipe")],
-                           capture_output=True, text=True, timeout=120)
     assert plain.returncode == 0 and plain.stderr == "", plain.stderr
 
 
@@ -193,10 +196,13 @@ REPORT_QUICK = ["report", "--only", "initial_pitch", "--quick", "--no-figures", 
 def test_specs_and_report_progress_on_a_terminal_only(tmp_path, built_fmus, capsys):
     """A line per finished run on stderr on a terminal, as run and sweep; nothing when
     stderr is not one (they printed it into a pipe or a log as well)."""
-    code, err = _on_a_terminal(SPECS_ONE_RUN)
-    assert code == 1 and "[  1/1 100 %, about 0:00:00 left] steady_state/depth_change_10ft_9kn" in err, err
-    code, err = _on_a_terminal(REPORT_QUICK + ["--out", str(tmp_path / "tty")])
-    assert code == 0 and "report: 14 runs on 1 worker processes (QUICK" in err and "[ 14/14 100 %" in err, err
+    (specs_code, specs_err), (report_code, report_err) = side_by_side(
+        partial(_on_a_terminal, SPECS_ONE_RUN),
+        partial(_on_a_terminal, REPORT_QUICK + ["--out", str(tmp_path / "tty")]))
+    assert specs_code == 1 and "[  1/1 100 %, about 0:00:00 left] steady_state/depth_change_10ft_9kn" in specs_err, \
+        specs_err
+    assert report_code == 0 and "report: 14 runs on 1 worker processes (QUICK" in report_err \
+        and "[ 14/14 100 %" in report_err, report_err
     assert cli_main(SPECS_ONE_RUN) == 1
     assert capsys.readouterr().err == ""
     assert cli_main(REPORT_QUICK + ["--out", str(tmp_path / "pipe")]) == 0
