@@ -2,6 +2,7 @@
 import math
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from master.scenario.simulate import run
 from master.scenario.document import from_document
 from master.scenario.loader import load_scenario
 from master.cosim.system import SystemCheckError
+from tests.helpers import side_by_side
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -104,14 +106,16 @@ def test_gauss_seidel_and_jacobi_agree_on_depth_change(built_fmus):
 def test_cli_exit_codes(built_fmus, tmp_path):
     def cli(*args):
         return subprocess.run([sys.executable, "-m", "master", *args], cwd=ROOT, capture_output=True, text=True)
-    ok = cli("run", "linear_depth_change", "--set", "stop_time_s=5", "--out", str(tmp_path / "a"), "--no-plots")
+    ok, bad = side_by_side(
+        partial(cli, "run", "linear_depth_change", "--set", "stop_time_s=5", "--out", str(tmp_path / "a"), "--no-plots"),
+        partial(cli, "run", "linear_depth_change", "--set", "speed_kn=-1", "--out", str(tmp_path / "b")))
     assert ok.returncode == 0, ok.stderr
     assert (tmp_path / "a" / "results.csv").exists() and (tmp_path / "a" / "metrics.json").exists()
-    again = cli("run", "linear_depth_change", "--out", str(tmp_path / "a"))
+    again, usage = side_by_side(partial(cli, "run", "linear_depth_change", "--out", str(tmp_path / "a")),
+                                partial(cli, "run", "--help"))
     assert again.returncode == 2 and "--force" in again.stderr and "Traceback" not in again.stderr
-    bad = cli("run", "linear_depth_change", "--set", "speed_kn=-1", "--out", str(tmp_path / "b"))
     assert bad.returncode == 2 and "speed_kn" in bad.stderr and "Traceback" not in bad.stderr
-    assert cli("run", "--help").returncode == 0
+    assert usage.returncode == 0
 
 
 def test_cosimulation_converges_to_reference_as_step_shrinks(built_fmus):

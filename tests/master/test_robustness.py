@@ -28,11 +28,12 @@ import sys
 import time
 import zipfile
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import pytest
 
-from tests.helpers import read_terminal
+from tests.helpers import read_terminal, side_by_side
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE = Path(__file__).resolve().parent / "ROBUSTNESS.md"
@@ -614,10 +615,12 @@ def test_ctrl_c_leaves_partial_results_and_interrupted_status(ready, tmp_path):
 
 
 def test_same_scenario_twice_gives_identical_results_csv(ready, tmp_path):
+    """Two processes, side by side, of the same run: the same bytes."""
     outs = []
-    for i in range(2):
-        code, output = run_subprocess(["run", "depth_change", "--set", "stop_time_s=5", "--out", str(tmp_path / f"r{i}"),
-                                       "--no-plots", "--quiet"], tmp_path)
+    answers = side_by_side(*(partial(run_subprocess, ["run", "depth_change", "--set", "stop_time_s=5", "--out",
+                                                      str(tmp_path / f"r{i}"), "--no-plots", "--quiet"], tmp_path)
+                             for i in range(2)))
+    for i, (code, output) in enumerate(answers):
         assert code == 0, output
         outs.append((tmp_path / f"r{i}" / "results.csv").read_bytes())
     assert outs[0] == outs[1] and len(outs[0]) > 1000
