@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 import warnings
@@ -51,6 +50,30 @@ def _states(n: int, seed: int = 6) -> list[list[float]]:
 def _relative(a, b) -> float:
     a, b = np.asarray(a, float), np.asarray(b, float)
     return float(np.max(np.abs(a - b) / np.maximum(np.maximum(np.abs(a), np.abs(b)), 1e-300)))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def bench_quick(request, tmp_path_factory):
+    """``python -m master bench --json --quick`` (some 10 s, four processes of its
+    own), started with this module's first test so that it runs beside the
+    in-process tests before test_bench_json_has_the_issue_keys, which waits for it
+    (its timings are never asserted): (the process, its stdout file, its stderr
+    file).  Not started when that test is not selected."""
+    if not any(item.originalname == "test_bench_json_has_the_issue_keys" for item in request.session.items):
+        yield None
+        return
+    request.getfixturevalue("built_fmus")
+    folder = tmp_path_factory.mktemp("bench_quick")
+    stdout, stderr = folder / "stdout.json", folder / "stderr.txt"
+    with open(stdout, "wb") as out, open(stderr, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "master", "bench", "--json", "--quick"], cwd=ROOT,
+                                stdout=out, stderr=err)
+    try:
+        yield proc, stdout, stderr
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
 
 
 @pytest.fixture(scope="module")
@@ -262,13 +285,11 @@ def test_unchanged_inputs_are_not_set_again_and_nothing_changes(integrator_fmu, 
 
 
 # -- the bench ------------------------------------------------------------------------------
-def test_bench_json_has_the_issue_keys(built_fmus):
+def test_bench_json_has_the_issue_keys(bench_quick):
     from master.studies.bench import KEYS
-    env = dict(os.environ)
-    proc = subprocess.run([sys.executable, "-m", "master", "bench", "--json", "--quick"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=600, env=env)
-    assert proc.returncode == 0, proc.stderr
-    result = json.loads(proc.stdout)
+    proc, stdout, stderr = bench_quick
+    assert proc.wait(timeout=600) == 0, stderr.read_text()
+    result = json.loads(stdout.read_text())
     for key in KEYS:
         assert key in result
     for key in ("cosim_wall_s", "reference_wall_s", "reference_best_wall_s", "fmpy_loop_us_per_fmu_step",
