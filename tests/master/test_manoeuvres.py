@@ -50,18 +50,24 @@ def test_the_mirror_run_mirrors_the_track(circles, built_fmus):
         assert mm[key] == pytest.approx(m[key], rel=1e-6)
 
 
-def test_a_manoeuvre_run_draws_its_figure(built_fmus, tmp_path):
+@pytest.fixture(scope="module")
+def short_circle(built_fmus):
+    """A turning circle stopped at 60 s, before the heading has turned 180 deg."""
+    return _run("turning_circle", "stop_time_s=60")
+
+
+def test_a_manoeuvre_run_draws_its_figure(short_circle, tmp_path):
     """plot_results writes manoeuvre.png beside the run's other plots (it raised a
     NameError instead, and the command line skipped every plot of the run)."""
     from master.outputs.plots import plot_results
-    res, _ = _run("turning_circle", "stop_time_s=60")
+    res, _ = short_circle
     paths = plot_results(res, tmp_path)
     assert tmp_path / "manoeuvre.png" in paths
     assert (tmp_path / "manoeuvre.png").read_bytes().startswith(b"\x89PNG")
 
 
-def test_a_heading_change_never_reached_is_null_with_its_reason(built_fmus):
-    _, m = _run("turning_circle", "stop_time_s=60")
+def test_a_heading_change_never_reached_is_null_with_its_reason(short_circle):
+    _, m = short_circle
     assert m["tactical_diameter_ft"] is None and m["steady_turning_diameter_ft"] is None
     assert any("180" in note for note in m["metric_notes"])
 
