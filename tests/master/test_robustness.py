@@ -2,7 +2,8 @@
 
 * :data:`CASES` is the table of ``tests/ROBUSTNESS.md``: every bad input tried,
   run through the command line (in-process through :func:`master.cli.main`, or in a
-  subprocess where marked, to show what the user sees) and checked for its exit
+  subprocess where marked, to show what the user sees; those run two at a time in
+  a module fixture) and checked for its exit
   code, a message naming the key or value, and no traceback;
   ``python tests/test_robustness.py`` runs them all and rewrites the table with the
   answers they got.
@@ -453,16 +454,40 @@ def ready(built_fmus, master_test_fmus):
     return next(iter(master_test_fmus.values())).parent
 
 
+def _selected(request, test_name: str) -> list:
+    """The session's items of the test function ``test_name``."""
+    return [item for item in request.session.items if getattr(item, "originalname", None) == test_name]
+
+
+@pytest.fixture(scope="module")
+def subprocess_answers(request, ready, tmp_path_factory) -> dict[str, tuple[int, str, Path]]:
+    """The cases run in a subprocess (marked *sub*, ``ctrl_c`` among them), each run
+    once, two at a time, in a folder of its own: case id -> (exit code, output, the
+    case folder).  For the selected tests only: the table's rows and
+    test_ctrl_c_leaves_partial_results_and_interrupted_status (the ``ctrl_c`` row's run)."""
+    wanted = {item.callspec.params["case"].id for item in _selected(request, "test_bad_input_gets_a_clear_answer")}
+    if _selected(request, "test_ctrl_c_leaves_partial_results_and_interrupted_status"):
+        wanted.add("ctrl_c")
+    cases = [c for c in CASES if c.subprocess and c.id in wanted]
+    root = tmp_path_factory.mktemp("subprocess_cases")
+    answers = side_by_side(*(partial(run_case, c, root / c.id, ready) for c in cases))
+    return {c.id: (code, output, root / c.id) for c, (code, output) in zip(cases, answers)}
+
+
 # -- the table -----------------------------------------------------------------------------------
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
-def test_bad_input_gets_a_clear_answer(case, ready, tmp_path):
-    code, output = run_case(case, tmp_path / case.id, ready)
+def test_bad_input_gets_a_clear_answer(case, ready, subprocess_answers, tmp_path):
+    if case.subprocess:   # run by the fixture, beside another
+        code, output, work = subprocess_answers[case.id]
+    else:
+        work = tmp_path / case.id
+        code, output = run_case(case, work, ready)
     assert "Traceback" not in output, output
     assert "run with --debug for the traceback" not in output, output  # no unexpected exception
     assert code == case.exit, output
     for text in case.expect:
         assert text in output, (text, output)
-    out = tmp_path / case.id / "out"
+    out = work / "out"
     if case.exit == 2:
         assert not out.exists(), "a rejected run wrote results"
     else:  # a run that started: its results up to the end, and the status with the message
@@ -602,13 +627,13 @@ def test_plant_guard_reaches_the_user_as_a_failed_run(ready, tmp_path):
     assert math.isfinite(pitch[-1]) and 80.0 < pitch[-1] < 85.0
 
 
-def test_ctrl_c_leaves_partial_results_and_interrupted_status(ready, tmp_path):
-    case = next(c for c in CASES if c.id == "ctrl_c")
-    code, output = run_case(case, tmp_path, ready)
+def test_ctrl_c_leaves_partial_results_and_interrupted_status(subprocess_answers):
+    """The ``ctrl_c`` row's run (subprocess_answers): its partial results."""
+    code, output, work = subprocess_answers["ctrl_c"]
     assert code == 130, output
-    m = _metrics(tmp_path / "out")
+    m = _metrics(work / "out")
     assert m["status"] == "interrupted" and "interrupted by the user" in m["message"]
-    times = _times(tmp_path / "out")
+    times = _times(work / "out")
     end = m["run"]["end_time_s"]
     assert 0 < times[-1] <= end < 20000.0
     assert times == pytest.approx([float(i) for i in range(len(times))])  # complete rows, 1 s apart
