@@ -72,3 +72,10 @@ def side_by_side(*calls, at_once: int = 2) -> list:
     from concurrent.futures import ThreadPoolExecutor
     with ThreadPoolExecutor(max_workers=at_once) as pool:
         return list(pool.map(lambda call: call(), calls))
+
+
+def selected(session, test_name: str) -> list:
+    """The items of ``session`` (``request.session``) of the test function
+    ``test_name``, its parametrizations included: a fixture that prepares work for
+    some tests does only that of the selected ones."""
+    return [item for item in session.items if getattr(item, "originalname", None) == test_name]

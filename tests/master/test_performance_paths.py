@@ -28,6 +28,7 @@ from subpilot import compiled, sixdof, sixdof_compiled
 from subpilot.integrate import rk4_advance
 from subpilot.lti import ZohStepper, affine, affine_function, rows
 from subpilot.plant import SixDofPlant
+from tests.helpers import selected
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -59,7 +60,7 @@ def bench_quick(request, tmp_path_factory):
     in-process tests before test_bench_json_has_the_issue_keys, which waits for it
     (its timings are never asserted): (the process, its stdout file, its stderr
     file).  Not started when that test is not selected."""
-    if not any(item.originalname == "test_bench_json_has_the_issue_keys" for item in request.session.items):
+    if not selected(request.session, "test_bench_json_has_the_issue_keys"):
         yield None
         return
     request.getfixturevalue("built_fmus")

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import read_terminal, side_by_side
+from tests.helpers import read_terminal, selected, side_by_side
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE = Path(__file__).resolve().parent / "ROBUSTNESS.md"
@@ -454,19 +454,15 @@ def ready(built_fmus, master_test_fmus):
     return next(iter(master_test_fmus.values())).parent
 
 
-def _selected(request, test_name: str) -> list:
-    """The session's items of the test function ``test_name``."""
-    return [item for item in request.session.items if getattr(item, "originalname", None) == test_name]
-
-
 @pytest.fixture(scope="module")
 def subprocess_answers(request, ready, tmp_path_factory) -> dict[str, tuple[int, str, Path]]:
     """The cases run in a subprocess (marked *sub*, ``ctrl_c`` among them), each run
     once, two at a time, in a folder of its own: case id -> (exit code, output, the
     case folder).  For the selected tests only: the table's rows and
     test_ctrl_c_leaves_partial_results_and_interrupted_status (the ``ctrl_c`` row's run)."""
-    wanted = {item.callspec.params["case"].id for item in _selected(request, "test_bad_input_gets_a_clear_answer")}
-    if _selected(request, "test_ctrl_c_leaves_partial_results_and_interrupted_status"):
+    table = selected(request.session, "test_bad_input_gets_a_clear_answer")
+    wanted = {item.callspec.params["case"].id for item in table}
+    if selected(request.session, "test_ctrl_c_leaves_partial_results_and_interrupted_status"):
         wanted.add("ctrl_c")
     cases = [c for c in CASES if c.subprocess and c.id in wanted]
     root = tmp_path_factory.mktemp("subprocess_cases")
