@@ -74,8 +74,9 @@ def side_by_side(*calls, at_once: int = 2) -> list:
         return list(pool.map(lambda call: call(), calls))
 
 
-def selected(session, test_name: str) -> list:
-    """The items of ``session`` (``request.session``) of the test function
-    ``test_name``, its parametrizations included: a fixture that prepares work for
-    some tests does only that of the selected ones."""
-    return [item for item in session.items if getattr(item, "originalname", None) == test_name]
+def selected(request, test_name: str) -> list:
+    """The session's items of the test function ``test_name`` of ``request``'s
+    module, its parametrizations included: a fixture that prepares work for some
+    tests does only that of the selected ones."""
+    return [item for item in request.session.items
+            if getattr(item, "originalname", None) == test_name and getattr(item, "module", None) is request.module]

@@ -60,7 +60,7 @@ def bench_quick(request, tmp_path_factory):
     in-process tests before test_bench_json_has_the_issue_keys, which waits for it
     (its timings are never asserted): (the process, its stdout file, its stderr
     file).  Not started when that test is not selected."""
-    if not selected(request.session, "test_bench_json_has_the_issue_keys"):
+    if not selected(request, "test_bench_json_has_the_issue_keys"):
         yield None
         return
     request.getfixturevalue("built_fmus")

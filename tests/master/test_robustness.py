@@ -460,9 +460,9 @@ def subprocess_answers(request, ready, tmp_path_factory) -> dict[str, tuple[int,
     once, two at a time, in a folder of its own: case id -> (exit code, output, the
     case folder).  For the selected tests only: the table's rows and
     test_ctrl_c_leaves_partial_results_and_interrupted_status (the ``ctrl_c`` row's run)."""
-    table = selected(request.session, "test_bad_input_gets_a_clear_answer")
+    table = selected(request, "test_bad_input_gets_a_clear_answer")
     wanted = {item.callspec.params["case"].id for item in table}
-    if selected(request.session, "test_ctrl_c_leaves_partial_results_and_interrupted_status"):
+    if selected(request, "test_ctrl_c_leaves_partial_results_and_interrupted_status"):
         wanted.add("ctrl_c")
     cases = [c for c in CASES if c.subprocess and c.id in wanted]
     root = tmp_path_factory.mktemp("subprocess_cases")
