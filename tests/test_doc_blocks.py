@@ -36,6 +36,7 @@ PAGES = [p for p in PAGES if "_build" not in p.parts and "generated" not in p.pa
 SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
     # the suite runs in the install: no second pip install, build.py finds every FMU up to date
     "python -m pip install -e . && python build.py": ([("python -m pip install -e . && ", "")], True),
+    "python -m pip install -e '.[test]' && python build.py": ([("python -m pip install -e '.[test]' && ", "")], True),
     # the suite itself: one file of it
     "python -m pytest -q": ([("python -m pytest -q", "python -m pytest -q -n 0 -p no:cacheprovider tests/master/test_layers.py")], False),
     # the suite itself (installed): one file of it
@@ -144,8 +145,13 @@ def shortened(block: Block) -> tuple[str, bool]:
             for old, new in replacements:
                 assert old in script, f"{block.page}:{block.line}: the shortening's {old!r} is not in the block"
                 script = script.replace(old, new)
-            return script, compare
-    return block.script, True
+            break
+    else:
+        script, compare = block.script, True
+    # an install in the scratch copy would point this environment's editable install at it
+    assert not re.search(r"^[^#\n]*\bpip install", script, re.M), (f"{block.page}:{block.line}: a block that installs must have a "
+                                         "shortening that takes the install out (the suite runs in the install)")
+    return script, compare
 
 
 def _tracked() -> list[str]:
@@ -237,3 +243,11 @@ def test_every_shortened_block_exists():
     starts = [b.script.lstrip() for b in BLOCKS]
     stale = [prefix for prefix in SHORTENINGS if not any(s.startswith(prefix) for s in starts)]
     assert not stale, stale
+
+
+def test_no_block_installs_into_this_environment():
+    """A block's ``pip install -e`` run in the scratch copy would repoint this environment's
+    editable install at that copy (and break it when the copy is removed): every block that
+    installs has a shortening that takes the install out."""
+    for block in BLOCKS:
+        shortened(block)

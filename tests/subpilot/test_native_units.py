@@ -97,6 +97,11 @@ class Driven:
                 self.slave.setBoolean([self.vr[name]], [bool(value)])
             elif types[name] == "String":
                 self.slave.setString([self.vr[name]], [value])
+            elif types[name] == "Integer":   # a named choice is the index of its name (Unit.CHOICES)
+                if isinstance(value, str):
+                    from subpilot.registry import UNITS
+                    value = UNITS[path.stem.removesuffix("Native")].CHOICES[name].index(value)
+                self.slave.setInteger([self.vr[name]], [int(value)])
             else:
                 self.slave.setReal([self.vr[name]], [float(value)])
         self.set(inputs)
