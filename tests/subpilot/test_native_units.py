@@ -207,13 +207,19 @@ def test_the_native_linear_plant_agrees_with_the_python_unit(built_fmus):
 
 # -- --units native: whole scenarios ------------------------------------------------------------
 def _scenarios_with_every_unit_native() -> list[str]:
-    from master.scenario.document import fmu_dir
+    """The shipped scenarios each of whose units has a native twin that build.py makes: read
+    from the scenario files and build.py's table, not from build/fmus, which a fresh clone
+    has only once the session's first test has built it (a list taken from it at collection
+    was empty there, and the agreement tests did not run at all)."""
     from master.scenario.loader import SCENARIO_DIR, load_scenario
-    from master.scenario.units import use_units
+    from master.scenario.units import NATIVE_SUFFIX
+    spec = importlib.util.spec_from_file_location("subpilot_build_table", ROOT / "build.py")
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
     names = []
     for path in sorted(SCENARIO_DIR.glob("*.toml")):
-        choices = use_units(load_scenario(path.stem, []), "native", fmu_dir())
-        if all(c.runs.endswith("Native") for c in choices):
+        units = load_scenario(path.stem, []).units.values()
+        if all(Path(u.fmu).stem + NATIVE_SUFFIX in build.NATIVE_FMUS for u in units):
             names.append(path.stem)
     return names
 
