@@ -9,7 +9,9 @@ time, every other run under ``MALLOC_CHECK_=3`` with glibc's debug allocator pre
 (``tests/malloc_check.py``: the two lay the heap out differently): with pythonfmu 0.7.0's binary, ``SubmarinePlant`` aborted at exit in 7 of 8
 runs ("corrupted double-linked list"); the FMUs now carry the project's own export
 library (``fmus/export/pyfmi2.c``).  Heap corruption is intermittent, so the runs
-repeat: the plant 20 times, every other FMU 3 times.
+repeat: the plant 20 times, every other FMU 3 times, all of them two at a time
+(``tests/hosts/side_by_side.py``); the run through our FMI layer is made once per
+session (``tests/hosts/conftest.py``: the C host's runs are compared with it too).
 """
 from __future__ import annotations
 
@@ -17,7 +19,7 @@ import csv
 import os
 import subprocess
 import sys
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,7 @@ import pytest
 from fmpy import read_model_description
 
 from tests.hosts.malloc_check import AS_A_SHELL, exit_env
+from tests.hosts.side_by_side import Ahead, selected
 from master.cosim.fmi import Fmu2Slave, real_array, vr_array
 
 pytestmark = pytest.mark.hosts
@@ -133,20 +136,34 @@ def _read_output(path: Path, names: list[str]) -> np.ndarray:
     return data[:, cols]
 
 
+@pytest.fixture(scope="module")
+def fmpy_runs(request, built_fmus, host_pool, tmp_path_factory) -> Ahead:
+    """``model -> [(folder, process)]``: the ``fmpy simulate`` runs of each selected
+    model (the plant 20, every other FMU 3), all submitted to the session's pool at
+    once, so that two run at every moment, from one model's into the next's."""
+    root = tmp_path_factory.mktemp("fmpy_cli")
+
+    def submit(model: str) -> list[tuple[Path, Future]]:
+        runs = []
+        for i in range(REPEATS.get(model, 3)):
+            d = root / model / f"run{i}"
+            d.mkdir(parents=True)
+            runs.append((d, host_pool.submit(fmpy_cli, built_fmus / f"{model}.fmu", d, (), i)))
+        return runs
+    return Ahead(submit, selected(request, "test_fmpy_simulate_exits_cleanly_every_time_and_agrees", "model"))
+
+
 @pytest.mark.parametrize("model", list(DRIVES))
-def test_fmpy_simulate_exits_cleanly_every_time_and_agrees(model, built_fmus, tmp_path):
-    fmu = built_fmus / f"{model}.fmu"
+def test_fmpy_simulate_exits_cleanly_every_time_and_agrees(model, fmpy_runs, fmi_layer_run):
     repeats = REPEATS.get(model, 3)
-    dirs = [tmp_path / f"run{i}" for i in range(repeats)]
-    for d in dirs:
-        d.mkdir()
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        procs = list(pool.map(lambda i: fmpy_cli(fmu, dirs[i], (), i), range(repeats)))
+    names, ours = fmi_layer_run(model)  # in this process, while the runs go on
+    dirs = [d for d, _ in fmpy_runs[model]]
+    procs = [job.result() for _, job in fmpy_runs[model]]
+    assert len(procs) == repeats
     codes = [p.returncode for p in procs]
     assert codes == [0] * repeats, (
         f"fmpy simulate {model}.fmu exit codes {codes} (134 = SIGABRT): "
         + next((p.stderr[-2000:] for p in procs if p.returncode), ""))
-    names, ours = our_fmi_layer(fmu)
     for d in dirs:
         theirs = _read_output(d / f"{model}.out.csv", names)
         assert theirs.shape == ours.shape
