@@ -9,6 +9,9 @@ the libpython that built them, so the host runs them in a clean environment (no
 real hosts do, with the library loaded or after ``dlclose``: every FMU of the build,
 stepped, three times each way (under ``MALLOC_CHECK_=3`` with glibc's debug allocator,
 and as a user runs it: ``tests/malloc_check.py``), must exit with 0.
+
+The host processes run two at a time (``tests/hosts/side_by_side.py``); the runs of
+both actuators are made once, and read by the three tests that compare them.
 """
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ import site
 import subprocess
 import sys
 import sysconfig
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +29,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from tests.hosts.malloc_check import AS_A_SHELL, exit_env, malloc_check_env
+from tests.hosts.side_by_side import Ahead, selected
 from tests.helpers import free_instance, load_build_native
 
 HOST_SOURCE = Path(__file__).resolve().parent / "c_host" / "fmu_host.c"
@@ -133,25 +138,34 @@ def run_fmpy(fmu: Path, instance: str) -> np.ndarray:
     return np.array(rows)
 
 
-def test_c_host_runs_the_native_actuator_without_python(fmu_host, native_fmu, tmp_path):
-    host = run_host(fmu_host, native_fmu, tmp_path, clean_environment())
+@pytest.fixture(scope="module")
+def actuator_host_runs(fmu_host, native_fmu, built_fmus, host_pool, tmp_path_factory) -> dict[str, Future]:
+    """The C host's runs of both actuators (:data:`SETTINGS`), side by side: the
+    native one in a clean environment, the pythonfmu one with libpython preloaded;
+    ``"native"``/``"python"`` -> the future of its CSV (run once: three tests read them)."""
+    native, python = tmp_path_factory.mktemp("native_actuator"), tmp_path_factory.mktemp("python_actuator")
+    return {"native": host_pool.submit(lambda: run_host(fmu_host, native_fmu, native, clean_environment())),
+            "python": host_pool.submit(lambda: run_host(fmu_host, built_fmus / "PlaneActuator.fmu", python,
+                                                        pythonfmu_environment()))}
+
+
+def test_c_host_runs_the_native_actuator_without_python(actuator_host_runs, native_fmu):
     reference = run_fmpy(native_fmu, "fmpy_native")
+    host = actuator_host_runs["native"].result()
     assert host.shape == reference.shape == (241, 2)
     assert np.ptp(host[:, 1]) > 20.0
     np.testing.assert_allclose(host, reference, rtol=0.0, atol=1e-12)
 
 
-def test_c_host_runs_the_pythonfmu_actuator_with_libpython_preloaded(fmu_host, built_fmus, tmp_path):
-    fmu = built_fmus / "PlaneActuator.fmu"
-    host = run_host(fmu_host, fmu, tmp_path, pythonfmu_environment())
-    reference = run_fmpy(fmu, "fmpy_python")
+def test_c_host_runs_the_pythonfmu_actuator_with_libpython_preloaded(actuator_host_runs, built_fmus):
+    reference = run_fmpy(built_fmus / "PlaneActuator.fmu", "fmpy_python")
+    host = actuator_host_runs["python"].result()
     assert host.shape == reference.shape == (241, 2)
     np.testing.assert_allclose(host, reference, rtol=0.0, atol=1e-12)
 
 
-def test_c_host_results_of_both_actuators_agree(fmu_host, native_fmu, built_fmus, tmp_path):
-    native = run_host(fmu_host, native_fmu, tmp_path, clean_environment())
-    python = run_host(fmu_host, built_fmus / "PlaneActuator.fmu", tmp_path, pythonfmu_environment())
+def test_c_host_results_of_both_actuators_agree(actuator_host_runs):
+    native, python = actuator_host_runs["native"].result(), actuator_host_runs["python"].result()
     np.testing.assert_allclose(native, python, rtol=0.0, atol=1e-9)
 
 
@@ -215,27 +229,39 @@ def _all_models() -> list[str]:
     return list(DRIVES)
 
 
+@pytest.fixture(scope="module")
+def every_fmu_runs(request, fmu_host, built_fmus, host_pool, tmp_path_factory) -> Ahead:
+    """``model -> [((exit mode, i), folder, process)]``: the host's six runs of each
+    selected model (:func:`test_c_host_runs_every_fmu_and_exits_normally`), all
+    submitted to the session's pool at once."""
+    from tests.hosts.test_fmpy_cli import STOP_S
+    root = tmp_path_factory.mktemp("every_fmu")
+
+    def submit(model: str) -> list[tuple[tuple[str, int], Path, Future]]:
+        runs = []
+        for mode, i in [(mode, i) for mode in ("return", "dlclose") for i in range(3)]:
+            d = root / model / f"{mode}{i}"
+            d.mkdir(parents=True)
+            runs.append(((mode, i), d, host_pool.submit(_host_run, fmu_host, built_fmus / f"{model}.fmu", d, mode,
+                                                        STOP_S, i)))
+        return runs
+    return Ahead(submit, selected(request, "test_c_host_runs_every_fmu_and_exits_normally", "model"))
+
+
 @pytest.mark.hosts
 @pytest.mark.parametrize("model", _all_models())
-def test_c_host_runs_every_fmu_and_exits_normally(model, fmu_host, built_fmus, tmp_path):
+def test_c_host_runs_every_fmu_and_exits_normally(model, every_fmu_runs, fmi_layer_run):
     """No environment, main returns (with and without dlclose), three times each;
     the results equal master.fmi driving the same FMU (tests/test_fmpy_cli.py)."""
-    from tests.hosts.test_fmpy_cli import STOP_S, our_fmi_layer
-    from concurrent.futures import ThreadPoolExecutor
-
-    fmu = built_fmus / f"{model}.fmu"
-    jobs = [(mode, i) for mode in ("return", "dlclose") for i in range(3)]
-    for mode, i in jobs:
-        (tmp_path / f"{mode}{i}").mkdir()
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        procs = list(pool.map(lambda j: _host_run(fmu_host, fmu, tmp_path / f"{j[0]}{j[1]}", j[0], STOP_S, j[1]),
-                              jobs))
+    _, ours = fmi_layer_run(model)  # in this process, while the runs go on
+    runs = every_fmu_runs[model]
+    jobs = [job for job, _, _ in runs]
+    procs = [p.result() for _, _, p in runs]
     codes = {f"{m}{i}": p.returncode for (m, i), p in zip(jobs, procs)}
     assert all(c == 0 for c in codes.values()), (
         f"fmu_host {model}: exit codes {codes} (-6 = SIGABRT): "
         + next((p.stderr[-2000:] for p in procs if p.returncode), ""))
-    _, ours = our_fmi_layer(fmu)
-    for mode, i in jobs:
-        theirs = np.loadtxt(tmp_path / f"{mode}{i}" / "out.csv", delimiter=",", skiprows=1, ndmin=2)
+    for _, d, _ in runs:
+        theirs = np.loadtxt(d / "out.csv", delimiter=",", skiprows=1, ndmin=2)
         assert theirs.shape == ours.shape
         assert np.all(np.abs(theirs - ours) <= 1e-9 * np.maximum(1.0, np.abs(ours))), model
