@@ -47,7 +47,9 @@ Measured (all 19 outputs of plant, compensator and actuators, every step):
 
 The libcosim tests carry the pytest marker ``hosts``; the export's parameter
 sets all have the scenario's name (one name for the system: Ecos applies one
-named set per run, libcosim every binding).
+named set per run, libcosim every binding).  libcosim's processes run two at a time
+(``tests/hosts/side_by_side.py``): the 60 s depth change beside the 60 s forced
+planes, then the two runs of every closed loop, submitted at once.
 """
 from __future__ import annotations
 
@@ -58,12 +60,14 @@ import sys
 import textwrap
 import tomllib
 import zipfile
+from concurrent.futures import Future
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
 from tests.hosts.malloc_check import AS_A_SHELL, exit_env
+from tests.hosts.side_by_side import Ahead, selected
 
 from master import cli
 from master.cosim.algorithm import Bus, run_plan
@@ -206,12 +210,16 @@ def fixed_step_like_libcosim(scenario, step_s: float, n_steps: int, init: str = 
 
 
 # -- fixtures ------------------------------------------------------------------------------
+def export(name: str, stop_s: float, out: Path) -> Path:
+    """``python -m master export-ssp NAME --set stop_time_s=STOP_S --out OUT``."""
+    assert cli.main(["export-ssp", name, "--set", f"stop_time_s={stop_s}", "--out", str(out)]) == 0
+    return out
+
+
 @pytest.fixture(scope="module")
 def depth_change_ssp(built_fmus, tmp_path_factory) -> Path:
     """``python -m master export-ssp depth_change --set stop_time_s=60 --out ...``."""
-    out = tmp_path_factory.mktemp("ssp") / "depth_change.ssp"
-    assert cli.main(["export-ssp", "depth_change", "--set", f"stop_time_s={STOP_S}", "--out", str(out)]) == 0
-    return out
+    return export("depth_change", STOP_S, tmp_path_factory.mktemp("ssp") / "depth_change.ssp")
 
 
 def run_libcosim(ssp: Path, tmp: Path, stop_s: float = STOP_S, env: dict[str, str] | None = None) -> dict:
@@ -231,8 +239,24 @@ def run_libcosim(ssp: Path, tmp: Path, stop_s: float = STOP_S, env: dict[str, st
 
 
 @pytest.fixture(scope="module")
-def libcosim_result(depth_change_ssp, tmp_path_factory) -> dict:
-    return run_libcosim(depth_change_ssp, tmp_path_factory.mktemp("libcosim"))
+def libcosim_runs(request, depth_change_ssp, host_pool, tmp_path_factory) -> Ahead:
+    """``name -> (archive, future of its run_libcosim)``: the runs of STOP_S, side by
+    side: the depth change, and the forced planes when their test runs."""
+    root = tmp_path_factory.mktemp("libcosim")
+
+    def submit(name: str) -> tuple[Path, Future]:
+        work = root / name
+        work.mkdir()
+        ssp = depth_change_ssp if name == "depth_change" else export(name, STOP_S, work / f"{name}.ssp")
+        return ssp, host_pool.submit(run_libcosim, ssp, work)
+    forced = selected(request, "test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough")
+    return Ahead(submit, ["depth_change"] + ["forced_planes"] * len(forced))
+
+
+@pytest.fixture(scope="module")
+def libcosim_result(libcosim_runs) -> dict:
+    """libcosim's run of the depth change (STOP_S)."""
+    return libcosim_runs["depth_change"][1].result()
 
 
 def master_run(name: str, algorithm: str = "jacobi", coupling: str = "zoh", exchange: str = "propagated"):
@@ -569,22 +593,20 @@ def test_libcosim_matches_our_master_in_its_own_jacobi_exchange(libcosim_result,
 
 
 @pytest.mark.hosts
-def test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough(built_fmus, tmp_path):
+def test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough(libcosim_runs):
     """The open-loop forced-plane run (Tables 03-05: the stern plane at
     15 deg sin(0.1 t) on the non-linear and the linear plant, four sine
     generators) has no unit with direct feedthrough, so libcosim's fixed-step
     algorithm and our Jacobi with the zero-order hold are the same algorithm:
     1e-6 relative required, 1.4e-14 measured."""
-    ssp = tmp_path / "forced_planes.ssp"
-    assert cli.main(["export-ssp", "forced_planes", "--set", f"stop_time_s={STOP_S}", "--out", str(ssp)]) == 0
-    lc = run_libcosim(ssp, tmp_path)
     res = master_run("forced_planes")
+    direct = master_run("forced_planes", exchange="direct")  # the same run: no feedthrough anywhere
+    lc = libcosim_runs["forced_planes"][1].result()
     assert res.status == "ok" and lc["time"].size == res.time.size
     compared = _compared(lc)
     assert {n.split(".")[0] for n in compared} == {"plant", "linear_plant"}
     worst = {n: relative_difference(lc["data"][n], res[n]) for n in compared}
     assert max(worst.values()) <= 1e-6, worst
-    direct = master_run("forced_planes", exchange="direct")  # the same run: no feedthrough anywhere
     assert np.array_equal(direct.data, res.data)
     pointwise = {n: pointwise_difference(lc["data"][n], res[n]) for n in compared}
     print(f"\nforced planes, libcosim vs master (jacobi, zoh, direct): max |d| / max(1, |ref|) "
@@ -597,25 +619,42 @@ CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
 SHORT_S = 5.0   #: each closed-loop scenario in libcosim: long enough to step every unit through the order
 
 
+@pytest.fixture(scope="module")
+def closed_loop_runs(request, built_fmus, host_pool, tmp_path_factory) -> Ahead:
+    """``name -> [future of run_libcosim]``: each selected closed-loop scenario
+    exported at SHORT_S and run by libcosim twice (``exit_env(0)``: under glibc's heap
+    checks, ``exit_env(1)``: as a user runs it), every run submitted to the session's
+    pool at once."""
+    root = tmp_path_factory.mktemp("closed_loops")
+
+    def submit(name: str) -> list[Future]:
+        work = root / name
+        work.mkdir()
+        ssp = export(name, SHORT_S, work / f"{name}.ssp")
+        runs = []
+        for i in range(2):
+            where = work / f"run{i}"
+            where.mkdir()
+            runs.append(host_pool.submit(run_libcosim, ssp, where, SHORT_S, exit_env(i)))
+        return runs
+    return Ahead(submit, selected(request, "test_libcosim_runs_every_closed_loop_export_and_exits_normally", "name"))
+
+
 @pytest.mark.hosts
 @pytest.mark.parametrize("name", CLOSED_LOOP)
-def test_libcosim_runs_every_closed_loop_export_and_exits_normally(name, built_fmus, tmp_path):
+def test_libcosim_runs_every_closed_loop_export_and_exits_normally(name, closed_loop_runs):
     """Every shipped closed-loop scenario, exported and run by libcosim in a process
-    that exits normally (twice: once under glibc's heap checks, once as a user runs
-    it), equals our master's Jacobi, zero-order-hold, direct-exchange run to
-    |d| <= 1e-9 max(1, |ref|)."""
-    ssp = tmp_path / f"{name}.ssp"
-    assert cli.main(["export-ssp", name, "--set", f"stop_time_s={SHORT_S}", "--out", str(ssp)]) == 0
+    that exits normally (twice, side by side: once under glibc's heap checks, once as
+    a user runs it), equals our master's Jacobi, zero-order-hold, direct-exchange run
+    to |d| <= 1e-9 max(1, |ref|)."""
     sc = load_scenario(name, [f"stop_time_s={SHORT_S}"])
     doc = dict(sc.document)
     doc["simulation"] = {**doc.get("simulation", {}), "record_interval_s": STEP_S}
     ref = run(from_document(doc, sc.path, sc.overrides), algorithm="jacobi", coupling="zoh", step_s=STEP_S,
               exchange="direct")
     assert ref.status == "ok"
-    for i in range(2):
-        where = tmp_path / f"run{i}"
-        where.mkdir()
-        lc = run_libcosim(ssp, where, SHORT_S, exit_env(i))
+    for job in closed_loop_runs[name]:
+        lc = job.result()
         compared = [n for n in _compared(lc) if n in ref.names]
         assert len(compared) >= 5, compared
         worst = max(pointwise_difference(lc["data"][n], ref[n]) for n in compared)
