@@ -36,16 +36,19 @@ the host is linked with it when the system has it, and
 the host's ``--heap-self-test`` writes one byte past a block and frees it, which
 must abort under ``MALLOC_CHECK_=3`` and pass unnoticed without it.
 
-The host runs two at a time (``HOST_WORKERS``); the whole module takes about a
-minute on two cores.
+The host processes run two at a time (``tests/hosts/side_by_side.py``: every
+scenario's, then every bad input's, submitted at once); our master's runs are made
+in this process meanwhile, and only where a test compares with them.
 """
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import subprocess
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +61,7 @@ from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import SIGNAL_GENERATOR, scenario_from_ssp
 from tests.helpers import load_build_native
+from tests.hosts.side_by_side import Ahead, selected
 
 pytestmark = pytest.mark.hosts
 
@@ -71,7 +75,6 @@ STOP_S = 20.0            #: shortened runs (the shipped ones are 400 s)
 REPEATS = 3              #: host processes per scenario and exit mode
 EXIT_MODES = {"return": [], "dlclose": ["--dlclose"]}
 RTOL = 1e-9              #: |d| <= RTOL * max(1, |ref|)
-HOST_WORKERS = max(1, min(2, os.cpu_count() or 1))
 HOST_TIMEOUT_S = 240
 #: the host's exit statuses (loop_host.c)
 EXIT_OK, EXIT_USAGE, EXIT_LOAD, EXIT_FMI = 0, 1, 2, 3
@@ -211,19 +214,45 @@ def violations(path: Path, ref) -> dict[str, float]:
 
 
 # -- fixtures per scenario -----------------------------------------------------------------
+@dataclass
+class Prepared:
+    """A scenario exported (STOP_S), its plan and recorded labels; our master's run of
+    the archive when first asked for (a bad-input test needs none)."""
+    work: Path
+    ssp: Path
+    plan: Path
+    labels: list[str]
+
+    @functools.cached_property
+    def reference(self):
+        return master_reference(self.ssp)
+
+
 @pytest.fixture(scope="module")
 def prepared(built_fmus, tmp_path_factory):
-    """Per scenario (lazily): the archive, the plan, the labels and our master's run."""
-    cache: dict[str, tuple] = {}
+    """Per scenario (lazily): its :class:`Prepared`."""
+    cache: dict[str, Prepared] = {}
 
-    def get(name: str):
+    def get(name: str) -> Prepared:
         if name not in cache:
             work = tmp_path_factory.mktemp(f"loop_{name}")
             ssp = export(name, work / f"{name}.ssp")
-            plan, labels = write_plan(ssp, work)
-            cache[name] = (work, ssp, plan, labels, master_reference(ssp))
+            cache[name] = Prepared(work, ssp, *write_plan(ssp, work))
         return cache[name]
     return get
+
+
+@pytest.fixture(scope="module")
+def loop_runs(request, loop_host, prepared, host_pool) -> Ahead:
+    """``scenario -> [((exit mode, k), process and wall time)]``: the REPEATS host
+    processes per exit mode of each selected scenario, all submitted to the session's
+    pool at once."""
+    def submit(scenario: str) -> list[tuple[tuple[str, int], Future]]:
+        p = prepared(scenario)
+        return [((mode, k), host_pool.submit(run_host, loop_host, p.plan, p.work / f"{mode}_{k}", EXIT_MODES[mode]))
+                for k in range(REPEATS) for mode in EXIT_MODES]
+    return Ahead(submit, selected(request, "test_loop_host_runs_the_closed_loop_twice_and_returns_normally",
+                                  "scenario"))
 
 
 # -- tests -------------------------------------------------------------------------------------
@@ -243,11 +272,12 @@ def test_the_malloc_checker_is_active_in_the_host(loop_host):
 
 
 @pytest.mark.parametrize("scenario", SCENARIOS)
-def test_loop_host_runs_the_closed_loop_twice_and_returns_normally(scenario, loop_host, prepared):
+def test_loop_host_runs_the_closed_loop_twice_and_returns_normally(scenario, loop_runs, prepared):
     """REPEATS host processes per exit mode (return; dlclose then return), each with
     two runs of the loop: status 0 every time, both runs as our master's to 1e-9,
     run 2 byte-identical to run 1 (and every process identical to the others)."""
-    work, ssp, plan, labels, ref = prepared(scenario)
+    p = prepared(scenario)
+    work, plan, labels, ref = p.work, p.plan, p.labels, p.reference  # our master's run, while the hosts run
     text = plan.read_text()
     unit_lines = [line.split("\t") for line in text.splitlines() if line.startswith("unit\t")]
     assert all(Path(fields[3]).is_file() for fields in unit_lines)  # the extracted binaries
@@ -256,10 +286,8 @@ def test_loop_host_runs_the_closed_loop_twice_and_returns_normally(scenario, loo
     assert any(u.startswith("sig_") for u in units)  # the time-varying inputs come from SignalGenerator FMUs
     assert set(labels) <= set(ref.names)
 
-    jobs = [(mode, k) for k in range(REPEATS) for mode in EXIT_MODES]
-    with ThreadPoolExecutor(HOST_WORKERS) as pool:
-        results = list(pool.map(lambda job: (job, *run_host(loop_host, plan, work / f"{job[0]}_{job[1]}",
-                                                            EXIT_MODES[job[0]])), jobs))
+    results = [(job, *process.result()) for job, process in loop_runs[scenario]]
+    assert len(results) == REPEATS * len(EXIT_MODES)
     first_csv = None
     worst = 0.0
     walls = []
@@ -295,10 +323,28 @@ BAD_INPUTS = {
 }
 
 
+@pytest.fixture(scope="module")
+def bad_input_runs(request, loop_host, prepared, host_pool, tmp_path_factory) -> Ahead:
+    """``(case, exit mode) -> (output folder, process)``: each selected bad input's
+    host process, all submitted to the session's pool at once; the plan of a case
+    (the archive's with the bad value) serves both exit modes."""
+    @functools.cache
+    def plan_of(case: str) -> Path:
+        ssp = prepared("depth_change_thesis" if case == "runaway compensator gain" else "depth_change").ssp
+        return write_plan(ssp, tmp_path_factory.mktemp("bad_input"), extra=[BAD_INPUTS[case][0]])[0]
+
+    def submit(key: tuple[str, str]) -> tuple[Path, Future]:
+        case, mode = key
+        plan = plan_of(case)
+        out = plan.parent / f"out_{mode}"
+        return out, host_pool.submit(run_host, loop_host, plan, out, EXIT_MODES[mode], timeout=120)
+    return Ahead(submit, selected(request, "test_bad_input_is_an_fmi_failure_with_a_logged_message_not_a_crash",
+                                  ("case", "mode")))
+
+
 @pytest.mark.parametrize("mode", list(EXIT_MODES))
 @pytest.mark.parametrize("case", list(BAD_INPUTS))
-def test_bad_input_is_an_fmi_failure_with_a_logged_message_not_a_crash(case, mode, loop_host, prepared,
-                                                                       tmp_path):
+def test_bad_input_is_an_fmi_failure_with_a_logged_message_not_a_crash(case, mode, bad_input_runs):
     """The depth change with one bad value: the host sees a status above
     fmi2Warning, the unit logs what and when, the host names unit, function,
     status and time, frees every instance and returns its failure code (3).
@@ -308,10 +354,9 @@ def test_bad_input_is_an_fmi_failure_with_a_logged_message_not_a_crash(case, mod
     the worst status logged during a call); a runaway gain makes the plant refuse a
     step (fmi2Discard).  The runaway case runs the thesis's configuration: with the
     planes clamped, the boat survives any gain."""
-    _, ssp, _, _, _ = prepared("depth_change_thesis" if case == "runaway compensator gain" else "depth_change")
-    setting, expected = BAD_INPUTS[case]
-    plan, _ = write_plan(ssp, tmp_path, extra=[setting])
-    proc, _ = run_host(loop_host, plan, tmp_path / "out", EXIT_MODES[mode], timeout=120)
+    _, expected = BAD_INPUTS[case]
+    out, process = bad_input_runs[case, mode]
+    proc, _ = process.result()
     assert proc.returncode == EXIT_FMI, describe(proc)  # the host's failure code, not a signal
     errors = [line for line in proc.stderr.splitlines() if line.startswith("[Error]")]
     assert errors, proc.stderr
@@ -322,10 +367,11 @@ def test_bad_input_is_an_fmi_failure_with_a_logged_message_not_a_crash(case, mod
     assert "returned status" in failed[0] and " at t = " in failed[0], failed[0]
     status = int(failed[0].split("returned status ")[1].split()[0])
     assert status > 1, failed[0]  # above fmi2Warning
-    assert not (tmp_path / "out" / "run2.csv").exists()  # no second run after a failure
+    assert not (out / "run2.csv").exists()  # no second run after a failure
 
 
-def test_a_unit_conversion_on_a_connection_is_applied_as_our_master_applies_it(loop_host, built_fmus, tmp_path):
+def test_a_unit_conversion_on_a_connection_is_applied_as_our_master_applies_it(loop_host, built_fmus, host_pool,
+                                                                                 tmp_path):
     """No shipped loop converts units on a connection, so one is made: the linear
     depth change with the compensator's speed taken from the plant's knots
     (kn -> ft/s, factor 6080/3600, an ssc:LinearTransformation in the archive)."""
@@ -337,17 +383,18 @@ def test_a_unit_conversion_on_a_connection_is_applied_as_our_master_applies_it(l
     plan, labels = write_plan(ssp, tmp_path)
     factors = [float(line.split("\t")[5]) for line in plan.read_text().splitlines() if line.startswith("connect\t")]
     assert sorted(set(factors)) == [1.0, pytest.approx(6080.0 / 3600.0, rel=1e-15)]
-    proc, _ = run_host(loop_host, plan, tmp_path / "out")
+    process = host_pool.submit(run_host, loop_host, plan, tmp_path / "out")
+    ref = master_reference(ssp)  # in this process, while the host runs
+    proc, _ = process.result()
     assert proc.returncode == EXIT_OK, describe(proc)
     assert (tmp_path / "out" / "run2.csv").read_bytes() == (tmp_path / "out" / "run1.csv").read_bytes()
-    v = violations(tmp_path / "out" / "run1.csv", master_reference(ssp))
+    v = violations(tmp_path / "out" / "run1.csv", ref)
     assert len(v) == len(labels) and max(v.values()) <= RTOL, v
 
 
 def test_a_missing_binary_is_a_load_failure(loop_host, prepared, tmp_path):
     """A binary that is not there: the host's load failure code (2) and the path, no crash."""
-    _, _, plan, _, _ = prepared("depth_change")
-    lines = plan.read_text().splitlines()
+    lines = prepared("depth_change").plan.read_text().splitlines()
     broken = [line.replace("/PlaneActuators.so", "/Missing.so") if line.startswith("unit\tactuators\t") else line
               for line in lines]
     bad = tmp_path / "plan.txt"
