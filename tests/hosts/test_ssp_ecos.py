@@ -47,11 +47,12 @@ The Ecos CLI needs what every C host of our pythonfmu FMUs needs (README,
 ``libtbb.so.12`` (pip ``tbb``, in the environment's ``lib/``) on
 ``LD_LIBRARY_PATH``.  The wheel installs the CLI binary without its execute bit:
 the tests run a copy.  Ecos leaves its extracted archives in the temporary
-folder: each run gets its own ``TMPDIR``.
+folder: each run gets its own ``TMPDIR``.  Two Ecos processes run at a time
+(``tests/hosts/side_by_side.py``), the extra heap-check runs right behind the
+scenarios'.
 """
 from __future__ import annotations
 
-import concurrent.futures
 import csv
 import json
 import os
@@ -73,6 +74,7 @@ from master.scenario.simulate import run
 from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
+from tests.hosts.side_by_side import selected
 
 pytestmark = pytest.mark.hosts
 
@@ -80,7 +82,6 @@ ROOT = Path(__file__).resolve().parents[2]
 STOP_S = 3.0            #: short runs (total_decoupling orders its step at 2 s)
 RTOL = 1e-9             #: |d| <= RTOL * max(1, |ref|)
 MIN_HEAP_RUNS = 50      #: Ecos runs under MALLOC_CHECK_=3 in all
-WORKERS = 2             #: Ecos processes at a time (2 cores)
 TIMEOUT_S = 120
 CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
                      if "compensator" in tomllib.loads(p.read_text(encoding="utf-8")).get("units", {}))
@@ -276,24 +277,40 @@ class Case:
 
 
 @pytest.fixture(scope="module")
-def ecos_runs(built_fmus, ecos_cli, tmp_path_factory) -> dict[str, Case]:
-    """Every closed-loop scenario exported, run by our master, and run by Ecos
-    three ways (Python API; CLI parallel and ``--noParallel``), WORKERS Ecos
-    processes at a time."""
+def ecos_submitted(request, built_fmus, ecos_cli, host_pool, tmp_path_factory):
+    """Every closed-loop scenario exported and run by our master, its three Ecos
+    runs (Python API; CLI parallel and ``--noParallel``) submitted to the session's
+    pool as soon as it is exported (the next one is exported while they run), and,
+    when :func:`test_ecos_leaves_cleanly_under_malloc_check` runs, its extra short
+    CLI runs of the depth change behind them, so that two Ecos processes run at every
+    moment: ``(cases, {(name, kind): future}, [future of an extra run])``."""
     tmp = tmp_path_factory.mktemp("ecos")
-    cases = {name: Case(name, tmp) for name in CLOSED_LOOP}
-    jobs = {}
-    with concurrent.futures.ThreadPoolExecutor(WORKERS) as pool:
-        for name, c in cases.items():
-            ids = sorted(set(c.ids.values()))
-            parameters = {i: kind for i, (kind, _) in c.bound.items()}
-            jobs[(name, "api")] = pool.submit(run_api, c.ssp, c.parameter_set, c.step, c.n, ids, parameters,
-                                              tmp / name / "api")
-            for kind, parallel in (("cli", True), ("cli-noParallel", False)):
-                jobs[(name, kind)] = pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, parallel,
-                                                 tmp / name / kind)
-        for (name, kind), job in jobs.items():
-            cases[name].runs[kind] = job.result()
+    cases, jobs = {}, {}
+    for name in CLOSED_LOOP:
+        c = cases[name] = Case(name, tmp)
+        ids = sorted(set(c.ids.values()))
+        parameters = {i: kind for i, (kind, _) in c.bound.items()}
+        jobs[(name, "api")] = host_pool.submit(run_api, c.ssp, c.parameter_set, c.step, c.n, ids, parameters,
+                                               tmp / name / "api")
+        for kind, parallel in (("cli", True), ("cli-noParallel", False)):
+            jobs[(name, kind)] = host_pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, parallel,
+                                                  tmp / name / kind)
+    extra = []
+    if selected(request, "test_ecos_leaves_cleanly_under_malloc_check"):
+        n_cli = sum(kind != "api" for _, kind in jobs)
+        c = cases["depth_change"]
+        for k in range(-(-max(0, MIN_HEAP_RUNS - n_cli) // 2) * 2):  # CLI runs, as many of each way
+            extra.append(host_pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, k % 2 == 0,
+                                          tmp / "extra" / f"run{k}"))
+    return cases, jobs, extra
+
+
+@pytest.fixture(scope="module")
+def ecos_runs(ecos_submitted) -> dict[str, Case]:
+    """Every closed-loop scenario's :class:`Case`, its three Ecos runs done."""
+    cases, jobs, _ = ecos_submitted
+    for (name, kind), job in jobs.items():
+        cases[name].runs[kind] = job.result()
     return cases
 
 
@@ -362,7 +379,7 @@ def test_ecos_cli_parallel_and_single_threaded_give_the_python_api_run(ecos_runs
         assert np.max(np.abs(values - c.reference[n])) <= 5e-7 + RTOL * np.max(np.maximum(1, np.abs(c.reference[n])))
 
 
-def test_ecos_leaves_cleanly_under_malloc_check(ecos_runs, ecos_cli, tmp_path):
+def test_ecos_leaves_cleanly_under_malloc_check(ecos_runs, ecos_submitted):
     """Every Ecos CLI process (parallel and ``--noParallel``) exits with return
     code 0 under ``MALLOC_CHECK_=3``: the runs of every scenario above, and as many
     more short runs of the depth change, parallel and ``--noParallel`` in turn, as make
@@ -370,15 +387,7 @@ def test_ecos_leaves_cleanly_under_malloc_check(ecos_runs, ecos_cli, tmp_path):
     writes its results (its one known failure, a segfault in oneTBB's teardown
     after the results, is Ecos's: see the module docstring)."""
     runs = [(f"{name} {kind}", r) for name, c in ecos_runs.items() for kind, r in c.runs.items()]
-    n_cli = sum(r["kind"] != "api" for _, r in runs)
-    extra = -(-max(0, MIN_HEAP_RUNS - n_cli) // 2) * 2  # CLI runs, as many of each way
-    c = ecos_runs["depth_change"]
-    with concurrent.futures.ThreadPoolExecutor(WORKERS) as pool:
-        jobs = []
-        for k in range(extra):
-            where = tmp_path / f"run{k}"
-            jobs.append(pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, k % 2 == 0, where))
-        runs += [(f"depth_change {j.result()['kind']} (extra {k})", j.result()) for k, j in enumerate(jobs)]
+    runs += [(f"depth_change {j.result()['kind']} (extra {k})", j.result()) for k, j in enumerate(ecos_submitted[2])]
     failed = [(what, r["returncode"], "results written" if "data" in r or "rows" in r else "no results",
                r["output"].strip().splitlines()[-3:]) for what, r in runs if r["returncode"] != 0]
     by_kind = {}
