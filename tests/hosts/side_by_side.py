@@ -20,11 +20,30 @@ from typing import Any, Callable, Iterable
 WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 
+#: pytest-xdist's distributions that give a worker every test of a file it runs one of
+#: (``loadscope``: a module's tests that are not in a class, as all of ours)
+WHOLE_FILES = ("loadfile", "loadscope", "each")
+
+
+def runs_whole_files(config) -> bool:
+    """Whether this process runs every selected test of a file it runs one of: yes,
+    unless it is a pytest-xdist worker whose distribution splits files (``--dist
+    load``, ``-n``'s default; a worker's ``config.option.dist`` is always ``"no"``, the
+    parsed one is in ``known_args_namespace``)."""
+    if not hasattr(config, "workerinput"):
+        return True
+    return getattr(config.known_args_namespace, "dist", "no") in WHOLE_FILES
+
+
 def selected(request, test: str, argnames: tuple[str, ...] | str = ()) -> list[Any]:
     """The parameters ``argnames`` of each item of the test function ``test`` of the
     requesting module that this session runs (after ``-k``, ``-m``, deselection), in
     their order: one name gives its value, several a tuple, none ``()`` (then the list
-    is ``[()]`` or empty: whether the test runs)."""
+    is ``[()]`` or empty: whether the test runs).  Empty where another process may run
+    some of them (:func:`runs_whole_files`): then each test's processes are submitted
+    when it starts, and none twice."""
+    if not runs_whole_files(request.config):
+        return []
     names = (argnames,) if isinstance(argnames, str) else tuple(argnames)
     out = []
     for item in request.session.items:

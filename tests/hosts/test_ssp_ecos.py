@@ -65,6 +65,7 @@ import textwrap
 import time
 import tomllib
 import zipfile
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -74,7 +75,7 @@ from master.scenario.simulate import run
 from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
-from tests.hosts.side_by_side import selected
+from tests.hosts.side_by_side import Ahead, selected
 
 pytestmark = pytest.mark.hosts
 
@@ -283,7 +284,8 @@ def ecos_submitted(request, built_fmus, ecos_cli, host_pool, tmp_path_factory):
     pool as soon as it is exported (the next one is exported while they run), and,
     when :func:`test_ecos_leaves_cleanly_under_malloc_check` runs, its extra short
     CLI runs of the depth change behind them, so that two Ecos processes run at every
-    moment: ``(cases, {(name, kind): future}, [future of an extra run])``."""
+    moment: ``(cases, {(name, kind): future}, extra)``, ``extra[()]`` the futures of
+    the extra runs (submitted when first asked for where they were not at once)."""
     tmp = tmp_path_factory.mktemp("ecos")
     cases, jobs = {}, {}
     for name in CLOSED_LOOP:
@@ -295,14 +297,14 @@ def ecos_submitted(request, built_fmus, ecos_cli, host_pool, tmp_path_factory):
         for kind, parallel in (("cli", True), ("cli-noParallel", False)):
             jobs[(name, kind)] = host_pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, parallel,
                                                   tmp / name / kind)
-    extra = []
-    if selected(request, "test_ecos_leaves_cleanly_under_malloc_check"):
+
+    def submit_extra(_) -> list[Future]:
         n_cli = sum(kind != "api" for _, kind in jobs)
         c = cases["depth_change"]
-        for k in range(-(-max(0, MIN_HEAP_RUNS - n_cli) // 2) * 2):  # CLI runs, as many of each way
-            extra.append(host_pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, k % 2 == 0,
-                                          tmp / "extra" / f"run{k}"))
-    return cases, jobs, extra
+        return [host_pool.submit(run_cli, ecos_cli, c.ssp, c.parameter_set, c.step, c.n, k % 2 == 0,
+                                 tmp / "extra" / f"run{k}")
+                for k in range(-(-max(0, MIN_HEAP_RUNS - n_cli) // 2) * 2)]  # CLI runs, as many of each way
+    return cases, jobs, Ahead(submit_extra, selected(request, "test_ecos_leaves_cleanly_under_malloc_check"))
 
 
 @pytest.fixture(scope="module")
@@ -387,7 +389,8 @@ def test_ecos_leaves_cleanly_under_malloc_check(ecos_runs, ecos_submitted):
     writes its results (its one known failure, a segfault in oneTBB's teardown
     after the results, is Ecos's: see the module docstring)."""
     runs = [(f"{name} {kind}", r) for name, c in ecos_runs.items() for kind, r in c.runs.items()]
-    runs += [(f"depth_change {j.result()['kind']} (extra {k})", j.result()) for k, j in enumerate(ecos_submitted[2])]
+    extra = ecos_submitted[2][()]  # submitted behind the scenarios' runs, or now
+    runs += [(f"depth_change {j.result()['kind']} (extra {k})", j.result()) for k, j in enumerate(extra)]
     failed = [(what, r["returncode"], "results written" if "data" in r or "rows" in r else "no results",
                r["output"].strip().splitlines()[-3:]) for what, r in runs if r["returncode"] != 0]
     by_kind = {}
