@@ -3,14 +3,20 @@
 Every native FMU of the build is the twin of a Python FMU, named ``<Name>Native``
 (``fmus/native/build_units.py``): the same model description but for its identity, the
 same equations traced into C, no Python at run time.  ``--units native`` (``run``,
-``export-ssp``) replaces the FMU of each unit that names a model of the build folder by
+``export-ssp``, ``specs``, ``sweep``, ``report``, ``bench``) replaces the FMU of each unit that names a model of the build folder by
 that model's native twin where the build has one; a unit without a twin keeps its Python
 FMU, and :func:`describe` says which.  A unit given as a path to an FMU is never swapped.
+
+:func:`use_units` is the one place a unit is swapped: every command reaches it through
+:func:`master.studies.runner.run_and_measure` (``units=``), which also records
+:func:`record` in the run's ``metrics.json`` (``provenance.units``); a study records the
+same for all its runs in its own files (``specs.json``, ``sweep.json``, ``report.json``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Iterable
 
 #: the unit sets a scenario can run on
 UNIT_SETS = ("python", "native")
@@ -62,3 +68,25 @@ def describe(choices: list[UnitChoice]) -> str:
     if python:
         text += "; Python, no native twin: " + ", ".join(python)
     return text
+
+
+def told(units: str, choices: list[UnitChoice]) -> str:
+    """The line a command tells for one scenario on the unit set ``units``."""
+    if units == "python" and not any(c.runs.endswith(NATIVE_SUFFIX) for c in choices):
+        return "units: Python (--units python)"
+    return describe(choices)
+
+
+def record(units: str, choice_lists: Iterable[list[UnitChoice]]) -> dict[str, Any]:
+    """What the runs of one command ran, for its files: the set asked for, the distinct lines
+    told (one per scenario shape), and for each unit the models it ran."""
+    lines: list[str] = []
+    models: dict[str, list[str]] = {}
+    for choices in choice_lists:
+        line = told(units, choices)
+        if line not in lines:
+            lines.append(line)
+        for c in choices:
+            if c.runs not in models.setdefault(c.unit, []):
+                models[c.unit].append(c.runs)
+    return {"set": units, "told": lines, "models": models}

@@ -61,10 +61,9 @@ from typing import Any, Callable
 
 from master.cosim import codegen as native_step
 from master.cosim.fmi import extracted_dir
-from master.scenario.document import ROOT, fmu_dir, from_document
+from master.scenario.document import ROOT, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import export_ssp
-from master.scenario.units import describe, use_units
 from master.studies.reference import run_reference
 from master.studies.runner import run_and_measure
 
@@ -134,16 +133,15 @@ def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python")
     ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
     then says which)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
-    choices = use_units(sc, units, fmu_dir())
     runs = []
     res = None
     for _ in range(1 + repeat):
-        measured = run_and_measure(sc)
+        measured = run_and_measure(sc, units=units)
         if measured.status != "ok":
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
-    res.info["units"] = describe(choices)
+    res.info["units"] = measured.metrics["provenance"]["units"]["told"][0]
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
 
 

@@ -31,6 +31,7 @@ from master.outputs.metrics import metrics_document
 from master.scenario.document import fmu_dir
 from master.scenario.schema import ScenarioError
 from master.scenario.simulate import run
+from master.scenario.units import record, use_units
 from master.studies.reference import compare, run_reference
 
 #: the environment variable a worker finds its FMUs by
@@ -67,13 +68,19 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
                     adaptive: bool = False, coupling: str | None = None, exchange: str = "propagated",
                     progress: Callable[[float, float], None] | None = None, system=None,
                     step: str | None = None, reference: bool = False, debug: bool = False,
-                    reference_progress: Callable[[float, float], None] | None = None) -> Measured:
-    """Run ``scenario`` by co-simulation and measure it.  With ``reference``, a
+                    reference_progress: Callable[[float, float], None] | None = None,
+                    units: str = "python") -> Measured:
+    """Run ``scenario`` by co-simulation and measure it, on the unit set ``units``
+    (:func:`master.scenario.units.use_units`: ``"native"`` swaps each unit to its native
+    twin where the build has one; what ran is ``metrics["provenance"]["units"]``).  With ``reference``, a
     completed run is also run as the monolithic reference and compared (its failure
     is a warning and ``reference_error``, never the run's).  A Ctrl-C after the
     co-simulation (under :func:`master.cosim.execution.deferred_sigint`) makes the
     status ``interrupted``; the results stay complete.  ``reference_progress``: the
     reference's ``progress(t, t_end)``."""
+    choices = use_units(scenario, units, fmu_dir())
+    if system is not None and any(c.swapped for c in choices):
+        raise ValueError("run_and_measure: system was built before the units were swapped (swap first)")
     with deferred_sigint() as interrupted:
         res = run(scenario, algorithm=algorithm, step_s=step_s, adaptive=adaptive, coupling=coupling,
                   exchange=exchange, progress=progress, system=system, step=step)
@@ -101,6 +108,7 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
             status = "interrupted"
             message = "interrupted by the user (Ctrl-C) after the run; the co-simulation results are complete"
         metrics = metrics_document(res, scenario, status=status, message=message, extra=extra, debug=debug)
+        metrics["provenance"]["units"] = record(units, [choices])
     return Measured(scenario, res, metrics, ref, warnings)
 
 

@@ -43,11 +43,11 @@ from typing import Any, Sequence
 #: the package's names, by the module that defines them (imported on first use)
 _LAZY = {"checks": ("compare_roots", "compare_runs", "spec_check", "total_decoupling_figures"),
          "html": ("markdown_to_html", "write_html"), "markdown": ("build_report", "verdict"),
-         "runs": ("execute", "run_suite"), "specs_section": ("specs_section", "specs_verdict_lines"),
+         "runs": ("execute", "run_suite", "units_told"), "specs_section": ("specs_section", "specs_verdict_lines"),
          "suite": ("CLOSED_LOOP_GROUPS", "GROUPS", "QUICK_STEP_S", "RunSpec", "thesis_suite")}
 _MODULE_OF = {name: module for module, names in _LAZY.items() for name in names}
 
-__all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "spec_check", "total_decoupling_figures",
+__all__ = ["RunSpec", "thesis_suite", "execute", "run_suite", "units_told", "spec_check", "total_decoupling_figures",
            "compare_runs", "compare_roots", "build_report", "write_report", "write_html", "markdown_to_html",
            "verdict", "GROUPS", "CLOSED_LOOP_GROUPS", "QUICK_STEP_S"]
 
@@ -62,8 +62,10 @@ def __getattr__(name: str):
 
 def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,
                  workers: int | None = None, figures: bool = True, progress: bool = False,
-                 saved_specs: Sequence[dict[str, Any]] = ()) -> tuple[dict[str, dict[str, Any]], float]:
-    """Run ``specs`` and write ``out/report.md``, ``out/report.html`` (the same,
+                 saved_specs: Sequence[dict[str, Any]] = (), units: dict[str, Any] | None = None
+                 ) -> tuple[dict[str, dict[str, Any]], float]:
+    """Run ``specs`` on the unit set of ``units`` (:func:`.runs.units_told`; default the
+    Python units), recorded in report.json and, if not Python, report.md, and write ``out/report.md``, ``out/report.html`` (the same,
     self-contained: figures embedded), ``out/report.json`` and, with ``figures``,
     ``out/figures/``; ``saved_specs``: saved ``specs --json`` documents
     (:func:`.specs_section.load_specs`) shown side by side.  Returns each run's
@@ -82,7 +84,9 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
               + (f" (QUICK: step {QUICK_STEP_S:g} s)" if quick else ""), file=sys.stderr)
     load0 = _load_average()
     wall0 = time.perf_counter()
-    results = run_suite(specs, step_s, figure_dir if figures else None, workers, progress=progress)
+    units = units or {"set": "python", "told": [], "models": {}}
+    results = run_suite(specs, step_s, figure_dir if figures else None, workers, progress=progress,
+                        units=units["set"])
     wall = time.perf_counter() - wall0
     specs_md, specs_doc = specs_section(saved_specs, figure_dir if figures else None)
     text, doc = build_report(specs, results, step_s=step_s, quick=quick, wall_s=wall, workers=workers,
@@ -90,6 +94,9 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
                              saved=(specs_verdict_lines(saved_specs), specs_md))
     if saved_specs:   # the specification suite, from saved results
         doc["specification_suite"] = specs_doc
+    doc["units"] = units
+    if units["set"] != "python":   # said under the title
+        text = text.replace("\n\n", "\n\n" + " ".join(f"{line}." for line in units["told"]) + "\n\n", 1)
     (out / "report.md").write_text(text, encoding="utf-8")
     write_html(text, out / "report.html", title="The thesis suite by co-simulation")
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")

@@ -85,9 +85,18 @@ def markdown_table(docs: Sequence[dict[str, Any]]) -> str:
     md = ["# Specification suite (section III)", "",
           f"{d0['runs']} runs, planes {d0['planes']}, wall time {d0['wall_time_s']:.1f} s. "
           + "; ".join(f"{d['compensator']} ({d['fmu']}): {d['passed']}/{d['runs']} pass" for d in docs) + ".", "",
+          *units_lines(docs),
           "| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     md += ["| " + " | ".join(str(c) for c in line) + " |" for line in body]
     return "\n".join(md + ["", legend(), ""])
+
+
+def units_lines(docs: Sequence[dict[str, Any]]) -> list[str]:
+    """What each compensator's runs ran on (``--units``; :func:`master.scenario.units.record`),
+    one Markdown paragraph, or none for a run on the Python units."""
+    told = [f"{d['compensator']}: {line}" for d in docs for line in d.get("units", {}).get("told", [])
+            if not line.startswith("units: Python")]
+    return ["; ".join(told) + ".", ""] if told else []
 
 
 def legend() -> str:
