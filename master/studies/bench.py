@@ -37,6 +37,16 @@ In one process and one run, on this machine:
   scenario), the master's step as above; ``cosim_native_units_to_cosim`` its ratio to
   ``cosim_wall_s`` (the Python units), in the same run, and ``native_units`` which units ran
   native;
+* ``limit_wall_s``: the limit, the same closed loop on the same native units integrated by
+  one compiled C function at the same steps (:mod:`master.studies.limit`,
+  ``fmus/native/whole_loop.py``: the master's generated step and loop in C calling each
+  unit's ``model_step`` and outputs directly, no FMI call, no Python between steps; the
+  units initialized by the master, the signals tabulated beforehand), the best of
+  ``--repeat`` timings of that one call (``limit_cpu_s`` its CPU time);
+  ``cosim_native_units_to_limit`` and ``cosim_to_limit`` the native and the Python
+  co-simulation (their whole run: load, initialization, steps, recording) against it, in
+  the same run; ``limit_max_difference`` the largest |limit - native co-simulation| /
+  max(1, |value|) over every recorded output (0: the same operations in the same order);
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the
   compiled path pays for itself, its start-up included (null when numba is
@@ -81,6 +91,7 @@ TARGETS: dict[str, tuple[str, Callable[[dict], bool]]] = {
         lambda r: r["master_overhead_us_per_fmu_step"] <= 3.0
         and 3.0 * r["master_overhead_us_per_fmu_step"] <= r["fmpy_loop_us_per_fmu_step"]),
     "cosim_to_libcosim": ("< 0.5", lambda r: r["cosim_to_libcosim"] < 0.5),
+    "cosim_native_units_to_limit": ("<= 5 (issue 23)", lambda r: r["cosim_native_units_to_limit"] <= 5.0),
 }
 
 SCENARIO = "depth_change_thesis"  #: the thesis configuration: smooth, so every reference solver runs it
@@ -143,6 +154,20 @@ def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python")
         runs.append(res.wall_time_s)
     res.info["units"] = measured.metrics["provenance"]["units"]["told"][0]
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
+
+
+def measure_limit(repeat: int, stop_time_s: float | None, native: Any) -> tuple[float, float, float]:
+    """(best wall s, its CPU s, largest relative difference from the native co-simulation
+    ``native``'s recorded outputs) of the depth change by the limit (:mod:`master.studies.limit`)."""
+    from master.studies.limit import limit_run, max_relative_difference
+    best = (math.inf, math.inf)
+    difference = math.nan
+    for _ in range(max(1, repeat)):
+        lim = limit_run(load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"]))
+        best = min(best, (lim.wall_s, lim.cpu_s))
+        columns = [native.names.index(n) for n in lim.names]
+        difference = max_relative_difference(lim.data, native.data[:, columns])
+    return best[0], best[1], difference
 
 
 def measure_reference(repeat: int, stop_time_s: float | None, method: str = "rk4") -> float:
@@ -319,6 +344,17 @@ def python_master_step():
             os.environ[native_step.ENV] = before
 
 
+def native_figures(repeat: int, stop_time_s: float | None, cosim: float) -> dict[str, Any]:
+    """The rows of the native units: their co-simulation and the limit, against ``cosim``
+    (the Python units' co-simulation, wall s)."""
+    _, native, _, res = measure_cosim(repeat, stop_time_s, "native")
+    limit, limit_cpu, difference = measure_limit(repeat, stop_time_s, res)
+    return {"cosim_native_units_wall_s": native, "cosim_native_units_to_cosim": native / cosim,
+            "native_units": res.info["units"], "limit_wall_s": limit, "limit_cpu_s": limit_cpu,
+            "cosim_native_units_to_limit": native / limit, "cosim_to_limit": cosim / limit,
+            "limit_max_difference": difference}
+
+
 def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     """Every figure, as :data:`KEYS` (and more)."""
     repeat = (1 if quick else 2) if repeat is None else repeat
@@ -328,7 +364,7 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     cold, cosim, steps, res = measure_cosim(repeat, stop)
     with python_master_step():    # the same, with the master's step in Python (the baseline)
         _, cosim_py_step, _, _ = measure_cosim(repeat, stop)
-    _, cosim_native_units, _, native_res = measure_cosim(repeat, stop, "native")
+    native = native_figures(repeat, stop, cosim)
     step_s = float(res.info["step_s"])
     reference = measure_reference(repeat, stop)
     best_method, best = None, math.inf
@@ -385,9 +421,7 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
         "cosim_python_step_to_cosim": cosim_py_step / cosim,
         "master_overhead_python_step_us_per_fmu_step": overhead_py_step,
         "master_python_step_to_master": overhead_py_step / overhead,
-        "cosim_native_units_wall_s": cosim_native_units,
-        "cosim_native_units_to_cosim": cosim_native_units / cosim,
-        "native_units": native_res.info["units"],
+        **native,
         "scenario": SCENARIO,
         "stop_time_s": float(res.time[-1]),
         "step_s": step_s,
@@ -405,6 +439,11 @@ _ROWS = (
     ("cosim_python_step_to_cosim", "  Python step / compiled step", ""),
     ("cosim_native_units_wall_s", "  units native (--units native)", "s"),
     ("cosim_native_units_to_cosim", "  native twins / Python units", ""),
+    ("limit_wall_s", "the limit: one C loop, native units", "s"),
+    ("limit_cpu_s", "  its CPU time", "s"),
+    ("cosim_native_units_to_limit", "  native co-simulation / the limit", ""),
+    ("cosim_to_limit", "  Python units / the limit", ""),
+    ("limit_max_difference", "  limit - native, relative, largest", ""),
     ("reference_wall_s", "reference, RK4 at the plant's step", "s"),
     ("reference_best_wall_s", "reference, best adaptive solver", "s"),
     ("libcosim_wall_s", "libcosim, from the SSP export", "s"),
