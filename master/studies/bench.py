@@ -45,8 +45,11 @@ In one process and one run, on this machine:
   ``--repeat`` timings of that one call (``limit_cpu_s`` its CPU time);
   ``cosim_native_units_to_limit`` and ``cosim_to_limit`` the native and the Python
   co-simulation (their whole run: load, initialization, steps, recording) against it, in
-  the same run; ``limit_max_difference`` the largest |limit - native co-simulation| /
-  max(1, |value|) over every recorded output (0: the same operations in the same order);
+  the same run, and ``cosim_native_units_to_limit_cpu`` the native one in CPU time (what the
+  target judges: on a shared machine the wall times carry the other jobs;
+  ``cosim_native_units_cpu_s`` is the native runs' least CPU time); ``limit_max_difference``
+  the largest |limit - native co-simulation| / max(1, |value|) over every recorded output
+  (0: the same operations in the same order);
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the
   compiled path pays for itself, its start-up included (null when numba is
@@ -91,7 +94,7 @@ TARGETS: dict[str, tuple[str, Callable[[dict], bool]]] = {
         lambda r: r["master_overhead_us_per_fmu_step"] <= 3.0
         and 3.0 * r["master_overhead_us_per_fmu_step"] <= r["fmpy_loop_us_per_fmu_step"]),
     "cosim_to_libcosim": ("< 0.5", lambda r: r["cosim_to_libcosim"] < 0.5),
-    "cosim_native_units_to_limit": ("<= 5 (issue 23)", lambda r: r["cosim_native_units_to_limit"] <= 5.0),
+    "cosim_native_units_to_limit_cpu": ("<= 5 (issue 23)", lambda r: r["cosim_native_units_to_limit_cpu"] <= 5.0),
 }
 
 SCENARIO = "depth_change_thesis"  #: the thesis configuration: smooth, so every reference solver runs it
@@ -142,32 +145,35 @@ def _best(times: list[float]) -> float:
 def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python") -> tuple[float, float, int, Any]:
     """(cold wall s, best warm wall s, steps, last results) of the depth change on the unit set
     ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
-    then says which)."""
+    then says which, ``results.info["best_cpu_s"]`` is the least CPU time of the warm runs)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
-    runs = []
+    runs, cpus = [], []
     res = None
     for _ in range(1 + repeat):
+        cpu0 = time.process_time()
         measured = run_and_measure(sc, units=units)
+        cpus.append(time.process_time() - cpu0)
         if measured.status != "ok":
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
     res.info["units"] = measured.metrics["provenance"]["units"]["told"][0]
+    res.info["best_cpu_s"] = _best(cpus[1:])
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
 
 
 def measure_limit(repeat: int, stop_time_s: float | None, native: Any) -> tuple[float, float, float]:
-    """(best wall s, its CPU s, largest relative difference from the native co-simulation
+    """(best wall s, least CPU s, largest relative difference from the native co-simulation
     ``native``'s recorded outputs) of the depth change by the limit (:mod:`master.studies.limit`)."""
     from master.studies.limit import limit_run, max_relative_difference
-    best = (math.inf, math.inf)
+    wall = cpu = math.inf
     difference = math.nan
     for _ in range(max(1, repeat)):
         lim = limit_run(load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"]))
-        best = min(best, (lim.wall_s, lim.cpu_s))
+        wall, cpu = min(wall, lim.wall_s), min(cpu, lim.cpu_s)
         columns = [native.names.index(n) for n in lim.names]
         difference = max_relative_difference(lim.data, native.data[:, columns])
-    return best[0], best[1], difference
+    return wall, cpu, difference
 
 
 def measure_reference(repeat: int, stop_time_s: float | None, method: str = "rk4") -> float:
@@ -349,9 +355,11 @@ def native_figures(repeat: int, stop_time_s: float | None, cosim: float) -> dict
     (the Python units' co-simulation, wall s)."""
     _, native, _, res = measure_cosim(repeat, stop_time_s, "native")
     limit, limit_cpu, difference = measure_limit(repeat, stop_time_s, res)
+    cpu = res.info["best_cpu_s"]
     return {"cosim_native_units_wall_s": native, "cosim_native_units_to_cosim": native / cosim,
             "native_units": res.info["units"], "limit_wall_s": limit, "limit_cpu_s": limit_cpu,
             "cosim_native_units_to_limit": native / limit, "cosim_to_limit": cosim / limit,
+            "cosim_native_units_cpu_s": cpu, "cosim_native_units_to_limit_cpu": cpu / limit_cpu,
             "limit_max_difference": difference}
 
 
@@ -442,6 +450,8 @@ _ROWS = (
     ("limit_wall_s", "the limit: one C loop, native units", "s"),
     ("limit_cpu_s", "  its CPU time", "s"),
     ("cosim_native_units_to_limit", "  native co-simulation / the limit", ""),
+    ("cosim_native_units_cpu_s", "  native co-simulation, CPU time", "s"),
+    ("cosim_native_units_to_limit_cpu", "  the same, CPU time / CPU time", ""),
     ("cosim_to_limit", "  Python units / the limit", ""),
     ("limit_max_difference", "  limit - native, relative, largest", ""),
     ("reference_wall_s", "reference, RK4 at the plant's step", "s"),

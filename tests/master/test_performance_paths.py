@@ -306,7 +306,7 @@ def test_bench_json_has_the_issue_keys(bench_quick):
     assert (result["libcosim_wall_s"] is None) == (result["cosim_to_libcosim"] is None)
     # the limit (one C loop of the same native units) ran, its trajectory the native co-simulation's,
     # and the table prints its rows (no target judged in quick mode)
-    for key in ("limit_wall_s", "cosim_native_units_to_limit", "cosim_to_limit"):
+    for key in ("limit_wall_s", "cosim_native_units_to_limit", "cosim_to_limit", "cosim_native_units_to_limit_cpu"):
         assert isinstance(result[key], float) and result[key] > 0, key
     assert result["limit_max_difference"] == 0.0
     from master.studies.bench import table
@@ -314,7 +314,7 @@ def test_bench_json_has_the_issue_keys(bench_quick):
     for label in ("the limit: one C loop, native units", "native co-simulation / the limit",
                   "Python units / the limit", "limit - native, relative, largest"):
         assert re.search(rf"^ *{re.escape(label)} +[0-9.e+-]+ ", text, re.M), label
-    assert re.search(r"native co-simulation / the limit .*<= 5 \(issue 23\) +not judged$", text, re.M)
+    assert re.search(r"the same, CPU time / CPU time .*<= 5 \(issue 23\) +not judged$", text, re.M)
 
 
 def test_without_a_working_compiler_the_python_step_runs(built_fmus, monkeypatch, tmp_path):
