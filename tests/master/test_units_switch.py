@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import importlib.util
 import json
 import math
 import subprocess
@@ -179,3 +180,13 @@ def test_report_native_loads_the_twins_and_agrees_with_the_python_units(runs, re
     ours = lambda doc: {(r["key"], r["column"]): r["ours"] for r in doc["tables_11_13"]}
     assert _agreement(ours(n_doc), ours(p_doc))[0] == []
     assert differ > 0
+    # benchmarks/units_agreement.py's comparison (the figure of docs/native-fmus.md) on these reports
+    worst, script_differ, compared = _units_agreement().compare(n_doc, p_doc)
+    assert 0 < worst <= TOLERANCE and script_differ == differ and compared >= differ
+
+
+def _units_agreement():
+    spec = importlib.util.spec_from_file_location("units_agreement", ROOT / "benchmarks" / "units_agreement.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
