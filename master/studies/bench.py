@@ -47,8 +47,8 @@ In one process and one run, on this machine:
   co-simulation (their whole run: load, initialization, steps, recording) against it, in
   the same run, and ``cosim_native_units_to_limit_cpu`` the native one in CPU time (what the
   target judges: on a shared machine the wall times carry the other jobs;
-  ``cosim_native_units_cpu_s`` is the native co-simulation's least CPU time, of its own runs:
-  ``run`` alone, no metrics; ``cosim_native_units_setup_cpu_s`` that of a run of one step: the
+  ``cosim_native_units_cpu_s`` is the native co-simulation's least CPU time (the
+  co-simulation alone, not its metrics); ``cosim_native_units_setup_cpu_s`` that of a run of one step: the
   set-up, loading and initializing the FMUs; ``cosim_native_units_steps_to_limit_cpu`` the
   steps alone, the difference, against the limit); ``limit_max_difference``
   the largest |limit - native co-simulation| / max(1, |value|) over every recorded output
@@ -148,9 +148,10 @@ def _best(times: list[float]) -> float:
 def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python") -> tuple[float, float, int, Any]:
     """(cold wall s, best warm wall s, steps, last results) of the depth change on the unit set
     ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
-    then says which)."""
+    then says which, ``results.info["best_cpu_s"]`` the least CPU time of the co-simulation of the
+    warm runs, :func:`master.studies.runner.run_and_measure`'s ``cpu_time_s``)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
-    runs = []
+    runs, cpus = [], []
     res = None
     for _ in range(1 + repeat):
         measured = run_and_measure(sc, units=units)
@@ -158,27 +159,10 @@ def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python")
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
+        cpus.append(res.info["cpu_time_s"])
     res.info["units"] = measured.metrics["provenance"]["units"]["told"][0]
+    res.info["best_cpu_s"] = _best(cpus[1:])
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
-
-
-def cosim_cpu_s(repeat: int, stop_time_s: float | None, units: str) -> float:
-    """The least CPU time of ``repeat`` co-simulations of the depth change on ``units``
-    (:func:`master.scenario.simulate.run`: load, initialization, steps, recording; no
-    metrics), after a first one."""
-    from master.scenario.document import fmu_dir
-    from master.scenario.simulate import run
-    from master.scenario.units import use_units
-    sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
-    use_units(sc, units, fmu_dir())
-    cpus = []
-    for _ in range(1 + max(1, repeat)):
-        cpu0 = time.process_time()
-        res = run(sc)
-        cpus.append(time.process_time() - cpu0)
-        if res.status != "ok":
-            raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {res.message}")
-    return _best(cpus[1:])
 
 
 def measure_limit(repeat: int, stop_time_s: float | None, native: Any) -> tuple[float, float, float]:
@@ -374,8 +358,8 @@ def native_figures(repeat: int, stop_time_s: float | None, cosim: float) -> dict
     (the Python units' co-simulation, wall s)."""
     _, native, _, res = measure_cosim(repeat, stop_time_s, "native")
     limit, limit_cpu, difference = measure_limit(repeat, stop_time_s, res)
-    cpu = cosim_cpu_s(repeat, stop_time_s, "native")
-    setup = cosim_cpu_s(repeat, load_scenario(SCENARIO).step_s, "native")   # a run of one step
+    cpu = res.info["best_cpu_s"]
+    setup = measure_cosim(repeat, load_scenario(SCENARIO).step_s, "native")[3].info["best_cpu_s"]   # one step
     return {"cosim_native_units_wall_s": native, "cosim_native_units_to_cosim": native / cosim,
             "native_units": res.info["units"], "limit_wall_s": limit, "limit_cpu_s": limit_cpu,
             "cosim_native_units_to_limit": native / limit, "cosim_to_limit": cosim / limit,

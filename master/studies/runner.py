@@ -82,8 +82,10 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
     if system is not None and any(c.swapped for c in choices):
         raise ValueError("run_and_measure: system was built before the units were swapped (swap first)")
     with deferred_sigint() as interrupted:
+        cpu0 = time.process_time()
         res = run(scenario, algorithm=algorithm, step_s=step_s, adaptive=adaptive, coupling=coupling,
                   exchange=exchange, progress=progress, system=system, step=step)
+        res.info["cpu_time_s"] = time.process_time() - cpu0    # this process's, the co-simulation alone
         status, message = res.status, res.message
         extra: dict[str, Any] = {}
         warnings: list[str] = []
