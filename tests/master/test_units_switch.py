@@ -22,7 +22,6 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-FMUS = ROOT / "build" / "fmus"
 #: the issue's bound, relative to max(1, |value|)
 TOLERANCE = 1e-9
 
@@ -82,15 +81,16 @@ ALL_NATIVE = ("units: native plant (LinearPlantNative), compensator (SteadyState
               "actuators (PlaneActuatorsNative)")
 
 
-def _assert_loaded_native(fmus: dict) -> None:
-    """The FMU files a run's worker loaded (provenance): the build's native twins, by hash."""
+def _assert_loaded_native(fmus: dict, build: Path) -> None:
+    """The FMU files a run's worker loaded (provenance): the native twins of the build
+    folder ``build``, by hash."""
     for unit, entry in fmus.items():
         name = Path(entry["file"]).name
         assert name.endswith("Native.fmu"), (unit, name)
-        assert entry["sha256"] == _sha256(FMUS / name), (unit, name)
+        assert entry["sha256"] == _sha256(build / name), (unit, name)
 
 
-def test_run_records_the_unit_set_in_metrics_json(runs):
+def test_run_records_the_unit_set_in_metrics_json(runs, built_fmus):
     proc, folder = runs["run_native"]
     assert proc.returncode == 0, proc.stderr
     assert ALL_NATIVE in proc.stderr
@@ -99,10 +99,10 @@ def test_run_records_the_unit_set_in_metrics_json(runs):
                                    "models": {"plant": ["LinearPlantNative"],
                                               "compensator": ["SteadyStateDecouplingNative"],
                                               "actuators": ["PlaneActuatorsNative"]}}
-    _assert_loaded_native(provenance["fmus"])
+    _assert_loaded_native(provenance["fmus"], built_fmus)
 
 
-def test_specs_native_loads_the_twins_and_agrees_with_the_python_units(runs):
+def test_specs_native_loads_the_twins_and_agrees_with_the_python_units(runs, built_fmus):
     (native, n_dir), (python, p_dir) = runs["specs_native"], runs["specs_python"]
     assert native.returncode == python.returncode, (native.stderr, python.stderr)
     told = ("units: native plant (SubmarinePlantNative), compensator (SteadyStateDecouplingNative), "
@@ -116,7 +116,7 @@ def test_specs_native_loads_the_twins_and_agrees_with_the_python_units(runs):
     assert told in (n_dir / "specs.md").read_text()
     (n_row,), (p_row,) = n_doc["results"], p_doc["results"]
     n_metrics = json.loads((n_dir / n_row["folder"] / "metrics.json").read_text())
-    _assert_loaded_native(n_metrics["provenance"]["fmus"])
+    _assert_loaded_native(n_metrics["provenance"]["fmus"], built_fmus)
     figures = [k for k, v in p_row.items() if isinstance(v, (int, float)) and k != "run_wall_s"]
     assert "overshoot_ft" in figures and n_row["passed"] == p_row["passed"]
     assert n_row["criteria"].keys() == p_row["criteria"].keys()
@@ -138,7 +138,7 @@ def _cell(text: str):
         return text
 
 
-def test_sweep_native_loads_the_twins_and_agrees_with_the_python_units(runs):
+def test_sweep_native_loads_the_twins_and_agrees_with_the_python_units(runs, built_fmus):
     (native, n_dir), (python, p_dir) = runs["sweep_native"], runs["sweep_python"]
     assert native.returncode == 0 and python.returncode == 0, (native.stderr, python.stderr)
     assert ALL_NATIVE in native.stderr
@@ -157,12 +157,12 @@ def test_sweep_native_loads_the_twins_and_agrees_with_the_python_units(runs):
         assert bad == [], speed
         differ += d
         kept = json.loads((n_dir / "runs" / n_row["run_id"] / "metrics.json").read_text())
-        _assert_loaded_native(kept["provenance"]["fmus"])
+        _assert_loaded_native(kept["provenance"]["fmus"], built_fmus)
         assert kept["provenance"]["units"]["told"] == [ALL_NATIVE]
     assert differ > 0
 
 
-def test_report_native_loads_the_twins_and_agrees_with_the_python_units(runs, report_quick_table11):
+def test_report_native_loads_the_twins_and_agrees_with_the_python_units(runs, built_fmus, report_quick_table11):
     (native, n_dir), (python, p_dir) = runs["report_native"], report_quick_table11
     assert native.returncode == python.returncode == 0, (native.stderr, python.stderr)
     assert ALL_NATIVE in native.stderr
@@ -172,7 +172,7 @@ def test_report_native_loads_the_twins_and_agrees_with_the_python_units(runs, re
     assert n_doc["verdict"] == p_doc["verdict"] and n_doc["runs"].keys() == p_doc["runs"].keys()
     differ = 0
     for key, n_run in n_doc["runs"].items():
-        _assert_loaded_native(n_run["fmus"])
+        _assert_loaded_native(n_run["fmus"], built_fmus)
         assert n_run["units"]["told"] == [ALL_NATIVE]
         bad, d = _agreement(n_run["metrics"], p_doc["runs"][key]["metrics"])
         assert bad == [], key
