@@ -37,6 +37,22 @@ In one process and one run, on this machine:
   scenario), the master's step as above; ``cosim_native_units_to_cosim`` its ratio to
   ``cosim_wall_s`` (the Python units), in the same run, and ``native_units`` which units ran
   native;
+* ``limit_wall_s``: the limit, the same closed loop on the same native units integrated by
+  one compiled C function at the same steps (:mod:`master.studies.limit`,
+  ``fmus/native/whole_loop.py``: the master's generated step and loop in C calling each
+  unit's ``model_step`` and outputs directly, no FMI call, no Python between steps; the
+  units initialized by the master, the signals tabulated beforehand), the best of
+  ``--repeat`` timings of that one call (``limit_cpu_s`` its CPU time);
+  ``cosim_native_units_to_limit`` and ``cosim_to_limit`` the native and the Python
+  co-simulation (their whole run: load, initialization, steps, recording) against it, in
+  the same run, and ``cosim_native_units_to_limit_cpu`` the native one in CPU time (what the
+  target judges: on a shared machine the wall times carry the other jobs;
+  ``cosim_native_units_cpu_s`` is the native co-simulation's least CPU time (the
+  co-simulation alone, not its metrics); ``cosim_native_units_setup_cpu_s`` that of a run of one step: the
+  set-up, loading and initializing the FMUs; ``cosim_native_units_steps_to_limit_cpu`` the
+  steps alone, the difference, against the limit); ``limit_max_difference``
+  the largest |limit - native co-simulation| / max(1, |value|) over every recorded output
+  (0: the same operations in the same order);
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the
   compiled path pays for itself, its start-up included (null when numba is
@@ -61,10 +77,9 @@ from typing import Any, Callable
 
 from master.cosim import codegen as native_step
 from master.cosim.fmi import extracted_dir
-from master.scenario.document import ROOT, fmu_dir, from_document
+from master.scenario.document import ROOT, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import export_ssp
-from master.scenario.units import describe, use_units
 from master.studies.reference import run_reference
 from master.studies.runner import run_and_measure
 
@@ -82,6 +97,7 @@ TARGETS: dict[str, tuple[str, Callable[[dict], bool]]] = {
         lambda r: r["master_overhead_us_per_fmu_step"] <= 3.0
         and 3.0 * r["master_overhead_us_per_fmu_step"] <= r["fmpy_loop_us_per_fmu_step"]),
     "cosim_to_libcosim": ("< 0.5", lambda r: r["cosim_to_libcosim"] < 0.5),
+    "cosim_native_units_to_limit_cpu": ("<= 5 (issue 23)", lambda r: r["cosim_native_units_to_limit_cpu"] <= 5.0),
 }
 
 SCENARIO = "depth_change_thesis"  #: the thesis configuration: smooth, so every reference solver runs it
@@ -132,19 +148,35 @@ def _best(times: list[float]) -> float:
 def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python") -> tuple[float, float, int, Any]:
     """(cold wall s, best warm wall s, steps, last results) of the depth change on the unit set
     ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
-    then says which)."""
+    then says which, ``results.info["best_cpu_s"]`` the least CPU time of the co-simulation of the
+    warm runs, :func:`master.studies.runner.run_and_measure`'s ``cpu_time_s``)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
-    choices = use_units(sc, units, fmu_dir())
-    runs = []
+    runs, cpus = [], []
     res = None
     for _ in range(1 + repeat):
-        measured = run_and_measure(sc)
+        measured = run_and_measure(sc, units=units)
         if measured.status != "ok":
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
-    res.info["units"] = describe(choices)
+        cpus.append(res.info["cpu_time_s"])
+    res.info["units"] = measured.metrics["provenance"]["units"]["told"][0]
+    res.info["best_cpu_s"] = _best(cpus[1:])
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
+
+
+def measure_limit(repeat: int, stop_time_s: float | None, native: Any) -> tuple[float, float, float]:
+    """(best wall s, least CPU s, largest relative difference from the native co-simulation
+    ``native``'s recorded outputs) of the depth change by the limit (:mod:`master.studies.limit`)."""
+    from master.studies.limit import limit_run, max_relative_difference
+    wall = cpu = math.inf
+    difference = math.nan
+    for _ in range(max(1, repeat)):
+        lim = limit_run(load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"]))
+        wall, cpu = min(wall, lim.wall_s), min(cpu, lim.cpu_s)
+        columns = [native.names.index(n) for n in lim.names]
+        difference = max_relative_difference(lim.data, native.data[:, columns])
+    return wall, cpu, difference
 
 
 def measure_reference(repeat: int, stop_time_s: float | None, method: str = "rk4") -> float:
@@ -321,6 +353,21 @@ def python_master_step():
             os.environ[native_step.ENV] = before
 
 
+def native_figures(repeat: int, stop_time_s: float | None, cosim: float) -> dict[str, Any]:
+    """The rows of the native units: their co-simulation and the limit, against ``cosim``
+    (the Python units' co-simulation, wall s)."""
+    _, native, _, res = measure_cosim(repeat, stop_time_s, "native")
+    limit, limit_cpu, difference = measure_limit(repeat, stop_time_s, res)
+    cpu = res.info["best_cpu_s"]
+    setup = measure_cosim(repeat, load_scenario(SCENARIO).step_s, "native")[3].info["best_cpu_s"]   # one step
+    return {"cosim_native_units_wall_s": native, "cosim_native_units_to_cosim": native / cosim,
+            "native_units": res.info["units"], "limit_wall_s": limit, "limit_cpu_s": limit_cpu,
+            "cosim_native_units_to_limit": native / limit, "cosim_to_limit": cosim / limit,
+            "cosim_native_units_cpu_s": cpu, "cosim_native_units_to_limit_cpu": cpu / limit_cpu,
+            "cosim_native_units_setup_cpu_s": setup, "cosim_native_units_steps_to_limit_cpu": (cpu - setup) / limit_cpu,
+            "limit_max_difference": difference}
+
+
 def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     """Every figure, as :data:`KEYS` (and more)."""
     repeat = (1 if quick else 2) if repeat is None else repeat
@@ -330,7 +377,7 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     cold, cosim, steps, res = measure_cosim(repeat, stop)
     with python_master_step():    # the same, with the master's step in Python (the baseline)
         _, cosim_py_step, _, _ = measure_cosim(repeat, stop)
-    _, cosim_native_units, _, native_res = measure_cosim(repeat, stop, "native")
+    native = native_figures(repeat, stop, cosim)
     step_s = float(res.info["step_s"])
     reference = measure_reference(repeat, stop)
     best_method, best = None, math.inf
@@ -387,9 +434,7 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
         "cosim_python_step_to_cosim": cosim_py_step / cosim,
         "master_overhead_python_step_us_per_fmu_step": overhead_py_step,
         "master_python_step_to_master": overhead_py_step / overhead,
-        "cosim_native_units_wall_s": cosim_native_units,
-        "cosim_native_units_to_cosim": cosim_native_units / cosim,
-        "native_units": native_res.info["units"],
+        **native,
         "scenario": SCENARIO,
         "stop_time_s": float(res.time[-1]),
         "step_s": step_s,
@@ -407,6 +452,15 @@ _ROWS = (
     ("cosim_python_step_to_cosim", "  Python step / compiled step", ""),
     ("cosim_native_units_wall_s", "  units native (--units native)", "s"),
     ("cosim_native_units_to_cosim", "  native twins / Python units", ""),
+    ("limit_wall_s", "the limit: one C loop, native units", "s"),
+    ("limit_cpu_s", "  its CPU time", "s"),
+    ("cosim_native_units_to_limit", "  native co-simulation / the limit", ""),
+    ("cosim_native_units_cpu_s", "  native co-simulation, CPU time", "s"),
+    ("cosim_native_units_to_limit_cpu", "  the same, CPU time / CPU time", ""),
+    ("cosim_native_units_setup_cpu_s", "  its set-up (a run of one step), CPU", "s"),
+    ("cosim_native_units_steps_to_limit_cpu", "  its steps alone / the limit, CPU", ""),
+    ("cosim_to_limit", "  Python units / the limit", ""),
+    ("limit_max_difference", "  limit - native, relative, largest", ""),
     ("reference_wall_s", "reference, RK4 at the plant's step", "s"),
     ("reference_best_wall_s", "reference, best adaptive solver", "s"),
     ("libcosim_wall_s", "libcosim, from the SSP export", "s"),
