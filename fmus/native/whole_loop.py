@@ -21,7 +21,7 @@ One shared library from
   caller (they are Python functions of time in the master).
 
 Nothing here is an equation: the equations are the units' generated headers, compiled
-once more.  :mod:`master.studies.limit` initializes the units through the master, hands
+once more.  :mod:`master.studies.compiled_loop` initializes the units through the master, hands
 their states over and runs the loop; ``python -m master bench`` times it beside the
 co-simulation.
 """

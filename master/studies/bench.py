@@ -38,7 +38,7 @@ In one process and one run, on this machine:
   ``cosim_wall_s`` (the Python units), in the same run, and ``native_units`` which units ran
   native;
 * ``limit_wall_s``: the limit, the same closed loop on the same native units integrated by
-  one compiled C function at the same steps (:mod:`master.studies.limit`,
+  one compiled C function at the same steps (:mod:`master.studies.compiled_loop`,
   ``fmus/native/whole_loop.py``: the master's generated step and loop in C calling each
   unit's ``model_step`` and outputs directly, no FMI call, no Python between steps; the
   units initialized by the master, the signals tabulated beforehand), the best of
@@ -167,8 +167,8 @@ def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python")
 
 def measure_limit(repeat: int, stop_time_s: float | None, native: Any) -> tuple[float, float, float]:
     """(best wall s, least CPU s, largest relative difference from the native co-simulation
-    ``native``'s recorded outputs) of the depth change by the limit (:mod:`master.studies.limit`)."""
-    from master.studies.limit import limit_run, max_relative_difference
+    ``native``'s recorded outputs) of the depth change by the limit (:mod:`master.studies.compiled_loop`)."""
+    from master.studies.compiled_loop import limit_run, max_relative_difference
     wall = cpu = math.inf
     difference = math.nan
     for _ in range(max(1, repeat)):

@@ -1,4 +1,4 @@
-"""The limit (``fmus/native/whole_loop.py``, :mod:`master.studies.limit`): the closed loop of
+"""The limit (``fmus/native/whole_loop.py``, :mod:`master.studies.compiled_loop`): the closed loop of
 the native units integrated by one compiled C function is the native co-simulation, bit
 for bit on this machine (the same C operations in the same order: the units' own sources,
 the master's generated step, its loop), for each of the master's step plans; and it
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from master.scenario.loader import load_scenario
-from master.studies.limit import limit_run, max_relative_difference
+from master.studies.compiled_loop import limit_run, max_relative_difference
 from master.studies.runner import run_and_measure
 
 
