@@ -23,8 +23,11 @@ version (``resources/subpilot_build_stamp.txt``), and ``documentation/index.html
 The model description is completed by :meth:`subpilot.fmi_adapter.UnitSlave.to_xml`
 (units, types, output dependencies, initial unknowns, default experiment).
 
+The native FMUs get win64 binaries too when ``x86_64-w64-mingw32-gcc`` is here
+(``fmus/native/cross.py``; without it build.py says so and builds linux64 alone).
+
 An FMU is rebuilt when its generated script, the ``subpilot`` sources, this file,
-the export library or the pythonfmu version change (a digest per FMU in ``build/fmus/digests.json``).
+the export library, the pythonfmu version or (a native FMU) the cross compilers change (a digest per FMU in ``build/fmus/digests.json``).
 """
 from __future__ import annotations
 
@@ -162,6 +165,7 @@ def digest_of(name: str) -> str:
             h.update(f.read_bytes())
         h.update(_import_subpilot().build_stamp().encode())
         h.update(Path(__file__).read_bytes())
+        h.update(units.cross.identity().encode())  # with or without win64 binaries: not the same FMU
         return h.hexdigest()
     pythonfmu, _ = _require_pythonfmu()
     subpilot = _import_subpilot()
@@ -273,6 +277,9 @@ def build(force: bool = False, only: list[str] | None = None, quiet: bool = Fals
         raise BuildError(f"unknown FMU(s) {unknown}; known: {', '.join(known)}")
     digests = load_digests()
     built = []
+    if any(n in NATIVE_FMUS for n in names):
+        for note in _native_units().cross.missing():  # linux64 alone: said once, even when quiet
+            print(f"build.py: note: {note}", file=sys.stderr)
     for name in names:
         if not force and up_to_date(name, digests):
             if not quiet:

@@ -12,6 +12,9 @@ A native unit is three things compiled together with the system compiler
   the model description of its Python twin (:func:`twin_model_description`) and the
   twin's ``RANGES`` and ``INPUT_DEFAULTS``.
 
+The same sources are compiled for win64 too when mingw-w64 is here (``cross.py``: one
+hook in :func:`build_unit`, nothing per unit).
+
 The model description *is* the twin's (variables, value references, causality,
 variability, units, descriptions, start values, min/max, ModelStructure, default
 experiment); only ``modelIdentifier``, the binary's name, ``guid``, ``generationTool``,
@@ -53,6 +56,7 @@ def _sibling(name: str):
 
 
 build_native = _sibling("build_native")   # the compiler, headers and platform of the native actuator
+cross = _sibling("cross")                 # the same sources for win64 (mingw-w64), when its compiler is here
 NativeBuildError = build_native.NativeBuildError
 
 
@@ -200,7 +204,7 @@ def source_files(unit: NativeUnit) -> list[Path]:
     """The files of the source tree the unit depends on (build.py's digest; with the
     subpilot package's stamp, which covers the Python the equations are traced from)."""
     return [RUNTIME / n for n in RUNTIME_FILES] + [HERE / unit.folder / "model.c", HERE / "generate.py",
-                                                  Path(__file__), HERE / "build_native.py"] + [
+                                                  Path(__file__), HERE / "build_native.py", HERE / "cross.py"] + [
         HERE / shared for shared in unit.shared]
 
 
@@ -224,16 +228,22 @@ def build_unit(unit: NativeUnit, out_dir: Path) -> Path:
         # relative paths, compiled from the temporary folder: no path of this machine in the binary
         headers = tmp / "fmi2"
         shutil.copytree(build_native.fmi2_header_dir(), headers)
-        cmd = [build_native.find_compiler(), *build_native.CFLAGS, "-Ifmi2", "-Isources",
-               "sources/fmi2_runtime.c", "sources/numerics.c", "sources/model.c",
-               "-o", f"{unit.name}.so", *build_native.LIBS]
+        cflags = [*build_native.CFLAGS, "-Ifmi2", "-Isources"]
+        c_sources = ["sources/fmi2_runtime.c", "sources/numerics.c", "sources/model.c"]
+        cmd = [build_native.find_compiler(), *cflags, *c_sources, "-o", f"{unit.name}.so", *build_native.LIBS]
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if proc.returncode != 0:
             raise NativeBuildError(f"compiling {unit.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
+        try:  # the same sources for every other platform whose compiler is here (cross.py)
+            others = cross.binaries(tmp, unit.name, cflags, c_sources, list(build_native.LIBS))
+        except cross.CrossBuildError as exc:
+            raise NativeBuildError(str(exc)) from None
         partial = tmp / f"{unit.name}.fmu"
         with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
             fmu.writestr("modelDescription.xml", xml)
             fmu.write(tmp / f"{unit.name}.so", f"binaries/{folder}/{unit.name}.so")
+            for other, binary in others:
+                fmu.write(binary, f"binaries/{other}/{binary.name}")
             for name in sorted(files):
                 fmu.writestr(f"sources/{name}", files[name])
             fmu.writestr("documentation/index.html", build_native.documentation_html(root, _model_html(unit)))
