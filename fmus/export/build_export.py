@@ -132,8 +132,16 @@ def platform_folder() -> str:
 
 
 def install_into(fmu: Path, model_identifier: str, library: Path) -> None:
-    """Replace pythonfmu's binary of ``fmu`` by ``library`` and add the Python settings
-    (the archive is rewritten in place, member order kept)."""
+    """Replace pythonfmu's binary of ``fmu`` by ``library``, drop pythonfmu's binaries of
+    every other platform, and add the Python settings (the archive is rewritten in place,
+    member order kept).
+
+    Why no win64 binary (pythonfmu ships its own ``binaries/win64/*.dll``): the FMU runs
+    the Python recorded in ``pyfmi2_python.txt``, a Linux interpreter of the build machine,
+    which no Windows machine has; pythonfmu's DLL is the one with the exit-time write into
+    freed memory, and it loads under none of our tests' hosts.  A Windows tool then says
+    "no binary for win64" when it opens the FMU, instead of failing later; the native twins
+    (``<Name>Native``, fmus/native/cross.py) are the FMUs that run on Windows."""
     binary = f"binaries/{platform_folder()}/{model_identifier}.so"
     settings = f"resources/{SETTINGS_FILE}"
     rewritten = fmu.with_name(fmu.name + ".tmp")
@@ -144,6 +152,8 @@ def install_into(fmu: Path, model_identifier: str, library: Path) -> None:
         for info in src.infolist():
             if info.filename == settings:
                 continue
+            if info.filename.startswith("binaries/") and info.filename != binary:
+                continue  # pythonfmu's binaries of other platforms (the docstring: why)
             if info.filename == binary:
                 dst.write(library, binary)
             else:
