@@ -4,7 +4,8 @@
  *
  *   fmu_host BINARY.so GUID RESOURCE_URI START STOP STEP OUT.csv OUTPUT_VRS [SETTING...]
  *
- *   BINARY.so     the FMU's extracted binaries/linux64/<modelIdentifier>.so
+ *   BINARY.so     the FMU's extracted binaries/linux64/<modelIdentifier>.so (built with
+ *                 mingw-w64 for Windows: binaries/win64/<modelIdentifier>.dll)
  *   GUID          the guid of its modelDescription.xml
  *   RESOURCE_URI  file:// URI of the extracted resources folder
  *   START STOP STEP  start time, stop time, fixed communication step, s
@@ -15,10 +16,12 @@
  *                 initialization; r:VR=VALUE@T sets a Real at the first
  *                 communication point >= T (a step in an input)
  *
- * The FMI functions are resolved with dlsym by their standard names (no prefix).
+ * The FMI functions are resolved by their standard names (no prefix): dlsym, or
+ * GetProcAddress on Windows (dynlib.h).
  * Messages of the FMU's logger go to stderr; FMU_HOST_LOGGING=1 instantiates with
  * loggingOn (debug messages too).  Exit status: 0 on success, 1 on a usage error,
- * 2 if the binary cannot be loaded, 3 if an FMI call fails (> fmi2Warning).
+ * 2 if the binary cannot be loaded, 3 if an FMI call fails (> fmi2Warning; a call
+ * that returns fmi2Warning is said on stderr and the run goes on).
  * FMU_HOST_EXIT=dlclose unloads the library before main returns.
  *
  * The project's Python FMUs embed a Python interpreter: their export library
@@ -26,7 +29,6 @@
  * no environment for them; LD_PRELOAD, PYTHONHOME and PYTHONPATH still work.
  */
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -34,6 +36,7 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "dynlib.h"
 
 typedef struct {
     fmi2InstantiateTYPE *instantiate;
@@ -69,13 +72,14 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
     fputc('\n', stderr);
 }
 
-static void *resolve(void *lib, const char *name) {
-    void *f = dlsym(lib, name);
+static void *resolve(dynlib lib, const char *name) {
+    void *f = dynlib_symbol(lib, name);
     if (!f) fprintf(stderr, "fmu_host: the binary does not export %s\n", name);
     return f;
 }
 
 static int check(fmi2Status status, const char *call) {
+    if (status == fmi2Warning) fprintf(stderr, "fmu_host: %s returned fmi2Warning\n", call);
     if (status <= fmi2Warning) return 1;
     fprintf(stderr, "fmu_host: %s returned status %d\n", call, (int)status);
     return 0;
@@ -146,9 +150,9 @@ int main(int argc, char **argv) {
             return 1;
         }
 
-    void *lib = dlopen(binary, RTLD_NOW | RTLD_LOCAL);
+    dynlib lib = dynlib_open(binary);
     if (!lib) {
-        fprintf(stderr, "fmu_host: cannot load %s: %s\n", binary, dlerror());
+        fprintf(stderr, "fmu_host: cannot load %s: %s\n", binary, dynlib_error());
         return 2;
     }
     Fmi2 fmi = {
@@ -214,8 +218,8 @@ int main(int argc, char **argv) {
      * and libcosim do), otherwise the library stays loaded; either way main returns
      * and the exit handlers and library destructors run. */
     const char *mode = getenv("FMU_HOST_EXIT");
-    if (mode && strcmp(mode, "dlclose") == 0 && dlclose(lib) != 0) {
-        fprintf(stderr, "fmu_host: dlclose failed: %s\n", dlerror());
+    if (mode && strcmp(mode, "dlclose") == 0 && dynlib_close(lib) != 0) {
+        fprintf(stderr, "fmu_host: dlclose failed: %s\n", dynlib_error());
         return 3;
     }
     return ok ? 0 : 3;

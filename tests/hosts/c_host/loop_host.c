@@ -48,12 +48,15 @@
  * message a printf format with the varargs applied).  A failed FMI call is reported
  * with the run, the unit, the function, its status and the time.
  *
+ * Portable C99 but for loading the binaries (dynlib.h: dlopen, or LoadLibrary on Windows,
+ * where BINARY is the extracted binaries/win64/<id>.dll; tests/hosts/test_wine.py builds
+ * the host with mingw-w64 and runs it under wine).
+ *
  * Exit status: 0 success; 1 usage or plan error; 2 a binary cannot be loaded or
  * lacks an FMI function; 3 an FMI call returned more than fmi2Warning (or
  * fmi2Instantiate returned NULL); 4 a CSV cannot be written.
  */
 #define _POSIX_C_SOURCE 200809L
-#include <dlfcn.h>
 #include <errno.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -61,13 +64,14 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "dynlib.h"
 
 enum { EXIT_OK = 0, EXIT_USAGE = 1, EXIT_LOAD = 2, EXIT_FMI = 3, EXIT_IO = 4 };
 
 /* -- the FMI functions of one binary ------------------------------------------------ */
 typedef struct {
     char *path;
-    void *handle;
+    dynlib handle;
     fmi2GetVersionTYPE *getVersion;
     fmi2InstantiateTYPE *instantiate;
     fmi2FreeInstanceTYPE *freeInstance;
@@ -158,8 +162,11 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
     fflush(stderr);
 }
 
-/* an FMI status: 1 if usable (<= fmi2Warning), else 0 with the failure reported */
+/* an FMI status: 1 if usable (<= fmi2Warning; a warning is said), else 0 with the failure reported */
 static int check(fmi2Status status, int run, const Unit *unit, const char *call, double t) {
+    if (status == fmi2Warning)
+        fprintf(stderr, "loop_host: run %d: unit '%s': %s returned fmi2Warning at t = %.17g s\n", run, unit->name,
+                call, t);
     if (status <= fmi2Warning) return 1;
     if (status == fmi2Fatal) fatal_seen = 1;
     fprintf(stderr, "loop_host: run %d: unit '%s': %s returned status %d (fmi2%s) at t = %.17g s\n", run,
@@ -283,6 +290,26 @@ static size_t split(char *line, char **fields, size_t max) {
     }
 }
 
+/* one line of f into *line (grown as needed; the newline kept): its length, or -1 at the
+ * end of the file; getline's contract, in C99 (getline is POSIX, Windows has none) */
+static long read_line(char **line, size_t *cap, FILE *f) {
+    size_t n = 0;
+    for (;;) {
+        if (*cap - n < 2) {
+            char *grown = (char *)realloc(*line, *cap ? 2 * *cap : 256);
+            if (!grown) {
+                fprintf(stderr, "loop_host: out of memory\n");
+                exit(EXIT_USAGE);
+            }
+            *line = grown;
+            *cap = *cap ? 2 * *cap : 256;
+        }
+        if (!fgets(*line + n, (int)(*cap - n), f)) return n > 0 ? (long)n : -1;
+        n += strlen(*line + n);
+        if ((*line)[n - 1] == '\n' || n + 1 < *cap) return (long)n; /* a whole line, or the last */
+    }
+}
+
 static int plan_error(const char *path, long line, const char *what, const char *detail) {
     fprintf(stderr, "loop_host: %s:%ld: %s%s%s\n", path, line, what, detail ? ": " : "", detail ? detail : "");
     return 0;
@@ -292,14 +319,13 @@ static int read_plan(const char *path, Plan *p) {
     FILE *f = fopen(path, "r");
     char *line = NULL, *fields[MAX_FIELDS];
     size_t cap = 0, nf;
-    ssize_t len;
-    long lineno = 0;
+    long len, lineno = 0;
     int ok = 1;
     if (!f) {
         fprintf(stderr, "loop_host: cannot read the plan %s: %s\n", path, strerror(errno));
         return 0;
     }
-    while (ok && (len = getline(&line, &cap, f)) >= 0) {
+    while (ok && (len = read_line(&line, &cap, f)) >= 0) {
         const char *kind;
         lineno++;
         while (len > 0 && (line[len - 1] == '\n' || line[len - 1] == '\r')) line[--len] = '\0';
@@ -432,7 +458,7 @@ static int read_plan(const char *path, Plan *p) {
 /* -- loading ----------------------------------------------------------------------------- */
 /* dlsym into a function pointer (POSIX: the object pointer's bytes are the function's) */
 static void resolve(Library *lib, const char *name, void *function_pointer, int *ok) {
-    void *f = dlsym(lib->handle, name);
+    void *f = dynlib_symbol(lib->handle, name);
     if (!f) {
         fprintf(stderr, "loop_host: %s does not export %s\n", lib->path, name);
         *ok = 0;
@@ -443,9 +469,9 @@ static void resolve(Library *lib, const char *name, void *function_pointer, int 
 static int load_library(Library *lib) {
     int ok = 1;
     const char *version;
-    lib->handle = dlopen(lib->path, RTLD_NOW | RTLD_LOCAL);
+    lib->handle = dynlib_open(lib->path);
     if (!lib->handle) {
-        fprintf(stderr, "loop_host: cannot load %s: %s\n", lib->path, dlerror());
+        fprintf(stderr, "loop_host: cannot load %s: %s\n", lib->path, dynlib_error());
         return 0;
     }
 #define RESOLVE(field, type, name) resolve(lib, name, &lib->field, &ok)
@@ -729,8 +755,8 @@ int main(int argc, char **argv) {
     }
     if (do_dlclose && !fatal_seen) {
         for (l = 0; l < plan.n_libs; l++)
-            if (plan.libs[l].handle && dlclose(plan.libs[l].handle) != 0) {
-                fprintf(stderr, "loop_host: dlclose(%s): %s\n", plan.libs[l].path, dlerror());
+            if (plan.libs[l].handle && dynlib_close(plan.libs[l].handle) != 0) {
+                fprintf(stderr, "loop_host: dlclose(%s): %s\n", plan.libs[l].path, dynlib_error());
                 if (status == EXIT_OK) status = EXIT_LOAD;
             }
     }
