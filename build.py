@@ -219,7 +219,8 @@ project's own export library, <code>pyfmi2.c</code>). Inside a Python process (f
 uses that interpreter, which needs numpy and scipy. In any other host it loads the Python that built it,
 named in <code>resources/pyfmi2_python.txt</code> (<code>PYFMI2_LIBPYTHON</code> names another): no
 <code>LD_PRELOAD</code>, <code>PYTHONHOME</code> or <code>PYTHONPATH</code> is needed. The host may
-unload it and exit as it likes.</p>
+unload it and exit as it likes. Its binary is for linux64 alone; the native twins (<code>&lt;Name&gt;Native</code>)
+run on win64 too.</p>
 </body></html>
 """
 

@@ -78,8 +78,8 @@ def _missing_tools() -> list[str]:
 
 
 def _install() -> str | None:
-    """apt-get install the tools when they are missing and can be (root, Debian);
-    None when they are here, else why not.  Says how long an install took."""
+    """apt-get install the tools when they are missing and can be (root, Debian): None
+    when they were here, "installed ... in N s", or why they are not."""
     if not _missing_tools():
         return None
     if os.geteuid() != 0 or shutil.which("apt-get") is None or not Path("/etc/debian_version").exists():
@@ -95,16 +95,24 @@ def _install() -> str | None:
     took = time.monotonic() - t0
     if _missing_tools():
         return f"installing {' '.join(PACKAGES)} failed ({took:.0f} s): {proc.stderr[-1000:]}"
-    print(f"\ntest_wine: installed {' '.join(PACKAGES)} in {took:.0f} s")
-    return None
+    return f"installed {' '.join(PACKAGES)} in {took:.0f} s"
+
+
+def _say(config, text: str) -> None:
+    """A line on the terminal, not in the captured output (print under an xdist worker)."""
+    reporter = config.pluginmanager.getplugin("terminalreporter")
+    reporter.write_line(text) if reporter else print(text)
 
 
 @pytest.fixture(scope="session")
-def windows_tools():
-    """mingw-w64 and wine, installed if missing and possible, else the tests skip."""
-    reason = _install()
-    if reason:
-        pytest.skip(reason)
+def windows_tools(request):
+    """mingw-w64 and wine, installed if missing and possible (how long it took is said),
+    else every test that needs them skips, saying why."""
+    outcome = _install()
+    if outcome and not outcome.startswith("installed"):
+        pytest.skip(outcome)
+    if outcome:
+        _say(request.config, f"test_wine: {outcome}")
 
 
 @pytest.fixture(scope="session")
@@ -158,7 +166,7 @@ class Wine:
 
 
 @pytest.fixture(scope="session")
-def wine(windows_tools, tmp_path_factory):
+def wine(windows_tools, tmp_path_factory, request):
     """The session's wine prefix (``wineboot -i`` once; its wineserver kept running, so
     that a wine process starts in a fraction of a second), stopped at the end."""
     w = Wine(tmp_path_factory.mktemp("wineprefix"))
@@ -167,7 +175,7 @@ def wine(windows_tools, tmp_path_factory):
     server = subprocess.Popen(["wineserver", "-p", "-f"], env=w.env, **quiet)
     subprocess.run(["wineboot", "-i"], env=w.env, timeout=WINE_TIMEOUT_S, **quiet)
     assert os.path.realpath(w.prefix / "dosdevices" / "z:") == "/", "wine's drive Z: is not the Unix root"
-    print(f"\ntest_wine: wine prefix {w.prefix} booted in {time.monotonic() - t0:.1f} s")
+    _say(request.config, f"test_wine: wine prefix {w.prefix} booted in {time.monotonic() - t0:.1f} s")
     yield w
     subprocess.run(["wineserver", "-k"], env=w.env, capture_output=True, timeout=60)
     server.wait(timeout=60)
@@ -238,6 +246,20 @@ def test_the_cross_compiler_is_part_of_the_native_fmus_digest(cross, build_modul
     assert build_module.digest_of(name) != with_it
 
 
+def test_without_mingw_build_py_says_so_and_builds_linux64_alone(build_module, tmp_path, monkeypatch, capsys):
+    """No cross compiler (``MINGW_CC`` naming none): build.py's note on stderr, and a
+    native FMU with its linux64 binary alone."""
+    monkeypatch.setenv("MINGW_CC", "no-such-compiler-here")
+    monkeypatch.setattr(build_module, "up_to_date", lambda name, digests: True)  # nothing rebuilt in build/fmus
+    build_module.build(only=["PlaneActuatorNative"], quiet=True)
+    assert ("build.py: note: x86_64-w64-mingw32-gcc not found: the native FMUs are built without win64 binaries"
+            in capsys.readouterr().err)
+    units = build_module._native_units()
+    fmu = units.build_unit(units.NATIVE_UNITS["PlaneActuatorNative"], tmp_path)
+    with zipfile.ZipFile(fmu) as z:
+        assert [n for n in z.namelist() if n.startswith("binaries/")] == ["binaries/linux64/PlaneActuatorNative.so"]
+
+
 # -- item 2: under wine ----------------------------------------------------------------------------
 def _host_args(fmu: Path, workdir: Path, folder: str, path) -> tuple[list[str], list[int]]:
     """fmu_host's arguments for ``fmu``'s binary of ``folder`` (paths as ``path`` names them)."""
@@ -296,7 +318,9 @@ def test_native_fmu_runs_under_wine_as_on_linux(model, fmu_runs):
     theirs = np.loadtxt(w / "out.csv", delimiter=",", skiprows=1, ndmin=2)
     ours = np.loadtxt(lx / "out.csv", delimiter=",", skiprows=1, ndmin=2)
     assert theirs.shape == ours.shape == (int(round(STOP_S / STEP_S)) + 1, ours.shape[1])
-    assert np.ptp(ours[:, 1:], axis=0).max() > 0.1  # the step moved the outputs
+    from tests.hosts.test_fmpy_cli import DRIVES
+    if DRIVES[model][1] is not None:
+        assert np.ptp(ours[:, 1:], axis=0).max() > 0.1  # the step moved the outputs
     d = _relative(theirs, ours)
     print(f"\n{model}: win64 under wine vs linux64, {ours.shape[1] - 1} outputs x {ours.shape[0]} samples: "
           f"max |d| / max(1, |linux64|) = {d:.3g} (bound {BOUND:g})")
