@@ -11,7 +11,7 @@ Every native FMU (``<Name>Native``, fmus/native/build_units.py) carries
   instantiate, initialize, the stepped input of tests/hosts/test_fmpy_cli.py's
   ``DRIVES`` over 20 s; every call fmi2OK (logging on: no warning, no error), exit 0;
   the outputs equal those of the linux64 binary in the Linux build of the same host
-  within :data:`BOUND` (mingw-w64's libm and msvcrt are not glibc's);
+  within :data:`BOUND` (mingw-w64's libm, linked into each DLL, is not glibc's);
 * ``loop_host.c``, cross-compiled, runs the closed loops of native units that
   ``python -m master export-ssp NAME --units native`` writes, under wine, and equals our
   master's run of the same archive (test_loop_host.py's reference: Jacobi, zero-order
@@ -39,7 +39,6 @@ import subprocess
 import tempfile
 import time
 import zipfile
-from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
