@@ -9,7 +9,8 @@ Every native FMU (``<Name>Native``, fmus/native/build_units.py) carries
 * ``tests/hosts/c_host/fmu_host.c``, the Linux host's source (its loading through
   ``dynlib.h``: LoadLibrary/GetProcAddress), cross-compiled, runs each DLL under wine:
   instantiate, initialize, the stepped input of tests/hosts/test_fmpy_cli.py's
-  ``DRIVES`` over 20 s; every call fmi2OK (logging on: no warning, no error), exit 0;
+  ``DRIVES`` over 20 s; every call fmi2OK (logging on: no warning, no error), the DLL
+  unloaded (FreeLibrary), exit 0; a bad parameter an FMI error with its logged message;
   the outputs equal those of the linux64 binary in the Linux build of the same host
   within :data:`BOUND` (mingw-w64's libm, linked into each DLL, is not glibc's);
 * ``loop_host.c``, cross-compiled, runs the closed loops of native units that
@@ -274,7 +275,7 @@ def _host_args(fmu: Path, workdir: Path, folder: str, path) -> tuple[list[str], 
 
 def _wine_fmu_run(wine: Wine, exe: Path, fmu: Path, workdir: Path):
     args, _ = _host_args(fmu, workdir, "win64", windows_path)
-    return wine.run(exe, *args, FMU_HOST_LOGGING="1")
+    return wine.run(exe, *args, FMU_HOST_LOGGING="1", FMU_HOST_EXIT="dlclose")   # FreeLibrary before main returns
 
 
 def _linux_fmu_run(host: Path, fmu: Path, workdir: Path):
@@ -324,6 +325,19 @@ def test_native_fmu_runs_under_wine_as_on_linux(model, fmu_runs):
     print(f"\n{model}: win64 under wine vs linux64, {ours.shape[1] - 1} outputs x {ours.shape[0]} samples: "
           f"max |d| / max(1, |linux64|) = {d:.3g} (bound {BOUND:g})")
     assert d <= BOUND
+
+
+def test_bad_input_under_wine_is_an_fmi_error_with_a_logged_message(wine, hosts_exe, win64_fmus, tmp_path):
+    """The native actuator's time constant set to 0 under wine: fmu_host.exe's failure
+    code (3, not a crash), the unit's message (variable and value) through the logger's
+    varargs, the failed call named."""
+    args, _ = _host_args(win64_fmus / "PlaneActuatorNative.fmu", tmp_path, "win64", windows_path)
+    settings_from = 8   # fmu_host's arguments: 8 fixed, then the settings
+    proc = wine.run(hosts_exe["fmu_host"], *args[:settings_from], "r:3=0", FMU_HOST_LOGGING="1")
+    assert proc.returncode == 3, proc.stderr
+    assert "invalid parameter: time_constant_s = 0" in proc.stderr, proc.stderr
+    assert "[Error]" in proc.stderr and "returned status" in proc.stderr, proc.stderr
+    print(f"\n{proc.stderr.strip()}")
 
 
 # -- the closed loops ------------------------------------------------------------------------------
@@ -390,7 +404,7 @@ def loop_runs(request, wine, hosts_exe, win64_fmus, host_pool, tmp_path_factory)
         ssp = export_native(name, LOOPS[name], work / f"{name}.ssp")
         plan, labels = wine_plan(ssp, work)
         (work / "out").mkdir()
-        return ssp, work, labels, host_pool.submit(wine.run, hosts_exe["loop_host"], windows_path(plan),
+        return ssp, work, labels, host_pool.submit(wine.run, hosts_exe["loop_host"], "--dlclose", windows_path(plan),
                                                    windows_path(work / "out"))
     return Ahead(submit, selected(request, "test_native_closed_loop_runs_under_wine_as_our_master_runs_it",
                                   "scenario"))
