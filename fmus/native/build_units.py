@@ -12,7 +12,7 @@ A native unit is three things compiled together with the system compiler
   the model description of its Python twin (:func:`twin_model_description`) and the
   twin's ``RANGES`` and ``INPUT_DEFAULTS``.
 
-The same sources are compiled for win64 too when mingw-w64 is here (``cross.py``: one
+The same compile command is run for win64 too when mingw-w64 is here (``cross.py``: one
 hook in :func:`build_unit`, nothing per unit).
 
 The model description *is* the twin's (variables, value references, causality,
@@ -56,7 +56,7 @@ def _sibling(name: str):
 
 
 build_native = _sibling("build_native")   # the compiler, headers and platform of the native actuator
-cross = _sibling("cross")                 # the same sources for win64 (mingw-w64), when its compiler is here
+cross = _sibling("cross")                 # the same build for win64 (mingw-w64), when its compiler is here
 NativeBuildError = build_native.NativeBuildError
 
 
@@ -228,14 +228,14 @@ def build_unit(unit: NativeUnit, out_dir: Path) -> Path:
         # relative paths, compiled from the temporary folder: no path of this machine in the binary
         headers = tmp / "fmi2"
         shutil.copytree(build_native.fmi2_header_dir(), headers)
-        cflags = [*build_native.CFLAGS, "-Ifmi2", "-Isources"]
-        c_sources = ["sources/fmi2_runtime.c", "sources/numerics.c", "sources/model.c"]
-        cmd = [build_native.find_compiler(), *cflags, *c_sources, "-o", f"{unit.name}.so", *build_native.LIBS]
+        cmd = [build_native.find_compiler(), *build_native.CFLAGS, "-Ifmi2", "-Isources",
+               "sources/fmi2_runtime.c", "sources/numerics.c", "sources/model.c",
+               "-o", f"{unit.name}.so", *build_native.LIBS]
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if proc.returncode != 0:
             raise NativeBuildError(f"compiling {unit.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
-        try:  # the same sources for every other platform whose compiler is here (cross.py)
-            others = cross.binaries(tmp, unit.name, cflags, c_sources, list(build_native.LIBS))
+        try:  # the same command for every other platform whose compiler is here (cross.py)
+            others = cross.binaries(tmp, cmd, folder)
         except cross.CrossBuildError as exc:
             raise NativeBuildError(str(exc)) from None
         partial = tmp / f"{unit.name}.fmu"

@@ -1,14 +1,15 @@
 """The native FMUs' binaries for other platforms: win64, cross-compiled with mingw-w64.
 
 ``build_units.build_unit`` compiles every native unit for linux64 with the system
-compiler, then hands the same sources to :func:`binaries`, which compiles them once
-more for each cross target whose compiler is on this machine; no unit has code of its
-own here, so every unit of ``NATIVE_UNITS`` gets the same platforms.  The one target:
+compiler, then hands its compile command to :func:`binaries`, which runs it once more
+for each cross target whose compiler is on this machine (the same sources, flags and
+libraries, the target's compiler and output); no unit has code of its own here, so
+every unit of ``NATIVE_UNITS`` gets the same platforms, and an FMI 3.0 build
+(``x86_64-linux``) gets FMI 3.0's folder (``x86_64-windows``).  The one target:
 
 * **win64**: ``x86_64-w64-mingw32-gcc`` (Debian: ``apt-get install gcc-mingw-w64-x86-64``;
-  ``$MINGW_CC`` names another), the native FMUs' own flags and libraries (those
-  ``build_unit`` passes: ``build_native.CFLAGS``, ``-ffp-contract=off`` among them)
-  without ``-fPIC`` and ``-fvisibility=hidden``, which mean nothing in a PE DLL (the FMI
+  ``$MINGW_CC`` names another), the native FMUs' own flags and libraries
+  (``build_native.CFLAGS``, ``-ffp-contract=off`` among them, and ``-lm``) without ``-fPIC`` and ``-fvisibility=hidden``, which mean nothing in a PE DLL (the FMI
   functions are exported by ``fmi2Functions.h``'s ``__declspec(dllexport)``, nothing
   else is), and with ``-static-libgcc`` and no link time in the PE header (a DLL is a
   function of its sources: two builds give the same bytes).  The DLL imports
@@ -38,8 +39,8 @@ SYSTEM_DLL_PATTERN = re.compile(r"api-ms-win-crt-[a-z0-9-]+\.dll")
 
 @dataclasses.dataclass(frozen=True)
 class Target:
-    """A platform the native FMUs are cross-compiled for: its binaries folder by FMI
-    version, the compiler (``env`` overrides ``compiler``), the file suffix, the flags of
+    """A platform the native FMUs are cross-compiled for: its binaries folder by that of
+    the host build (FMI 2.0's ``linux64``, FMI 3.0's ``x86_64-linux``), the compiler (``env`` overrides ``compiler``), the file suffix, the flags of
     the linux64 build it drops and those it adds, the objdump that reads the imports, and
     how to install the compiler."""
 
@@ -56,13 +57,10 @@ class Target:
     def find_compiler(self) -> str | None:
         return shutil.which(os.environ.get(self.env) or self.compiler)
 
-    def folder(self, fmi_version: str = "2.0") -> str:
-        return self.folders[fmi_version]
-
 
 WIN64 = Target(
     name="win64",
-    folders={"2.0": "win64", "3.0": "x86_64-windows"},
+    folders={"linux64": "win64", "x86_64-linux": "x86_64-windows"},   # FMI 2.0's names, FMI 3.0's
     compiler="x86_64-w64-mingw32-gcc",
     env="MINGW_CC",
     suffix=".dll",
@@ -105,23 +103,25 @@ def identity() -> str:
     return "; ".join(parts)
 
 
-def binaries(workdir: Path, name: str, cflags: list[str], sources: list[str], libs: list[str],
-             fmi_version: str = "2.0") -> list[tuple[str, Path]]:
-    """Compile ``sources`` (paths relative to ``workdir``) with the linux64 build's
-    ``cflags`` (``-I`` flags included) and ``libs`` into ``<name><suffix>`` for every
-    available target, in ``workdir/<target>/``; returns ``(binaries folder, path)`` for
-    each (:class:`CrossBuildError` on a failure or a warning)."""
+def binaries(workdir: Path, cmd: list[str], folder: str) -> list[tuple[str, Path]]:
+    """Run the host build's compile command ``cmd`` (its compiler first, ``-o NAME.so``
+    among its arguments, paths relative to ``workdir``), binaries folder ``folder``
+    (``linux64``; FMI 3.0's ``x86_64-linux``), once more for every available target:
+    its compiler, its flags, ``NAME<suffix>`` in ``workdir/<target>/``.  Returns
+    ``(the target's binaries folder, path)`` for each (:class:`CrossBuildError` on a
+    failure or a warning)."""
+    out_at = cmd.index("-o") + 1
+    name = Path(cmd[out_at]).stem
     out = []
     for target, compiler in available():
-        folder = target.folder(fmi_version)
         binary = Path(workdir) / target.name / f"{name}{target.suffix}"
         binary.parent.mkdir(parents=True, exist_ok=True)
-        flags = [f for f in cflags if f not in target.drop_flags] + list(target.add_flags)
-        cmd = [compiler, *flags, *sources, "-o", str(binary.relative_to(workdir)), *libs]
-        proc = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True)
+        args = [str(binary.relative_to(workdir)) if i == out_at else a for i, a in enumerate(cmd) if i > 0]
+        cross_cmd = [compiler, *(a for a in args if a not in target.drop_flags), *target.add_flags]
+        proc = subprocess.run(cross_cmd, cwd=workdir, capture_output=True, text=True)
         if proc.returncode != 0 or "warning" in proc.stderr:
-            raise CrossBuildError(f"compiling {name} for {target.name} failed ({' '.join(cmd)}):\n{proc.stderr}")
-        out.append((folder, binary))
+            raise CrossBuildError(f"compiling {name} for {target.name} failed ({' '.join(cross_cmd)}):\n{proc.stderr}")
+        out.append((target.folders[folder], binary))
     return out
 
 

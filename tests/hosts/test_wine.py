@@ -17,9 +17,10 @@ Every native FMU (``<Name>Native``, fmus/native/build_units.py) carries
   ``python -m master export-ssp NAME --units native`` writes, under wine, and equals our
   master's run of the same archive (test_loop_host.py's reference: Jacobi, zero-order
   hold, direct exchange) within :data:`BOUND`.  The archive's SignalGenerator FMUs are
-  Python FMUs, which have no win64 binary: each is replaced by the value it holds,
-  after the test has checked that the master's signal is that value at every
-  communication point of the run (the loops are chosen so: orders at t = 0);
+  Python FMUs (until a native twin of it is built), which have no win64 binary: each
+  is replaced by the value it holds, after the test has checked that the master's
+  signal is that value at every communication point of the run (the loops are chosen
+  so: orders at t = 0);
 * the Python FMUs ship linux64 alone (fmus/export/build_export.py says why), and the
   win64 DLL pythonfmu would have shipped does not load under wine (it needs a Windows
   Python, ``python3.dll``, and the MSVC runtime).
@@ -341,19 +342,30 @@ def test_bad_input_under_wine_is_an_fmi_error_with_a_logged_message(wine, hosts_
 
 
 # -- the closed loops ------------------------------------------------------------------------------
+def _win64_binary(linux_binary: Path) -> Path:
+    """The win64 DLL beside an extracted FMU's ``binaries/linux64/<id>.so``."""
+    assert linux_binary.parent.name == "linux64", linux_binary
+    return linux_binary.parent.parent / "win64" / f"{linux_binary.stem}.dll"
+
+
 def wine_plan(ssp: Path, workdir: Path) -> tuple[Path, list[str]]:
     """test_loop_host.py's plan of ``ssp`` for loop_host.exe: the win64 binaries by their
-    Windows paths, each SignalGenerator (a Python FMU) replaced by the value the master's
-    signal has at every communication point of the run (asserted constant)."""
+    Windows paths; a SignalGenerator without one (the Python FMU) replaced by the value
+    the master's signal has at every communication point of the run (asserted constant);
+    any other unit without one fails."""
     plan, labels = write_plan(ssp, workdir)
     sc = scenario_from_ssp(ssp, generators_as_signals=False)
     system = build_system(sc)
+    text = plan.read_text()
+    without = {f[1] for f in (line.split("\t") for line in text.splitlines())
+               if f[0] == "unit" and not _win64_binary(Path(f[3])).is_file()}
+    others = sorted(n for n in without if system.units[n].info.model_name != SIGNAL_GENERATOR)
+    assert not others, f"{ssp.name}: no win64 binary for {others}"
     signals = load_scenario(str(ssp)).signals   # what our master's run of the archive uses
     times = sc.start_time_s + sc.step_s * np.arange(int(round((sc.stop_time_s - sc.start_time_s) / sc.step_s)) + 1)
-    generators = {n for n, u in system.units.items() if u.info.model_name == SIGNAL_GENERATOR}
     held = {}
     for c in system.connections:
-        if c.source_unit in generators:
+        if c.source_unit in without:
             signal = signals[f"{c.target_unit}.{c.target_var}"]
             values = {signal(float(t)) for t in times}
             assert len(values) == 1, f"{ssp.name}: {c.target_unit}.{c.target_var} varies over the run"
@@ -363,21 +375,15 @@ def wine_plan(ssp: Path, workdir: Path) -> tuple[Path, list[str]]:
             vr = system.units[c.target_unit].info.variables[c.target_var].value_reference
             held[c.target_unit, str(vr)] = value
     lines = []
-    for line in plan.read_text().splitlines():
+    for line in text.splitlines():
         fields = line.split("\t")
-        if fields[0] == "unit" and fields[1] in generators:
+        if fields[0] in ("unit", "real", "integer", "boolean", "string") and fields[1] in without:
             continue
-        if fields[0] in ("real", "integer", "boolean", "string") and fields[1] in generators:
-            continue
-        if fields[0] == "connect" and fields[1] in generators:
+        if fields[0] == "connect" and fields[1] in without:
             lines.append("\t".join(["real", fields[3], fields[4], repr(held.pop((fields[3], fields[4])))]))
             continue
         if fields[0] == "unit":
-            binary = Path(fields[3])
-            assert binary.parent.name == "linux64", line
-            dll = binary.parent.parent / "win64" / f"{binary.stem}.dll"
-            assert dll.is_file(), f"{ssp.name}: {dll} missing (no win64 binary)"
-            fields[3] = windows_path(dll)
+            fields[3] = windows_path(_win64_binary(Path(fields[3])))
             fields[4] = "file:///" + windows_path(Path(fields[4].removeprefix("file://"))).replace("\\", "/")
         lines.append("\t".join(fields))
     assert not held
@@ -422,7 +428,7 @@ def test_native_closed_loop_runs_under_wine_as_our_master_runs_it(scenario, loop
     assert not _log_statuses(proc.stderr) - {"[OK]"} and "returned" not in proc.stderr, proc.stderr
     units = [line.split("\t")[1] for line in (work / "plan_win64.txt").read_text().splitlines()
              if line.startswith("unit\t")]
-    assert len(units) >= 3 and not any(u.startswith("sig_") for u in units)
+    assert len(units) >= 3 and {"plant", "compensator"} <= set(units)
     out = work / "out"
     assert (out / "run2.csv").read_bytes() == (out / "run1.csv").read_bytes()
     v = violations(out / "run1.csv", ref)
