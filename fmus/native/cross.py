@@ -109,7 +109,7 @@ def binaries(workdir: Path, cmd: list[str], folder: str) -> list[tuple[str, Path
     (``linux64``; FMI 3.0's ``x86_64-linux``), once more for every available target:
     its compiler, its flags, ``NAME<suffix>`` in ``workdir/<target>/``.  Returns
     ``(the target's binaries folder, path)`` for each (:class:`CrossBuildError` on a
-    failure or a warning)."""
+    failure)."""
     out_at = cmd.index("-o") + 1
     name = Path(cmd[out_at]).stem
     out = []
@@ -119,7 +119,7 @@ def binaries(workdir: Path, cmd: list[str], folder: str) -> list[tuple[str, Path
         args = [str(binary.relative_to(workdir)) if i == out_at else a for i, a in enumerate(cmd) if i > 0]
         cross_cmd = [compiler, *(a for a in args if a not in target.drop_flags), *target.add_flags]
         proc = subprocess.run(cross_cmd, cwd=workdir, capture_output=True, text=True)
-        if proc.returncode != 0 or "warning" in proc.stderr:
+        if proc.returncode != 0:   # warnings pass, as in the host build (gcc's and mingw's differ)
             raise CrossBuildError(f"compiling {name} for {target.name} failed ({' '.join(cross_cmd)}):\n{proc.stderr}")
         out.append((target.folders[folder], binary))
     return out
