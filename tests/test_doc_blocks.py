@@ -72,6 +72,9 @@ SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
     # the SSP run in the three masters: 10 s of the 60
     "python -m master export-ssp depth_change --set stop_time_s=60": ([("stop_time_s=60", "stop_time_s=10"), ("60 * 10**9", "10 * 10**9"),
                                                                        ("range(6000)", "range(1000)"), ("--stopTime 60", "--stopTime 10")], False),
+    # OMSimulator in the tests (docs/guide/hosts.md): as written, at the page's example path, where there is
+    # none, so every test skips with its reason; the listing is of a machine with OMSimulator
+    "SUBPILOT_OMSIMULATOR=/opt/omsimulator/bin/OMSimulator python -m pytest": ([], False),
     # the linear analysis of the three compensators: the designed one, no figures
     "python -m master analyze --compensator steady_state": (
         [("--compensator steady_state --compensator total_decoupling --compensator designed", "--compensator designed --no-figures")], False),

@@ -4,8 +4,8 @@ OMSimulator is not on PyPI in a form that can be installed here (``pip install
 omsimulator`` downloads its binaries from OpenModelica's server at install time), so
 these tests find an installed one through the environment: :data:`ENV` names its
 ``OMSimulator`` executable, or the folder it is installed in (``bin/OMSimulator``);
-``libOMSimulator.so`` is looked up beside it (``lib/``, ``lib/<multiarch>/``) or named
-by :data:`LIB_ENV`.  Neither set, or not found: every test here is skipped, with that
+``libOMSimulator.so`` is looked up in its install (``lib/``, ``lib/<multiarch>/``, one
+level below) or named by :data:`LIB_ENV`.  Neither set, or not found: every test here is skipped, with that
 reason.  ``docs/guide/hosts.md`` says which OMSimulator was measured and how to point
 the tests at an install.
 
@@ -198,7 +198,8 @@ def find_omsimulator(environ=os.environ) -> OMSimulator | str:
             return f"{LIB_ENV}={lib}: not a file"
     else:
         prefix = exe.resolve().parent.parent
-        found = sorted(prefix.glob("lib/libOMSimulator.so")) + sorted(prefix.glob("lib/*/libOMSimulator.so"))
+        found = [lib for pattern in ("lib/", "lib/*/", "lib/*/*/")   # lib/<multiarch>/[omc/]
+                 for lib in sorted(prefix.glob(pattern + "libOMSimulator.so"))]
         if not found:
             return f"{ENV}={given}: no libOMSimulator.so under {prefix / 'lib'}; name it in {LIB_ENV}"
         lib = found[0]
@@ -233,6 +234,12 @@ def read_result(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
+def grid_offset(result: dict[str, np.ndarray], t0: float, h: float) -> float:
+    """How far OMSimulator's sample times are from the points t0 + k h, s."""
+    t = result["time"]
+    return float(np.max(np.abs(t - (t0 + np.rint((t - t0) / h) * h))))
+
+
 def on_grid(result: dict[str, np.ndarray], t0: float, h: float, n: int) -> dict[str, np.ndarray]:
     """The samples of ``result`` at the points t0 + k h, k = 0..n: OMSimulator writes
     a point twice (before and after it sets the inputs) and accumulates its time;
@@ -240,7 +247,7 @@ def on_grid(result: dict[str, np.ndarray], t0: float, h: float, n: int) -> dict[
     must have one."""
     t = result["time"]
     k = np.rint((t - t0) / h).astype(int)
-    off = np.max(np.abs(t - (t0 + k * h)))
+    off = grid_offset(result, t0, h)
     assert off <= TIME_TOL_S, f"OMSimulator's samples are {off:.2e} s off the grid of {h} s"
     last = np.r_[k[1:] != k[:-1], True]
     assert np.array_equal(k[last], np.arange(n + 1)), "OMSimulator's samples do not cover every step once"
@@ -402,8 +409,9 @@ def test_omsimulator_runs_the_export_as_our_master_propagated(exports, name, uni
     if name == "depth_change":
         kinds = {k: v for k, (_, v) in c.bound.items() if k.startswith("sig_") and k.endswith(".kind")}
         assert kinds["sig_compensator_ordered_depth_ft.kind"] == 1     # step: an Integer, not a String
-        depth = on_grid(c.runs["cli"].result()["result"], sc.start_time_s, sc.step_s, n)[
-            f"{c.name}.{c.system}.plant.depth_ft"]
+        result = c.runs["cli"].result()["result"]
+        depth = on_grid(result, sc.start_time_s, sc.step_s, n)[f"{c.name}.{c.system}.plant.depth_ft"]
+        print(f"  OMSimulator's time off the grid: {grid_offset(result, sc.start_time_s, sc.step_s):.1e} s at most")
         assert depth[-1] - depth[0] > 60.0, "the boat did not dive"
         print(f"  depth at {stop_s:g} s: OMSimulator {depth[-1]:.6f} ft, master {ref['plant.depth_ft'][-1]:.6f} ft, "
               f"{abs(depth[-1] - ref['plant.depth_ft'][-1]):.1e} ft apart")
