@@ -20,6 +20,10 @@ each of which must exit with 0:
   ctypes in a Python process; the stop time the archive's ``DefaultExperiment``);
 * the export of every other shipped closed-loop scenario, shortened to
   :data:`SHORT_S`, both ways;
+* the depth change's export (:data:`SHORT_S`) through OMSimulator's newer Python API
+  (``SSP(path).instantiate()``, :data:`PY_RUNNER`; its package found beside the library),
+  which takes its own step (module doc of
+  :func:`test_omsimulator_python_api_runs_the_export_at_its_own_step`);
 * every FMU of the build alone in a weakly coupled system (``oms_newModel``,
   ``oms_addSystem(oms_system_wc)``, ``oms_addSubModel``), :data:`ALONE_S` (:data:`ALONE_LATE_S`) at 0.01 s,
   driven by ``oms_setReal`` on its inputs as ``tests/hosts/test_fmpy_cli.py`` drives it
@@ -40,12 +44,12 @@ layer (``fmi_layer_run``, shared with the fmpy and C host tests).
 Measured with OMSimulator v3.0.0.post114-gacb56d9 (``docs/guide/hosts.md``), command
 line and C API alike: the depth change 2.3e-12 of max(1, |ref|) (the bow-plane
 command; the depth at 60 s, 466.434 ft, 1.4e-12 ft apart), its native export 1.7e-12,
-every other closed-loop scenario 2.5e-12 at most; the FMUs alone 8.6e-11 at most (the
-designed compensator; the others 1.6e-12) (all printed by the tests, ``-s``).  Not bit
-for bit because OMSimulator accumulates its time (t += h: 3.4e-12 s off the grid after
-6000 steps, then one last step of 3.4e-12 s onto the stop time), so every FMU steps with
-an h a few ulps from 0.01 s; its samples are matched to the grid (:func:`on_grid`,
-within :data:`TIME_TOL_S`), the last one at each point.
+every other closed-loop scenario 2.7e-12 at most (``out_of_trim_thesis``); the FMUs
+alone 8.6e-11 at most (the designed compensator; the others 1.6e-12), all printed by
+the tests (``-s``).  Not bit for bit because OMSimulator accumulates its time (t += h:
+3.4e-12 s off the grid after 6000 steps, then one last step of 3.4e-12 s onto the stop
+time), so every FMU steps with an h a few ulps from 0.01 s; its samples are matched to
+the grid (:func:`on_grid`, within :data:`TIME_TOL_S`), the last one at each point.
 
 Also required: no "Alg. loop" at initialization (our ``InitialUnknowns`` declare
 their dependencies), no error or warning in any OMSimulator log (with the SSP schema
@@ -58,7 +62,6 @@ reaches OMSimulator, and the boat dives (depth at 60 s 66 ft below the start).
 """
 from __future__ import annotations
 
-import ctypes.util
 import json
 import os
 import subprocess
@@ -91,7 +94,7 @@ pytestmark = pytest.mark.hosts
 ROOT = Path(__file__).resolve().parents[2]
 #: the OMSimulator executable, or the folder it is installed in
 ENV = "SUBPILOT_OMSIMULATOR"
-#: ``libOMSimulator.so``, where it is not beside the executable
+#: ``libOMSimulator.so``, where it is not in the executable's install (``lib/`` and below)
 LIB_ENV = "SUBPILOT_OMSIMULATOR_LIB"
 RTOL = 1e-9              #: |a - ref| <= RTOL * max(1, |ref|)
 LONG_S = 60.0            #: the depth change, as tests/hosts/test_ssp_libcosim.py runs it
@@ -174,12 +177,33 @@ API_RUNNER = textwrap.dedent("""
 """)
 
 
+#: OMSimulator's newer Python API (its package ``OMSimulator``: ``SSP(path).instantiate()``),
+#: the archive as exported; the kind of the depth order's signal read after initialization
+PY_RUNNER = textwrap.dedent("""
+    import json, sys
+    from OMSimulator import CRef, SSP
+    ssp, system, out = sys.argv[1], sys.argv[2], sys.argv[3]
+    model = SSP(ssp).instantiate()
+    model.setResultFile("py.mat")
+    model.initialize()
+    kind = model.getValue(CRef(system, "sig_compensator_ordered_depth_ft", "kind"))
+    model.simulate()
+    model.terminate()
+    model.delete()
+    with open(out, "w") as f:
+        json.dump({"kind": kind}, f)
+""")
+
+
 # -- finding OMSimulator --------------------------------------------------------------------------
 class OMSimulator:
     """An installed OMSimulator: its executable, its library and its version line."""
 
     def __init__(self, executable: Path, library: Path, version: str):
         self.executable, self.library, self.version = executable, library, version
+        #: the folder holding its Python package (``OMSimulator/``, beside the library in an install)
+        package = library.parent / "OMSimulator" / "__init__.py"
+        self.python_path = package.parent.parent if package.is_file() else None
 
 
 def find_omsimulator(environ=os.environ) -> OMSimulator | str:
@@ -290,6 +314,20 @@ def run_api(oms: OMSimulator, job: dict, work: Path) -> dict:
     if (work / "api.json").is_file() and (work / "api.mat").is_file():
         out.update(json.loads((work / "api.json").read_text()))
         out["result"] = read_result(work / "api.mat")
+    return out
+
+
+def run_python_api(oms: OMSimulator, ssp: Path, system: str, work: Path) -> dict:
+    """:data:`PY_RUNNER` of an archive in ``work`` (result ``py.mat``, answers ``py.json``)."""
+    (work / "run_py.py").write_text(PY_RUNNER)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (str(oms.python_path),
+                                                                    os.environ.get("PYTHONPATH")) if p))
+    proc = subprocess.run([sys.executable, "run_py.py", str(ssp), system, "py.json"], cwd=work, env=env,
+                          capture_output=True, text=True, timeout=TIMEOUT_S, **AS_A_SHELL)
+    out = {"returncode": proc.returncode, "log": proc.stdout + proc.stderr}
+    if (work / "py.json").is_file() and (work / "py.mat").is_file():
+        out.update(json.loads((work / "py.json").read_text()))
+        out["result"] = read_result(work / "py.mat")
     return out
 
 
@@ -439,3 +477,32 @@ def test_omsimulator_runs_each_fmu_alone(alone_runs, fmi_layer_run, model):
     assert worst <= RTOL
     if DRIVES[model][1] is not None:
         assert np.ptp(ours[:, 1:], axis=0).max() > 1e-3   # the step moved something: not constants compared
+
+
+def test_omsimulator_python_api_runs_the_export_at_its_own_step(built_fmus, omsimulator, tmp_path):
+    """OMSimulator's newer Python API, ``SSP(path).instantiate()``, runs the export of the
+    depth change (:data:`SHORT_S`) as exported: exit 0, a clean log, the Integer kind
+    (1, step) applied, and every signal our master records equal to its propagated run
+    at the step the API took.  That step is not the archive's: this API reads solvers
+    from ``oms:SimulationInformation`` attributes assigned to components by name (a form
+    ``oms_importFile`` does not read) and otherwise steps at OMSimulator's default,
+    1e-3 s (measured; printed)."""
+    if omsimulator.python_path is None:
+        pytest.skip(f"no OMSimulator Python package beside {omsimulator.library}")
+    c = Case("depth_change", "python", SHORT_S, tmp_path)
+    r = run_python_api(omsimulator, c.ssp, c.system, tmp_path)
+    assert r["returncode"] == 0 and "result" in r, "OMSimulator's Python API: " + r["log"][-3000:]
+    assert not log_problems(r["log"]), log_problems(r["log"])
+    assert r["kind"] == c.bound["sig_compensator_ordered_depth_ft.kind"][1] == 1
+    t = r["result"]["time"]
+    step = float(f"{np.median(np.diff(np.unique(t))):.6g}")    # its time accumulates: a few ulps off
+    sc = every_step(c.name, c.stop_s, c.units)
+    ref = run(sc, algorithm="jacobi", coupling="zoh", exchange="propagated", step_s=step)
+    assert ref.status == "ok", ref.message
+    n = int(round((sc.stop_time_s - sc.start_time_s) / step))
+    got = on_grid(r["result"], sc.start_time_s, step, n)
+    every = int(round(sc.record_interval_s / step))
+    diffs = {s: pointwise(got[f"{c.system}.{s}"][::every], ref[s]) for s in ref.names}   # no model prefix here
+    print(f"\nOMSimulator's Python API: step {step:g} s (the archive's {sc.step_s:g} s); vs master (jacobi, zoh, "
+          f"propagated, that step): max |d|/max(1,|ref|) {max(diffs.values()):.2e} over {len(diffs)} signals")
+    assert max(diffs.values()) <= RTOL, {s: d for s, d in diffs.items() if d > RTOL}
