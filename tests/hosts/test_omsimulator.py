@@ -27,7 +27,9 @@ each of which must exit with 0:
 * every FMU of the build alone in a weakly coupled system (``oms_newModel``,
   ``oms_addSystem(oms_system_wc)``, ``oms_addSubModel``), :data:`ALONE_S` (:data:`ALONE_LATE_S`) at 0.01 s,
   driven by ``oms_setReal`` on its inputs as ``tests/hosts/test_fmpy_cli.py`` drives it
-  (its inputs stepped at 2 s, after ``oms_doStep`` 200 times).
+  (its inputs stepped at 2 s, after ``oms_doStep`` 200 times); and through the command
+  line (``OMSimulator FMU.fmu --stopTime=5 --stepSize=0.01``, a process without Python),
+  at its start values (the command line sets no input).
 
 Compared, ``|a - ref| <= 1e-9 max(1, |ref|)`` at every step on every signal our master
 records (every one is in OMSimulator's result file): the archive's run with our
@@ -78,6 +80,7 @@ import pytest
 import scipy.io
 
 from master import cli
+from master.cosim.fmi import Fmu2Slave
 from master.scenario.document import fmu_dir, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.simulate import run
@@ -331,6 +334,20 @@ def run_python_api(oms: OMSimulator, ssp: Path, system: str, work: Path) -> dict
     return out
 
 
+def run_cli_alone(oms: OMSimulator, fmu: Path, stop_s: float, step_s: float, work: Path) -> dict:
+    """``OMSimulator FMU.fmu --stopTime=... --stepSize=... --resultFile=alone.mat`` in
+    ``work``: the FMU alone in a weakly coupled system at its start values, in a process
+    without Python (our export library loads the libpython that built the FMU)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k not in ("VIRTUAL_ENV", "LD_PRELOAD")}
+    proc = subprocess.run([str(oms.executable), str(fmu), f"--stopTime={stop_s!r}", f"--stepSize={step_s!r}",
+                           "--resultFile=alone.mat"], cwd=work, env=env, capture_output=True, text=True,
+                          timeout=TIMEOUT_S, **AS_A_SHELL)
+    out = {"returncode": proc.returncode, "log": proc.stdout + proc.stderr}
+    if (work / "alone.mat").is_file():
+        out["result"] = read_result(work / "alone.mat")
+    return out
+
+
 # -- our side -------------------------------------------------------------------------------------
 def every_step(name: str, stop_s: float, units: str):
     """A shipped scenario ending at ``stop_s``, every step recorded, on the FMUs of
@@ -341,6 +358,27 @@ def every_step(name: str, stop_s: float, units: str):
     sc = from_document(doc, sc.path, sc.overrides)
     use_units(sc, units, fmu_dir())
     return sc
+
+
+def at_start_values(fmu: Path, stop_s: float, step_s: float) -> tuple[list[str], np.ndarray]:
+    """An FMU's outputs at every step through our FMI layer (``master.cosim.fmi``), no
+    input set: OMSimulator's command line with one FMU."""
+    from fmpy import read_model_description
+    md = read_model_description(str(fmu))
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    vrs = [v.valueReference for v in outputs]
+    slave = Fmu2Slave(fmu.stem, fmu, md)
+    slave.instantiate()
+    slave.setup_experiment(0.0, stop_s)
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    rows = [slave.get_reals(vrs)]
+    for k in range(int(round(stop_s / step_s))):
+        slave.do_step(k * step_s, step_s)
+        rows.append(slave.get_reals(vrs))
+    slave.terminate()
+    slave.free_instance()
+    return [v.name for v in outputs], np.array(rows)
 
 
 def system_name(ssp: Path) -> str:
@@ -406,6 +444,18 @@ def alone_runs(request, built_fmus, omsimulator, host_pool, tmp_path_factory) ->
                "after": [stepped, after, int(round(STEP_AT_S / ALONE_STEP_S))] if stepped else None}
         return host_pool.submit(run_api, omsimulator, job, work)
     return Ahead(submit, selected(request, "test_omsimulator_runs_each_fmu_alone", "model"))
+
+
+@pytest.fixture(scope="module")
+def cli_alone_runs(request, built_fmus, omsimulator, host_pool, tmp_path_factory) -> Ahead:
+    """``model -> future``: each FMU alone through OMSimulator's command line, ALONE_S."""
+    root = tmp_path_factory.mktemp("omsimulator_cli_alone")
+
+    def submit(model: str) -> Future:
+        work = root / model
+        work.mkdir()
+        return host_pool.submit(run_cli_alone, omsimulator, built_fmus / f"{model}.fmu", ALONE_S, ALONE_STEP_S, work)
+    return Ahead(submit, selected(request, "test_omsimulator_command_line_runs_each_fmu_alone", "model"))
 
 
 # -- the tests -------------------------------------------------------------------------------------
@@ -477,6 +527,23 @@ def test_omsimulator_runs_each_fmu_alone(alone_runs, fmi_layer_run, model):
     assert worst <= RTOL
     if DRIVES[model][1] is not None:
         assert np.ptp(ours[:, 1:], axis=0).max() > 1e-3   # the step moved something: not constants compared
+
+
+@pytest.mark.parametrize("model", list(DRIVES))
+def test_omsimulator_command_line_runs_each_fmu_alone(cli_alone_runs, built_fmus, model):
+    """``OMSimulator FMU.fmu`` (no Python in the process): exit 0, a clean log, the
+    outputs at every step those of our FMI layer at the FMU's start values."""
+    r = cli_alone_runs[model].result()
+    assert r["returncode"] == 0 and "result" in r, f"OMSimulator {model}.fmu: " + r["log"][-3000:]
+    assert not log_problems(r["log"]), log_problems(r["log"])
+    names, ours = at_start_values(built_fmus / f"{model}.fmu", ALONE_S, ALONE_STEP_S)
+    steps = int(round(ALONE_S / ALONE_STEP_S))
+    got = on_grid(r["result"], 0.0, ALONE_STEP_S, steps)
+    # one FMU: OMSimulator names its signals without the model's and system's prefix
+    worst = max(pointwise(got[name], ours[:, i]) for i, name in enumerate(names))
+    print(f"\n{model}.fmu alone, OMSimulator's command line vs master.fmi at start values: "
+          f"max |d|/max(1,|ref|) {worst:.2e} over {len(names)} outputs")
+    assert worst <= RTOL
 
 
 def test_omsimulator_python_api_runs_the_export_at_its_own_step(built_fmus, omsimulator, tmp_path):
