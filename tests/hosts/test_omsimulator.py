@@ -69,7 +69,6 @@ import os
 import subprocess
 import sys
 import textwrap
-import tomllib
 import zipfile
 from concurrent.futures import Future
 from pathlib import Path
@@ -90,11 +89,10 @@ from tests.hosts.malloc_check import AS_A_SHELL
 from tests.hosts.side_by_side import Ahead, selected
 from tests.hosts.test_fmpy_cli import DRIVES, STEP_AT_S
 from tests.hosts.test_fmpy_cli import STEP_S as ALONE_STEP_S
-from tests.hosts.test_ssp_ecos import bound_parameters
+from tests.hosts.test_ssp_ecos import CLOSED_LOOP, bound_parameters
 
 pytestmark = pytest.mark.hosts
 
-ROOT = Path(__file__).resolve().parents[2]
 #: the OMSimulator executable, or the folder it is installed in
 ENV = "SUBPILOT_OMSIMULATOR"
 #: ``libOMSimulator.so``, where it is not in the executable's install (``lib/`` and below)
@@ -107,8 +105,6 @@ ALONE_S = 5.0            #: an FMU alone: the first 5 s of test_fmpy_cli.py's dr
 ALONE_LATE_S = {"JamRecovery": 20.0, "ZigZag": 20.0}
 TIME_TOL_S = 1e-9        #: OMSimulator's accumulated time against the grid (measured 3.4e-12 s)
 TIMEOUT_S = 300
-CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
-                     if "compensator" in tomllib.loads(p.read_text(encoding="utf-8")).get("units", {}))
 #: (scenario, units, stop time): the exports run
 CASES = [("depth_change", "python", LONG_S), ("depth_change", "native", LONG_S)] + [
     (name, "python", SHORT_S) for name in CLOSED_LOOP if name != "depth_change"]
