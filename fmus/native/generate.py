@@ -42,7 +42,7 @@ from typing import Iterable, Sequence
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from subpilot import actuator, compensators, conversions, linear, plant, sixdof, trim
+from subpilot import actuator, compensators, conversions, linear, plant, recovery, sixdof, trim, zigzag
 from subpilot.coefficients import load_coefficients
 from subpilot.compiled import rebound
 
@@ -327,6 +327,32 @@ def total_decoupling_c() -> str:
                           system.n_states,
                           _scalar("ramp_limit_ft", "subpilot.compensators.ramp_limit_ft", compensators.ramp_limit_ft,
                                   "limit_initial_ft", "limit_rate_ft_s", "limit_ramp_start_s", "t"))
+
+
+def _constants(module, names: Sequence[str]) -> list[str]:
+    """``static const double NAME = value;`` of the named numbers of ``module`` (data, not equations)."""
+    return [f"static const double {n} = {float(getattr(module, n))!r};  /* {module.__name__}.{n} */" for n in names]
+
+
+def zigzag_c() -> str:
+    """The generated header of ZigZag: its arithmetic (the response's signed change, the command)
+    and its time tolerance; the switching is fmus/native/zigzag/model.c."""
+    z = zigzag
+    return _header("subpilot.zigzag", [*_constants(z, ("EXECUTE_TOLERANCE_S",)), *(f.c(printer()) for f in (
+        _scalar("signed_change_deg", "subpilot.zigzag.signed_change_deg", z.signed_change_deg,
+                "sign", "response_sign", "response_deg", "r0_deg"),
+        _scalar("surface_command_deg", "subpilot.zigzag.surface_command_deg", z.surface_command_deg,
+                "sign", "amplitude_deg")))])
+
+
+def jam_recovery_c() -> str:
+    """The generated header of JamRecovery: the recovery's start, the phases and the time tolerance;
+    the branches are fmus/native/jam_recovery/model.c."""
+    r = recovery
+    return _header("subpilot.recovery", [
+        *_constants(r, ("EVENT_TOLERANCE_S", "NORMAL", "JAMMED", "RECOVERING")),
+        _scalar("recovery_start_s", "subpilot.recovery.recovery_start_s", r.recovery_start_s,
+                "jam_time_s", "reaction_s").c(printer())])
 
 
 def _struct(name: str, fields: Iterable[str], doc: str) -> str:

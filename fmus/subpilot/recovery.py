@@ -36,6 +36,17 @@ from .unit import ModelError, StatelessUnit
 NORMAL, JAMMED, RECOVERING = 0.0, 1.0, 2.0
 
 
+#: a time t is at or past an event at T when t + EVENT_TOLERANCE_S >= T (communication points k h
+#: that round to just below T see it)
+EVENT_TOLERANCE_S = 1e-9
+
+
+def recovery_start_s(jam_time_s: float, reaction_s: float) -> float:
+    """The time the recovery starts, s: the jam's time and the crew's reaction (traced into
+    the native unit by fmus/native/generate.py)."""
+    return jam_time_s + reaction_s
+
+
 class JamRecovery(StatelessUnit):
     """Stern-plane jam and recovery sequence (module docstring)."""
 
@@ -82,13 +93,13 @@ class JamRecovery(StatelessUnit):
         self.recovery_speed_kn = check_range("recovery_speed_kn", recovery_speed_kn, r["recovery_speed_kn"])
         self.recovery_blow_lb_s = check_range("recovery_blow_lb_s", recovery_blow_lb_s, r["recovery_blow_lb_s"])
         self.command_speed_kn = check_range("command_speed_kn", command_speed_kn, r["command_speed_kn"])
-        self.recovery_time_s = self.jam_time_s + self.reaction_s
+        self.recovery_time_s = recovery_start_s(self.jam_time_s, self.reaction_s)
 
     def phase_at(self, t: float) -> float:
         """The phase at time ``t`` (s): :data:`NORMAL`, :data:`JAMMED` or :data:`RECOVERING`."""
-        if t + 1e-9 < self.jam_time_s:
+        if t + EVENT_TOLERANCE_S < self.jam_time_s:
             return NORMAL
-        if self.recovery and t + 1e-9 >= self.recovery_time_s:
+        if self.recovery and t + EVENT_TOLERANCE_S >= self.recovery_time_s:
             return RECOVERING
         return JAMMED
 

@@ -33,6 +33,23 @@ from .checks import Range, check_number, check_range
 from .unit import ModelError, Unit
 
 
+#: the first execute is taken at every time t with t + EXECUTE_TOLERANCE_S >= execute_time_s
+EXECUTE_TOLERANCE_S = 1e-9
+
+
+# the unit's arithmetic, as functions of floats: the native build (fmus/native/generate.py) traces
+# them into C, the switching around them is fmus/native/zigzag/model.c
+def signed_change_deg(sign: float, response_sign: float, response_deg: float, r0_deg: float) -> float:
+    """The change of the response from its value at the first execute, deg, in the
+    direction the surface (command sign ``sign``) now drives it."""
+    return sign * response_sign * (response_deg - r0_deg)
+
+
+def surface_command_deg(sign: float, amplitude_deg: float) -> float:
+    """The command of the surface, deg: the command sign (0 before the first execute) times the amplitude."""
+    return sign * amplitude_deg
+
+
 class ZigZag(Unit):
     """Zig-zag switching: ``command_deg`` from ``response_deg`` (module docstring)."""
 
@@ -100,11 +117,11 @@ class ZigZag(Unit):
         if not math.isfinite(response):
             raise ModelError(f"response_deg is not finite ({response})")
         if not self._started:
-            if t + 1e-9 < self.execute_time_s:
+            if t + EXECUTE_TOLERANCE_S < self.execute_time_s:
                 return
             self._started, self._sign, self._r0 = True, self.first_sign, response
         # the change of the response in the direction the surface now drives it
-        change = self._sign * self.response_sign * (response - self._r0)
+        change = signed_change_deg(self._sign, self.response_sign, response, self._r0)
         if self._count < self.reversals:
             if change >= self.trigger_deg:
                 self._sign = -self._sign
@@ -119,7 +136,8 @@ class ZigZag(Unit):
             self._extreme = min(self._extreme, change)
 
     def outputs(self, t: float, inputs: Sequence[float]) -> list[float]:
-        return [self._sign * self.amplitude_deg, float(self._count), 1.0 if self._finished else 0.0]
+        return [surface_command_deg(self._sign, self.amplitude_deg), float(self._count),
+                1.0 if self._finished else 0.0]
 
     def advance(self, t: float, dt: float, inputs: Sequence[float]) -> None:
         # the response at t + dt is read after the step: the master sets it before
