@@ -378,7 +378,25 @@ def submarine_plant_c() -> str:
         f"/* subpilot.conversions */\nstatic const double RAD_PER_DEG = {conversions.RAD_PER_DEG!r};",
     ]
     parts += [f.c(printer) for f in plant_functions()]
+    parts += draw_parts(printer)
     return "\n\n".join(parts) + "\n"
+
+
+def draw_parts(printer: C99CodePrinter) -> list[str]:
+    """The robustness draws' data and arithmetic: the hydrodynamic derivatives in the order of the
+    draws (subpilot.coefficients.hydrodynamic_derivatives, as offsets into Coefficients) and the
+    factors' interval (factor_bounds); the draws themselves are the runtime's pcg64_uniform."""
+    from subpilot import coefficients
+    names = coefficients.hydrodynamic_derivatives()
+    low, high = coefficients.factor_bounds(symbol("spread"))
+    offsets = ",\n".join(f"    offsetof(Coefficients, {n})" for n in names)
+    return [
+        "#include <stddef.h>",
+        f"/* subpilot.coefficients.hydrodynamic_derivatives(): the order of the draws */\n"
+        f"#define N_HYDRODYNAMIC_DERIVATIVES {len(names)}\n"
+        f"static const size_t HYDRODYNAMIC_DERIVATIVES[N_HYDRODYNAMIC_DERIVATIVES] = {{\n{offsets}\n}};",
+        CFunction("void factor_bounds(double spread, double bounds[2])", [("bounds[0]", low), ("bounds[1]", high)],
+                  doc="subpilot.coefficients.factor_bounds: (low, high) of the factors").c(printer)]
 
 
 if __name__ == "__main__":

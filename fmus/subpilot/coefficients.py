@@ -123,6 +123,11 @@ def check_draw(seed, spread) -> tuple[int, float]:
     return int(s), w
 
 
+def factor_bounds(spread: float) -> tuple[float, float]:
+    """The interval of a draw's factors, (1 - spread, 1 + spread) (traced into the native plant)."""
+    return 1.0 - spread, 1.0 + spread
+
+
 def derivative_factors(seed: int, spread: float, path: Path = COEFFICIENT_FILE) -> dict[str, float]:
     """The factor of each hydrodynamic derivative in draw ``seed``: one number per
     derivative from ``numpy.random.default_rng(seed).uniform(1 - spread, 1 + spread)``, in
@@ -133,7 +138,8 @@ def derivative_factors(seed: int, spread: float, path: Path = COEFFICIENT_FILE) 
     if seed == 0:
         return {name: 1.0 for name in names}
     import numpy as np
-    draws = np.random.default_rng(seed).uniform(1.0 - spread, 1.0 + spread, size=len(names))
+    low, high = factor_bounds(spread)
+    draws = np.random.default_rng(seed).uniform(low, high, size=len(names))
     return {name: float(f) for name, f in zip(names, draws)}
 
 

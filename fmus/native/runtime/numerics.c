@@ -158,3 +158,83 @@ int expm(int n, const double *a, double *out) {
     for (int k = 0; k < squarings; k++) matmul(n, out, out, out);
     return 1;
 }
+
+/* -- numpy.random.default_rng: SeedSequence, PCG64, uniform ------------------------------------- */
+/* numpy/random/bit_generator.pyx: SeedSequence's hash constants (pool of 4 32-bit words) */
+enum { POOL_SIZE = 4, XSHIFT = 16 };
+static const uint32_t INIT_A = 0x43b0d7e5u, MULT_A = 0x931e8875u, INIT_B = 0x8b51f9ddu, MULT_B = 0x58f38dedu,
+                      MIX_MULT_L = 0xca01f9ddu, MIX_MULT_R = 0x4973f715u;
+
+static uint32_t hashmix(uint32_t value, uint32_t *hash_const) {
+    value ^= *hash_const;
+    *hash_const *= MULT_A;
+    value *= *hash_const;
+    value ^= value >> XSHIFT;
+    return value;
+}
+
+static uint32_t mix(uint32_t x, uint32_t y) {
+    uint32_t result = MIX_MULT_L * x - MIX_MULT_R * y;
+    result ^= result >> XSHIFT;
+    return result;
+}
+
+/* a * b mod 2^128 of (high, low) halves; the 64 x 64 -> 128 product by 32-bit quarters */
+static void mul128(uint64_t a_high, uint64_t a_low, uint64_t b_high, uint64_t b_low, uint64_t *high, uint64_t *low) {
+    const uint64_t a0 = a_low & 0xffffffffu, a1 = a_low >> 32, b0 = b_low & 0xffffffffu, b1 = b_low >> 32;
+    const uint64_t p00 = a0 * b0, p01 = a0 * b1, p10 = a1 * b0, p11 = a1 * b1;
+    const uint64_t middle = (p00 >> 32) + (p01 & 0xffffffffu) + (p10 & 0xffffffffu);
+    *low = (middle << 32) | (p00 & 0xffffffffu);
+    *high = p11 + (p01 >> 32) + (p10 >> 32) + (middle >> 32) + a_high * b_low + a_low * b_high;
+}
+
+/* pcg_setseq_128_step_r: state = state * PCG_DEFAULT_MULTIPLIER_128 + inc */
+static void pcg64_step(Pcg64 *g) {
+    uint64_t high, low;
+    mul128(g->state_high, g->state_low, 2549297995355413924ull, 4865540595714422341ull, &high, &low);
+    g->state_low = low + g->inc_low;
+    g->state_high = high + g->inc_high + (g->state_low < low);
+}
+
+void pcg64_seed(Pcg64 *g, uint32_t seed) {
+    /* SeedSequence(seed): mix_entropy of the one entropy word into the pool */
+    uint32_t pool[POOL_SIZE], hash_const = INIT_A;
+    for (int i = 0; i < POOL_SIZE; i++) pool[i] = hashmix(i == 0 ? seed : 0u, &hash_const);
+    for (int src = 0; src < POOL_SIZE; src++)
+        for (int dst = 0; dst < POOL_SIZE; dst++)
+            if (src != dst) pool[dst] = mix(pool[dst], hashmix(pool[src], &hash_const));
+    /* generate_state(4, uint64): 8 words cycling over the pool, read as 4 little-endian uint64 */
+    uint32_t words[8];
+    hash_const = INIT_B;
+    for (int i = 0; i < 8; i++) {
+        uint32_t value = pool[i % POOL_SIZE];
+        value ^= hash_const;
+        hash_const *= MULT_B;
+        value *= hash_const;
+        value ^= value >> XSHIFT;
+        words[i] = value;
+    }
+    uint64_t w[4];
+    for (int i = 0; i < 4; i++) w[i] = (uint64_t)words[2 * i] | ((uint64_t)words[2 * i + 1] << 32);
+    /* pcg64_set_seed(state = (w0, w1), inc = (w2, w3)), pcg_setseq_128_srandom_r */
+    g->state_high = 0, g->state_low = 0;
+    g->inc_high = (w[2] << 1) | (w[3] >> 63), g->inc_low = (w[3] << 1) | 1u;
+    pcg64_step(g);
+    const uint64_t low = g->state_low + w[1];
+    g->state_high = g->state_high + w[0] + (low < w[1]);
+    g->state_low = low;
+    pcg64_step(g);
+}
+
+uint64_t pcg64_next64(Pcg64 *g) {
+    /* pcg_setseq_128_xsl_rr_64_random_r: step, then rotate (high ^ low) right by the top 6 bits */
+    pcg64_step(g);
+    const uint64_t x = g->state_high ^ g->state_low;
+    const unsigned rot = (unsigned)(g->state_high >> 58);
+    return (x >> rot) | (x << ((64u - rot) & 63u));
+}
+
+double pcg64_uniform(Pcg64 *g, double low, double high) {
+    const double range = high - low;   /* Generator.uniform: rng = high - low; random_uniform */
+    return low + range * ((double)(pcg64_next64(g) >> 11) * (1.0 / 9007199254740992.0));
+}

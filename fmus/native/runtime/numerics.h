@@ -10,9 +10,17 @@
  *   expm          scipy.linalg.expm (Pade scaling and squaring of Higham 2005 here, the refined
  *                 choice of degree and scaling of Al-Mohy and Higham 2009 there: equal to rounding,
  *                 held by tests/subpilot/test_native_compensators.py over many random matrices)
+ *   pcg64_seed, pcg64_next64, pcg64_uniform
+ *                 numpy.random.default_rng(seed) and its Generator.uniform(low, high): numpy's
+ *                 SeedSequence hashing of the seed, the PCG64 generator (XSL-RR output) and the
+ *                 53-bit double of its next 64 bits, low + (high - low) u; the same integer
+ *                 arithmetic and the same two floating-point operations, so equal bit for bit
+ *                 (tests/subpilot/test_native_draws.py over many seeds)
  */
 #ifndef SUBPILOT_NUMERICS_H
 #define SUBPILOT_NUMERICS_H
+
+#include <stdint.h>
 
 #define RK4_MAX_STATES 64
 #define NUMERICS_MAX_N 16   /* the largest matrix of solve, invert and expm */
@@ -35,6 +43,20 @@ int invert(int n, const double *a, double *inv);
 /* out = exp(a) for the n x n row-major a (n <= NUMERICS_MAX_N); 0 if a is not finite or the
    Pade denominator is singular */
 int expm(int n, const double *a, double *out);
+
+/* numpy's PCG64 state: the 128-bit state and increment as (high, low) halves (portable C99, no
+   128-bit integer type needed) */
+typedef struct { uint64_t state_high, state_low, inc_high, inc_low; } Pcg64;
+
+/* g as numpy.random.default_rng(seed) seeds its PCG64: SeedSequence(seed).generate_state(4, uint64),
+   the first two words the state, the last two the stream (seed < 2**32: one word of entropy) */
+void pcg64_seed(Pcg64 *g, uint32_t seed);
+
+/* the next 64 bits of g (numpy's pcg64_next64) */
+uint64_t pcg64_next64(Pcg64 *g);
+
+/* the next draw of numpy's Generator.uniform(low, high): low + (high - low) * (next64 >> 11) 2^-53 */
+double pcg64_uniform(Pcg64 *g, double low, double high);
 
 /* x limited to [-lim, lim], the comparisons of the Python's limiters in their order */
 static inline double clamp(double x, double lim) { return x < -lim ? -lim : (x > lim ? lim : x); }

@@ -9,8 +9,9 @@
  * has numpy.linalg.inv), the recovery inputs and the blow (SixDofPlant._recovery_inputs,
  * _hold, advance) and the state checks (SixDofPlant._check).
  *
- * Not yet native: the robustness draws (derivative_seed > 0 draws its factors with numpy's
- * default_rng; this unit refuses such a seed at initialization, naming the Python twin).
+ * The robustness draws (derivative_seed > 0): numpy.random.default_rng(seed).uniform as the
+ * runtime's pcg64_seed and pcg64_uniform (bit for bit numpy's), one factor per hydrodynamic
+ * derivative in the order the generated HYDRODYNAMIC_DERIVATIVES lists them.
  */
 #include <math.h>
 #include <string.h>
@@ -50,16 +51,21 @@ int model_initialize(double *v, void *data, double t0, char *why) {
         say(why, "derivative_spread = %.17g: must be a number >= 0 and < 1", v[VR_derivative_spread]);
         return 0;
     }
-    if (seed != 0.0) {
-        say(why, "derivative_seed = %.17g: the native plant runs the nominal boat only (the robustness draws "
-            "are numpy's default_rng, not generated yet); use SubmarinePlant", seed);
-        return 0;
-    }
     if (!(fabs(v[VR_initial_pitch_deg]) < MAX_PITCH_DEG)) {
         say(why, "initial_pitch_deg=%.17g; allowed: |pitch| < %g", v[VR_initial_pitch_deg], MAX_PITCH_DEG);
         return 0;
     }
     d->coef = COEFFICIENTS_NOMINAL;
+    if (seed != 0.0) {   /* subpilot.coefficients.perturbed_coefficients: each derivative times its factor */
+        double bounds[2];
+        factor_bounds(v[VR_derivative_spread], bounds);
+        Pcg64 draws;
+        pcg64_seed(&draws, (uint32_t)seed);
+        for (int k = 0; k < N_HYDRODYNAMIC_DERIVATIVES; k++) {
+            double *c = (double *)((char *)&d->coef + HYDRODYNAMIC_DERIVATIVES[k]);
+            *c = *c * pcg64_uniform(&draws, bounds[0], bounds[1]);
+        }
+    }
     d->u_c = kn_to_fps(v[VR_command_speed_kn]);
     double base[3], tanks[3];
     if ((int)v[VR_trim_mode] == TRIM_NEUTRAL) {
