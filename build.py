@@ -49,7 +49,8 @@ DIGESTS = OUT_DIR / "digests.json"
 #: NATIVE_UNITS, in that order; tests/subpilot/test_native_units.py holds the two lists equal);
 #: each depends on its sources under fmus/native and on the subpilot sources it is traced from
 NATIVE_FMUS = ("SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative",
-               "SteadyStateDecouplingNative", "TotalDecouplingNative", "ZigZagNative", "JamRecoveryNative")
+               "SteadyStateDecouplingNative", "TotalDecouplingNative",
+               "SignalGeneratorNative", "ZigZagNative", "JamRecoveryNative")
 
 
 class BuildError(RuntimeError):

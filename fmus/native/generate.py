@@ -42,7 +42,8 @@ from typing import Iterable, Sequence
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from subpilot import actuator, compensators, conversions, linear, plant, recovery, sixdof, trim, zigzag
+from subpilot import (actuator, compensators, conversions, interpolation, linear, plant, recovery,
+                      signal_generator, sixdof, trim, zigzag)
 from subpilot.coefficients import load_coefficients
 from subpilot.compiled import rebound
 
@@ -353,6 +354,42 @@ def jam_recovery_c() -> str:
         *_constants(r, ("EVENT_TOLERANCE_S", "NORMAL", "JAMMED", "RECOVERING")),
         _scalar("recovery_start_s", "subpilot.recovery.recovery_start_s", r.recovery_start_s,
                 "jam_time_s", "reaction_s").c(printer())])
+
+
+def interpolation_functions() -> list[CFunction]:
+    """subpilot.interpolation's two pieces (fraction, blend), each traced on its own."""
+    i = interpolation
+    return [_scalar("fraction", "subpilot.interpolation.fraction", i.fraction, "x", "x0", "x1"),
+            _scalar("blend", "subpilot.interpolation.blend", i.blend, "a", "b", "f")]
+
+
+def _enum(prefix: str, names: Sequence[str], doc: str) -> str:
+    """A C enum of the indices of ``names`` (a Unit's CHOICES: its Integer FMU variable's values)."""
+    return f"/* {doc} */\nenum {{ {', '.join(f'{prefix}_{n} = {k}' for k, n in enumerate(names))} }};"
+
+
+def signal_generator_c() -> str:
+    """The generated header of SignalGenerator: its kinds and interpolations (the Integer
+    parameters' values), the breakpoint table's value references, the time tolerance, and its
+    arithmetic (taken_from_s, pulse_end_s, sine_value, the interpolation's fraction and blend);
+    the branches of value_at are fmus/native/signal_generator/model.c (config.h included first)."""
+    g = signal_generator
+    t = rebound(vars(g), ("taken_from_s", "pulse_end_s", "sine_value"),
+                {"sin": sp.sin, "TIME_TOLERANCE_S": symbol("TIME_TOLERANCE_S")})
+    assert set(g.ELEMENTARY) == {"sin"}
+    tables = [f"static const int {name}[MAX_BREAKPOINTS] = {{{', '.join(f'VR_{p}' for p in params)}}};"
+              for name, params in (("TIME_VRS", g.TIME_PARAMETERS), ("VALUE_VRS", g.VALUE_PARAMETERS))]
+    return _header("subpilot.signal_generator and subpilot.interpolation", [
+        *_constants(g, ("TIME_TOLERANCE_S",)), f"#define MAX_BREAKPOINTS {g.MAX_BREAKPOINTS}",
+        _enum("KIND", g.KINDS, "subpilot.signal_generator.KINDS"),
+        _enum("INTERPOLATION", g.INTERPOLATIONS, "subpilot.signal_generator.INTERPOLATIONS"),
+        "/* the piecewise table's parameters time_<k>_s, value_<k> */\n" + "\n".join(tables),
+        *(f.c(printer()) for f in (
+            _scalar("taken_from_s", "subpilot.signal_generator.taken_from_s", t["taken_from_s"], "event_s"),
+            _scalar("pulse_end_s", "subpilot.signal_generator.pulse_end_s", t["pulse_end_s"], "start_s", "duration_s"),
+            _scalar("sine_value", "subpilot.signal_generator.sine_value", t["sine_value"],
+                    "offset", "amplitude", "omega_rad_s", "phase_rad", "start_s", "t"),
+            *interpolation_functions()))])
 
 
 def _struct(name: str, fields: Iterable[str], doc: str) -> str:

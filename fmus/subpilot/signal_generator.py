@@ -49,10 +49,11 @@ from __future__ import annotations
 
 import bisect
 import inspect
-import math
+from math import sin
 from typing import Sequence
 
 from .checks import Range, check_number
+from .interpolation import blend, fraction
 from .unit import ModelError, StatelessUnit
 
 #: communication points are k*h; a jump at T is taken at the point within this of T
@@ -78,6 +79,28 @@ KIND_PARAMETERS: dict[str, tuple[str, ...]] = {
 #: output name -> the unit it declares (by its suffix, see subpilot.fmi_adapter.unit_of)
 OUTPUT_UNITS = {"y": "1", "y_ft": "ft", "y_deg": "deg", "y_deg_s": "deg/s", "y_rad_s": "rad/s",
                 "y_fps": "ft/s", "y_kn": "kn", "y_lb": "lb", "y_s": "s"}
+
+
+# the signal's arithmetic, as functions of floats calling sin by its module-level name
+# (ELEMENTARY): the native build (fmus/native/generate.py) traces them into C, and the
+# branches of value_at around them are fmus/native/signal_generator/model.c
+ELEMENTARY = ("sin",)
+
+
+def taken_from_s(event_s: float) -> float:
+    """The earliest time at which an event (a jump) at ``event_s`` is taken, s."""
+    return event_s - TIME_TOLERANCE_S
+
+
+def pulse_end_s(start_s: float, duration_s: float) -> float:
+    """The end of a pulse, s."""
+    return start_s + duration_s
+
+
+def sine_value(offset: float, amplitude: float, omega_rad_s: float, phase_rad: float, start_s: float,
+               t: float) -> float:
+    """offset + amplitude sin(omega (t - start_s) + phase) at time ``t``."""
+    return offset + amplitude * sin(omega_rad_s * (t - start_s) + phase_rad)
 
 
 def breakpoint_parameters(times_s: Sequence[float], values: Sequence[float]) -> dict[str, float | int]:
@@ -186,24 +209,23 @@ class SignalGenerator(StatelessUnit):
             raise ValueError(f"duration_s = {duration_s!r}: must be >= 0")
         if kind == "piecewise" and any(b < a for a, b in zip(self.times, self.times[1:])):
             raise ValueError(f"time_1_s ... time_{n}_s = {self.times!r}: must be non-decreasing")
-        self._shifted = [x - TIME_TOLERANCE_S for x in self.times]
+        self._shifted = [taken_from_s(x) for x in self.times]
 
     # -- the signal ------------------------------------------------------------
     def value_at(self, t: float) -> float:
         """The signal at time ``t`` (s)."""
-        tol = TIME_TOLERANCE_S
         kind = self.kind
         if kind == "constant":
             return self.value
         if kind == "step":
-            return self.final if t >= self.time_s - tol else self.initial
+            return self.final if t >= taken_from_s(self.time_s) else self.initial
         if kind == "pulse":
-            inside = self.start_s - tol <= t < self.start_s + self.duration_s - tol
+            inside = taken_from_s(self.start_s) <= t < taken_from_s(pulse_end_s(self.start_s, self.duration_s))
             return self.value if inside else self.base
         if kind == "sine":
-            if t < self.start_s - tol:
+            if t < taken_from_s(self.start_s):
                 return self.offset
-            return self.offset + self.amplitude * math.sin(self.omega_rad_s * (t - self.start_s) + self.phase_rad)
+            return sine_value(self.offset, self.amplitude, self.omega_rad_s, self.phase_rad, self.start_s, t)
         # piecewise
         i = bisect.bisect_right(self._shifted, t) - 1
         if i < 0:
@@ -213,8 +235,7 @@ class SignalGenerator(StatelessUnit):
         t0, t1 = self.times[i], self.times[i + 1]
         if t1 <= t0:
             return self.values[i + 1]
-        a = (t - t0) / (t1 - t0)
-        return self.values[i] + a * (self.values[i + 1] - self.values[i])
+        return blend(self.values[i], self.values[i + 1], fraction(t, t0, t1))
 
     @property
     def breakpoints(self) -> tuple[float, ...]:

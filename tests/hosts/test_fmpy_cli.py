@@ -56,7 +56,7 @@ DRIVES = {
 #: a native twin (``<Name>Native``, fmus/native/) is driven as its Python twin
 DRIVES.update({f"{name}Native": DRIVES[name] for name in ("SubmarinePlant", "LinearPlant", "PlaneActuator",
                                                           "PlaneActuators", "SteadyStateDecoupling", "TotalDecoupling",
-                                                          "ZigZag", "JamRecovery")})
+                                                          "SignalGenerator", "ZigZag", "JamRecovery")})
 REPEATS = {"SubmarinePlant": 20}
 
 #: the ``fmpy`` command of this environment, as a user runs it
