@@ -50,7 +50,7 @@ DIGESTS = OUT_DIR / "digests.json"
 #: each depends on its sources under fmus/native and on the subpilot sources it is traced from
 NATIVE_FMUS = ("SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative",
                "SteadyStateDecouplingNative", "TotalDecouplingNative",
-               "SignalGeneratorNative", "ZigZagNative", "JamRecoveryNative")
+               "DesignedCompensatorNative", "SignalGeneratorNative", "ZigZagNative", "JamRecoveryNative")
 
 
 class BuildError(RuntimeError):

@@ -94,6 +94,8 @@ NATIVE_UNITS: dict[str, NativeUnit] = {u.name: u for u in (
                shared=("compensator/compensator_step.h", "compensator/error_limit.h")),
     NativeUnit("TotalDecouplingNative", "TotalDecoupling", "total_decoupling", _generated("total_decoupling_c"),
                shared=("compensator/compensator_step.h",)),
+    NativeUnit("DesignedCompensatorNative", "DesignedCompensator", "designed_compensator",
+               _generated("designed_compensator_c"), shared=("compensator/error_limit.h",)),
     NativeUnit("SignalGeneratorNative", "SignalGenerator", "signal_generator", _generated("signal_generator_c")),
     NativeUnit("ZigZagNative", "ZigZag", "zigzag", _generated("zigzag_c")),
     NativeUnit("JamRecoveryNative", "JamRecovery", "jam_recovery", _generated("jam_recovery_c")),

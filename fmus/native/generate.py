@@ -42,7 +42,7 @@ from typing import Iterable, Sequence
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from subpilot import (actuator, compensators, conversions, interpolation, linear, plant, recovery,
+from subpilot import (actuator, compensators, conversions, designed, interpolation, linear, plant, recovery,
                       signal_generator, sixdof, trim, zigzag)
 from subpilot.coefficients import load_coefficients
 from subpilot.compiled import rebound
@@ -167,8 +167,14 @@ ACTUATOR_ELEMENTARY = {"exp": sp.exp, "fabs": sp.Abs, "copysign": copysign}
 assert set(ACTUATOR_ELEMENTARY) == set(actuator.ELEMENTARY)
 
 
+class sqrt_as_written(sp.Function):
+    """C's sqrt of its argument as the Python writes it (sympy's own sqrt would split sqrt(2 a |e|)
+    into sqrt(2) sqrt(a) sqrt(|e|), which rounds otherwise)."""
+    nargs = 1
+
+
 def printer() -> C99CodePrinter:
-    return C99CodePrinter({"user_functions": {"copysign": "copysign"}})
+    return C99CodePrinter({"user_functions": {"copysign": "copysign", "sqrt_as_written": "sqrt"}})
 
 
 def _header(sources: str, body: Sequence[str]) -> str:
@@ -390,6 +396,97 @@ def signal_generator_c() -> str:
             _scalar("sine_value", "subpilot.signal_generator.sine_value", t["sine_value"],
                     "offset", "amplitude", "omega_rad_s", "phase_rad", "start_s", "t"),
             *interpolation_functions()))])
+
+
+def _doubles(name: str, values, doc: str) -> str:
+    """``static const double name[...] = {...};`` of a (nested) sequence of floats: data."""
+    def body(v):
+        return "{" + ", ".join(body(x) for x in v) + "}" if isinstance(v, (list, tuple)) else repr(float(v))
+    shape, v = "", values
+    while isinstance(v, (list, tuple)):
+        shape, v = shape + f"[{len(v)}]", v[0]
+    return f"/* {doc} */\nstatic const double {name}{shape} = {body(values)};"
+
+
+def designed_compensator_c() -> str:
+    """The generated header of DesignedCompensator: its gain table (designed_gains.json, data: no
+    parameter of the FMU changes it), the speed-independent dynamics traced for the four regimes
+    (subpilot.designed.dynamics: integrating or not, tracking or not) as functions of the
+    observer, actuator and reference constants, and the law's arithmetic
+    (initial_state, unclamped_commands, plane_schedule_rad, order_error_and_rate_cap,
+    governor_error_ft, error_band_ft, rate_toward_order, limited_error_ft,
+    reference_error_factor, commands_deg; subpilot.interpolation's pieces; fps_to_kn and
+    limit_line_ft); the branches of the law are fmus/native/designed_compensator/model.c."""
+    d = designed
+    table = d.load_table()
+    assert set(d.ELEMENTARY) == {"sqrt", "fabs", "copysign", "min", "max"}
+    t = rebound(vars(d), ("initial_state", "unclamped_commands", "plane_schedule_rad", "order_error_and_rate_cap",
+                          "governor_error_ft", "error_band_ft", "rate_toward_order", "limited_error_ft",
+                          "reference_error_factor", "commands_deg", "dynamics"),
+                {"sqrt": sqrt_as_written, "fabs": sp.Abs, "copysign": copysign, "min": sp.Min, "max": sp.Max,
+                 "RAD_PER_DEG": symbol("RAD_PER_DEG"), "DEG_PER_RAD": symbol("DEG_PER_RAD")})
+    # Python divides by the knot: the same division, not a multiplication by its folded reciprocal
+    to_kn = rebound(vars(conversions), ("fps_to_kn",), {"FT_PER_S_PER_KN": symbol("FT_PER_S_PER_KN")})["fps_to_kn"]
+    n, m = len(d.STATES), len(d.HELD)
+    structure = {k: symbol(k) for k in d.STRUCTURE_KEYS}
+    regimes = []
+    for integrating in (True, False):
+        for tracking in (True, False):
+            a, b = t["dynamics"](structure, symbol("omega"), symbol("damping"), integrating, tracking)
+            regimes.append(CFunction(
+                f"void dynamics_{int(integrating)}{int(tracking)}(double {', double '.join(d.STRUCTURE_KEYS)}, "
+                f"double omega, double damping, double a[{n}][{n}], double b[{n}][{m}])",
+                [*_matrix_assignments("a", a), *_matrix_assignments("b", b)],
+                doc=f"subpilot.designed.dynamics(integrating={integrating}, tracking={tracking})"))
+    x, row = array("x", n), array("row", 21)
+    commands = t["unclamped_commands"](x, row, symbol("ordered_pitch_deg"), symbol("depth_ft"), symbol("pitch_deg"))
+    error_cap = t["order_error_and_rate_cap"](*(symbol(a) for a in ("ordered_depth_ft", "reference_depth_ft",
+                                                                     "rate_limit_fps", "deceleration_fps2")))
+    functions = [
+        *regimes,
+        CFunction("void initial_state(double depth_ft, double pitch_deg, double x[10])",
+                  list(zip((f"x[{i}]" for i in range(n)), t["initial_state"](symbol("depth_ft"), symbol("pitch_deg")))),
+                  doc="subpilot.designed.initial_state"),
+        CFunction("void unclamped_commands(const double x[10], const double row[21], double ordered_pitch_deg, "
+                  "double depth_ft, double pitch_deg, double out[4])",
+                  [(f"out[{i}]", v) for i, v in enumerate(commands)],
+                  doc="subpilot.designed.unclamped_commands: (pitch, pitch reference, stern, bow) rad"),
+        CFunction("void order_error_and_rate_cap(double ordered_depth_ft, double reference_depth_ft, "
+                  "double rate_limit_fps, double deceleration_fps2, double out[2])",
+                  [(f"out[{i}]", v) for i, v in enumerate(error_cap)],
+                  doc="subpilot.designed.order_error_and_rate_cap: (error ft, rate cap ft/s)"),
+        CFunction("void commands_deg(double stern_rad, double bow_rad, double out[2])",
+                  [(f"out[{i}]", v) for i, v in enumerate(t["commands_deg"](symbol("stern_rad"), symbol("bow_rad")))],
+                  doc="subpilot.designed.commands_deg"),
+        _scalar("plane_schedule_rad", "subpilot.designed.plane_schedule_rad", t["plane_schedule_rad"],
+                "max_angle_deg", "schedule_gain_rad_per_ft", "limit_ft"),
+        _scalar("governor_error_ft", "subpilot.designed.governor_error_ft", t["governor_error_ft"],
+                "factor", "sign", "depth_rate_fps", "rate_cap_fps"),
+        _scalar("error_band_ft", "subpilot.designed.error_band_ft", t["error_band_ft"], "factor", "rate_limit_fps"),
+        _scalar("rate_toward_order", "subpilot.designed.rate_toward_order", t["rate_toward_order"],
+                "reference_rate_fps", "error_ft"),
+        _scalar("limited_error_ft", "subpilot.designed.limited_error_ft", t["limited_error_ft"],
+                "factor", "rate_cap_fps", "error_ft"),
+        _scalar("reference_error_factor", "subpilot.designed.reference_error_factor", t["reference_error_factor"],
+                "omega_rad_s", "damping"),
+        *interpolation_functions(),
+        _scalar("fps_to_kn", "subpilot.conversions.fps_to_kn", to_kn, "speed_fps"),
+        _scalar("limit_line_ft", "subpilot.compensators.limit_line_ft", compensators.limit_line_ft, "speed_fps"),
+    ]
+    return _header("subpilot.designed (its gain table designed_gains.json as data), subpilot.interpolation, "
+                   "subpilot.compensators and subpilot.conversions", [
+        f"#define DESIGNED_STATES {n}", f"#define DESIGNED_HELD {m}", f"#define N_SPEEDS {len(table.speeds_kn)}",
+        "#define SCHEDULED 21", *error_limit_constants(),
+        *_constants(conversions, ("RAD_PER_DEG", "FT_PER_S_PER_KN")),
+        _doubles("SPEEDS_KN", table.speeds_kn, "designed_gains.json: the speeds of the table, kn"),
+        _doubles("ROWS", table.flat_rows(), "designed_gains.json: per speed the 21 scheduled numbers "
+                 "(subpilot.designed.GainTable.flat_rows: K row by row, feedforward, pitch per rate, rate limit, "
+                 "braking limit)"),
+        _doubles("REFERENCE_OMEGA_RAD_S", table.reference_omega_rad_s, "designed_gains.json: per band omega_r"),
+        _doubles("REFERENCE_DAMPING", table.reference_damping, "designed_gains.json: per band zeta_r"),
+        _doubles("STRUCTURE", [table.structure[k] for k in d.STRUCTURE_KEYS],
+                 f"designed_gains.json: {', '.join(d.STRUCTURE_KEYS)}"),
+        *(f.c(printer()) for f in functions)])
 
 
 def _struct(name: str, fields: Iterable[str], doc: str) -> str:

@@ -64,6 +64,7 @@ import bisect
 import json
 import math
 from dataclasses import dataclass
+from math import copysign, fabs, sqrt
 from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
@@ -73,6 +74,7 @@ import numpy as np
 from .checks import Range, all_finite, check_bool, check_range
 from .compensators import positive_error_limit_ft
 from .conversions import DEG_PER_RAD, RAD_PER_DEG, fps_to_kn
+from .interpolation import blend, fraction
 from .lti import affine_function, rows
 from .unit import ModelError, Unit
 
@@ -165,8 +167,10 @@ def dynamics(structure: dict, omega: float, damping: float, integrating: bool = 
     wf, zf = structure["observer_omega_rad_s"], structure["observer_damping"]
     T = structure["actuator_time_constant_s"]
     l1, l2 = 2.0 * zf * wf, wf * wf
-    A = np.zeros((10, 10))
-    B = np.zeros((10, 6))
+    # float arrays; object arrays when traced on symbols (fmus/native/generate.py)
+    dtype = np.result_type(float, *(np.asarray(p) for p in (w, zeta, wf, zf, T)))
+    A = np.zeros((10, 10), dtype=dtype)
+    B = np.zeros((10, 6), dtype=dtype)
     A[0, 1] = 1.0                                   # z_r' = v_r
     A[1, 1], B[1, 0] = -2.0 * zeta * w, w * w        # v_r' = w^2 e - 2 zeta w v_r
     if tracking:
@@ -206,6 +210,80 @@ def zoh(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
     with np.errstate(over="ignore", invalid="ignore"):
         phi = expm(aug)
     return phi[:n, :n], phi[:n, n:]
+
+
+# -- the law's arithmetic, as functions of floats ------------------------------------------
+# They call sqrt, fabs, copysign, min and max by their module-level names: the native build
+# (fmus/native/generate.py) traces them into C with sympy's; the branches of _law around them
+# are fmus/native/designed_compensator/model.c.
+ELEMENTARY = ("sqrt", "fabs", "copysign", "min", "max")
+
+
+def initial_state(depth_ft: float, pitch_deg: float) -> list[float]:
+    """The states :data:`STATES` at the start: the reference and the depth estimate at the
+    measured depth, the pitch estimate at the measured pitch, the rest 0."""
+    z, th = depth_ft, pitch_deg * RAD_PER_DEG
+    return [z, 0.0, z, 0.0, th, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def unclamped_commands(x: Sequence[float], row: Sequence[float], ordered_pitch_deg: float, depth_ft: float,
+                       pitch_deg: float) -> tuple[float, float, float, float]:
+    """(pitch rad, pitch reference rad, stern command rad, bow command rad) of the state ``x``
+    with the scheduled numbers ``row`` (:meth:`GainTable.flat_rows`): the feedforward of the
+    reference rate less K(U) times the deviations :data:`ERRORS`, before the plane schedule."""
+    th, th_o = pitch_deg * RAD_PER_DEG, ordered_pitch_deg * RAD_PER_DEG
+    ff_s, ff_b, c_th = row[16], row[17], row[18]
+    z_r, v_r, _, zd, _, q, ds, db, iz, ith = x
+    th_ref = th_o + c_th * v_r
+    e = (depth_ft - z_r, zd - v_r, q, th - th_ref, ds - ff_s * v_r, db - ff_b * v_r, iz, ith)
+    cs = ff_s * v_r - sum(k * v for k, v in zip(row[0:8], e))
+    cb = ff_b * v_r - sum(k * v for k, v in zip(row[8:16], e))
+    return th, th_ref, cs, cb
+
+
+def plane_schedule_rad(max_angle_deg: float, schedule_gain_rad_per_ft: float, limit_ft: float) -> float:
+    """The plane schedule, rad: min(max_angle, gain x LIM(U))."""
+    return min(max_angle_deg * RAD_PER_DEG, schedule_gain_rad_per_ft * limit_ft)
+
+
+def order_error_and_rate_cap(ordered_depth_ft: float, reference_depth_ft: float, rate_limit_fps: float,
+                             deceleration_fps2: float) -> tuple[float, float]:
+    """(the order's error from the reference, ft; the reference's rate cap, ft/s): the rate toward
+    the order at most sqrt(2 a_max |e|), the rate from which the planes can still stop the boat at
+    the order, and at most v_max."""
+    e = ordered_depth_ft - reference_depth_ft
+    return e, min(rate_limit_fps, sqrt(2.0 * deceleration_fps2 * fabs(e)))
+
+
+def governor_error_ft(factor: float, sign: float, depth_rate_fps: float, rate_cap_fps: float) -> float:
+    """The reference's error input while the planes are clamped: the boat's rate toward the order
+    (``sign``), within the braking cap, as an error (``factor`` = 2 zeta / omega)."""
+    return factor * sign * min(max(sign * depth_rate_fps, 0.0), rate_cap_fps)
+
+
+def error_band_ft(factor: float, rate_limit_fps: float) -> float:
+    """The order's error within which the reference tracks the order itself."""
+    return factor * rate_limit_fps
+
+
+def rate_toward_order(reference_rate_fps: float, error_ft: float) -> float:
+    """> 0 when the reference moves toward the order."""
+    return reference_rate_fps * error_ft
+
+
+def limited_error_ft(factor: float, rate_cap_fps: float, error_ft: float) -> float:
+    """The reference's error input at its rate cap, of the order's sign."""
+    return copysign(factor * rate_cap_fps, error_ft)
+
+
+def reference_error_factor(omega_rad_s: float, damping: float) -> float:
+    """2 zeta / omega: the reference's error limit L per ft/s of its rate limit (L = factor v_max)."""
+    return 2.0 * damping / omega_rad_s
+
+
+def commands_deg(stern_rad: float, bow_rad: float) -> list[float]:
+    """The two plane commands in deg."""
+    return [stern_rad * DEG_PER_RAD, bow_rad * DEG_PER_RAD]
 
 
 class DesignedCompensator(Unit):
@@ -264,7 +342,7 @@ class DesignedCompensator(Unit):
         st = self.table.structure
         # the reference generator's bandwidth is constant over each band [speed_i, speed_i+1)
         bands = list(zip(self.table.reference_omega_rad_s, self.table.reference_damping))
-        self._ref_factors = [2.0 * zeta / w for w, zeta in bands]   # error limit L = factor v_max
+        self._ref_factors = [reference_error_factor(w, zeta) for w, zeta in bands]   # error limit L = factor v_max
         self._a = {(b, g, r): dynamics(st, w, zeta, g, r) for b, (w, zeta) in enumerate(bands)
                    for g in (True, False) for r in (True, False)}
         self._maps: dict[tuple, object] = {}
@@ -281,8 +359,8 @@ class DesignedCompensator(Unit):
         if kn >= s[-1]:
             return self._rows[-1]
         i = bisect.bisect_right(s, kn) - 1
-        f = (kn - s[i]) / (s[i + 1] - s[i])
-        return [a + f * (b - a) for a, b in zip(self._rows[i], self._rows[i + 1])]
+        f = fraction(kn, s[i], s[i + 1])
+        return [blend(a, b, f) for a, b in zip(self._rows[i], self._rows[i + 1])]
 
     def band(self, speed_fps: float) -> int:
         """The index of the table speed at or below ``speed_fps`` (0 below the first):
@@ -294,7 +372,7 @@ class DesignedCompensator(Unit):
         if not self.command_limit_on:
             return math.inf
         lim_ft = positive_error_limit_ft(speed_fps, t, type(self).__name__)
-        return min(self.max_angle_deg * RAD_PER_DEG, self.schedule_gain_rad_per_ft * lim_ft)
+        return plane_schedule_rad(self.max_angle_deg, self.schedule_gain_rad_per_ft, lim_ft)
 
     # -- the law ------------------------------------------------------------------------
     def _law(self, t: float, x: Sequence[float], inputs: Sequence[float]):
@@ -304,14 +382,10 @@ class DesignedCompensator(Unit):
         if not all_finite(inputs):
             raise ModelError(f"{type(self).__name__}: non-finite input at t = {t:g} s: "
                              f"{dict(zip(self.INPUTS, inputs))}")
-        th, th_o = th * RAD_PER_DEG, th_o * RAD_PER_DEG
         row = self.scheduled(u)
-        ff_s, ff_b, c_th, v_max, a_max = row[16], row[17], row[18], row[19], row[20]
-        z_r, v_r, _, zd, _, q, ds, db, iz, ith = x
-        th_ref = th_o + c_th * v_r
-        e = (z - z_r, zd - v_r, q, th - th_ref, ds - ff_s * v_r, db - ff_b * v_r, iz, ith)
-        cs = ff_s * v_r - sum(k * v for k, v in zip(row[0:8], e))
-        cb = ff_b * v_r - sum(k * v for k, v in zip(row[8:16], e))
+        v_max, a_max = row[19], row[20]
+        z_r, v_r, zd = x[0], x[1], x[3]
+        th, th_ref, cs, cb = unclamped_commands(x, row, th_o, z, th)
         lim = self.plane_limit_rad(t, u)
         clamped = abs(cs) > lim or abs(cb) > lim
         if clamped:
@@ -319,29 +393,28 @@ class DesignedCompensator(Unit):
         tracking = False
         band = self.band(u)
         factor = self._ref_factors[band]
-        e = z_o - z_r
         # braking: the rate toward the order at most sqrt(2 a_max |e|), the rate from
         # which the planes can still stop the boat at the order
-        v_cap = min(v_max, math.sqrt(2.0 * a_max * abs(e)))
+        e, v_cap = order_error_and_rate_cap(z_o, z_r, v_max, a_max)
         if clamped:   # the planes cannot do more: the reference rate follows the boat's (governor),
             # toward the order only and within the braking limit, so it stops at the order
             s = 1.0 if e >= 0.0 else -1.0
-            r = factor * s * min(max(s * zd, 0.0), v_cap)
+            r = governor_error_ft(factor, s, zd, v_cap)
         else:
-            tracking = abs(e) <= factor * v_max and not (v_r * e > 0.0 and abs(v_r) > v_cap)
-            r = z_o if tracking else math.copysign(factor * v_cap, e)
+            tracking = abs(e) <= error_band_ft(factor, v_max) and not (rate_toward_order(v_r, e) > 0.0
+                                                                        and abs(v_r) > v_cap)
+            r = z_o if tracking else limited_error_ft(factor, v_cap, e)
         return (r, z, th, th_ref, cs, cb), (cs, cb), (band, not clamped, tracking)
 
     # -- co-simulation form -------------------------------------------------------------
     def initialize(self, t0: float, inputs: Sequence[float]) -> None:
-        z, th = inputs[2], inputs[3] * RAD_PER_DEG
-        self._x = [z, 0.0, z, 0.0, th, 0.0, 0.0, 0.0, 0.0, 0.0]
+        self._x = initial_state(inputs[2], inputs[3])
         if not all_finite(self._x):
             raise ModelError(f"{type(self).__name__}: non-finite initial depth or pitch {inputs[2:4]!r}")
 
     def outputs(self, t: float, inputs: Sequence[float]) -> list[float]:
         _, (cs, cb), _ = self._law(t, self._x, inputs)
-        return [cs * DEG_PER_RAD, cb * DEG_PER_RAD]
+        return commands_deg(cs, cb)
 
     def _step_map(self, dt: float, mode: tuple[int, bool, bool]):
         key = (dt, mode)
@@ -385,7 +458,7 @@ class DesignedCompensator(Unit):
 
     def outputs_at(self, t: float, x: np.ndarray, inputs: Sequence[float]) -> list[float]:
         _, (cs, cb), _ = self._law(t, x.tolist(), inputs)
-        return [cs * DEG_PER_RAD, cb * DEG_PER_RAD]
+        return commands_deg(cs, cb)
 
     # -- linear analysis ----------------------------------------------------------------
     @classmethod

@@ -56,7 +56,8 @@ DRIVES = {
 #: a native twin (``<Name>Native``, fmus/native/) is driven as its Python twin
 DRIVES.update({f"{name}Native": DRIVES[name] for name in ("SubmarinePlant", "LinearPlant", "PlaneActuator",
                                                           "PlaneActuators", "SteadyStateDecoupling", "TotalDecoupling",
-                                                          "SignalGenerator", "ZigZag", "JamRecovery")})
+                                                          "DesignedCompensator", "SignalGenerator", "ZigZag",
+                                                          "JamRecovery")})
 REPEATS = {"SubmarinePlant": 20}
 
 #: the ``fmpy`` command of this environment, as a user runs it

@@ -25,7 +25,7 @@ PYTHON_FMUS = sorted(UNITS)
 #: the native twins build.py makes (its NATIVE_FMUS; tests/subpilot/test_native_units.py holds them equal)
 NATIVE_FMUS = ["SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative",
                "SteadyStateDecouplingNative", "TotalDecouplingNative",
-               "SignalGeneratorNative", "ZigZagNative", "JamRecoveryNative"]
+               "DesignedCompensatorNative", "SignalGeneratorNative", "ZigZagNative", "JamRecoveryNative"]
 ALL_FMUS = PYTHON_FMUS + NATIVE_FMUS  #: everything build.py makes
 
 

@@ -189,3 +189,17 @@ def test_the_native_total_decoupling_refuses_a_final_limit_below_the_initial(bui
     with pytest.raises(FMICallException):
         Driven(built_fmus / "TotalDecouplingNative.fmu", {"limit_initial_ft": 5.0, "limit_final_ft": 4.0}, inputs,
                "refused")
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_native_designed_compensator_agrees_with_the_python_unit(seed, built_fmus):
+    """Random parameters (the clamp on and off, other plane limits), inputs and step sizes (0 too):
+    the speed from 3 to 25 ft/s (1.8 to 14.8 kn: below the table, the end gains, and across its
+    bands), the orders jumping 40 ft and the depth wandering, so the commands clamp, the
+    reference tracks the order, runs at its rate cap and follows the boat."""
+    from subpilot.designed import DesignedCompensator
+    rng = np.random.default_rng(800 + seed)
+    params = {"command_limit_on": bool(rng.random() < 0.75), "max_angle_deg": float(rng.choice([35.0, rng.uniform(5, 35)])),
+              "schedule_gain_rad_per_ft": float(rng.choice([0.015, rng.uniform(0.005, 0.03)]))}
+    worst = _drive(built_fmus, "DesignedCompensator", DesignedCompensator(**params), params, rng, 400)
+    assert worst <= 1e-9, worst

@@ -219,35 +219,63 @@ def _scenarios_with_every_unit_native() -> list[str]:
     names = []
     for path in sorted(SCENARIO_DIR.glob("*.toml")):
         units = load_scenario(path.stem, []).units.values()
-        if all(Path(u.fmu).stem + NATIVE_SUFFIX in build.NATIVE_FMUS for u in units):
+        stems = [Path(u.fmu).stem for u in units]   # a model, or already its native twin
+        if all(s in build.NATIVE_FMUS or s + NATIVE_SUFFIX in build.NATIVE_FMUS for s in stems):
             names.append(path.stem)
     return names
 
 
-def test_some_shipped_scenarios_run_all_native(built_fmus):
-    assert {"forced_planes", "initial_pitch"} <= set(_scenarios_with_every_unit_native())
+def test_every_shipped_scenario_runs_all_native(built_fmus):
+    from master.scenario.loader import SCENARIO_DIR
+    assert _scenarios_with_every_unit_native() == sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 
 @pytest.mark.parametrize("name", _scenarios_with_every_unit_native())
 def test_a_scenario_on_native_units_equals_its_python_run(name, built_fmus):
+    from master.scenario.loader import load_scenario
+    worst, _ = _agree_on_native_units(lambda: load_scenario(name, []))
+    assert max(worst.values()) <= 1e-9, worst
+
+
+def _agree_on_native_units(scenario_of) -> tuple[dict, float]:
+    """A scenario (``scenario_of()`` makes a fresh one) on the Python units and all native: (the worst
+    agreement per signal, the communication step), the events asserted within one step."""
     from master.outputs.metrics import scenario_metrics
     from master.scenario.document import fmu_dir
-    from master.scenario.loader import load_scenario
     from master.scenario.simulate import run
     from master.scenario.units import use_units
-    python = run(load_scenario(name, []))
-    scenario = load_scenario(name, [])
+    python = run(scenario_of())
+    scenario = scenario_of()
     use_units(scenario, "native", fmu_dir())
+    assert all(Path(str(u.fmu)).stem.endswith("Native") for u in scenario.units.values()), scenario.units
     native = run(scenario)
     assert python.status == native.status == "ok", (python.message, native.message)
     assert list(native.names) == list(python.names)
     worst = {n: agreement(native[n], python[n]) for n in python.names}
-    assert max(worst.values()) <= 1e-9, worst
     # the events (times a metric reads off the run) within one communication step
     mp, mn = scenario_metrics(python), scenario_metrics(native)
     for key, value in mp.items():
         if key.endswith("_s") and isinstance(value, float):
             assert abs(mn[key] - value) <= scenario.step_s, key
+    return worst, python
+
+
+def test_the_designed_compensator_closed_loop_on_native_units_equals_its_python_run(built_fmus):
+    """No shipped scenario has the designed compensator: the 300 ft depth change at 11 kn with it
+    (its commands clamped at the schedule for over 20 s, the governor following the boat) on native
+    units equals the Python run within 1e-9 x max(1, |value|)."""
+    import copy
+    from master.scenario.document import from_document
+    from master.scenario.loader import load_scenario
+
+    def scenario_of():
+        sc = load_scenario("depth_change", {"speed_kn": 11.0, "depth_change_ft": 300.0})
+        doc = copy.deepcopy(sc.document)
+        doc["units"]["compensator"] = {"fmu": "DesignedCompensator", "parameters": {}}
+        return from_document(doc, sc.path, sc.overrides)
+    worst, python = _agree_on_native_units(scenario_of)
+    assert max(worst.values()) <= 1e-9, worst
+    assert np.ptp(python["plant.depth_ft"]) > 290.0
 
 
 def test_run_units_native_says_which_units_stay_python(built_fmus, tmp_path):

@@ -3,12 +3,11 @@
  * compensators (SteadyStateDecoupling, TotalDecoupling): the filter x' = A x + B e,
  * y = C x + D e (its matrices traced from subpilot.lti, the unit's generated header)
  * stepped with its exact zero-order hold, as subpilot.lti.ZohStepper does:
- *   (Ad, Bd) = the blocks of expm([[A h, B h], [0, 0]]) (runtime/numerics.c's expm, where
+ *   (Ad, Bd) = the blocks of expm([[A h, B h], [0, 0]]) (runtime/numerics.c's zoh and expm, where
  *              Python calls scipy.linalg.expm), kept for the next steps of the same h;
- *   x <- Ad x + Bd e and y = C x + D e as subpilot.lti.affine_function writes them: each row's
- *              products summed left to right, the exact zeros left out (the same operations).
- * The only arithmetic written here is that of the augmented matrix (A h, B h), of the rows and the
- * step's middle t + dt/2.
+ *   x <- Ad x + Bd e and y = C x + D e as subpilot.lti.affine_function writes them (numerics.h's
+ *              affine_row: each row's products summed left to right, the exact zeros left out).
+ * The only arithmetic written here is the step's middle t + dt/2.
  */
 #ifndef SUBPILOT_COMPENSATOR_STEP_H
 #define SUBPILOT_COMPENSATOR_STEP_H
@@ -45,34 +44,20 @@ static void compensator_setup(Compensator *k, int n, const double *a, const doub
         for (int j = 0; j < COMPENSATOR_IO; j++) k->d[i][j] = d[i * COMPENSATOR_IO + j];
 }
 
-/* one row of subpilot.lti.affine_function: sum of row_x[j] x[j], then row_u[j] u[j], zeros left out */
-static double affine_row(int n, const double *row_x, const double *row_u, const double *x, const double *u) {
-    double s = 0.0;
-    int started = 0;
-    for (int j = 0; j < n + COMPENSATOR_IO; j++) {
-        const double coefficient = j < n ? row_x[j] : row_u[j - n], value = j < n ? x[j] : u[j - n];
-        if (coefficient == 0.0) continue;
-        s = started ? s + coefficient * value : coefficient * value;
-        started = 1;
-    }
-    return s;
-}
-
-/* subpilot.lti.zoh_matrices for the step h (non-finite matrices where expm fails: the state
- * becomes non-finite and the step reports it, as in Python) */
+/* subpilot.lti.zoh_matrices for the step h (runtime/numerics.c's zoh; non-finite matrices where expm
+ * fails: the state becomes non-finite and the step reports it, as in Python) */
 static void compensator_zoh(Compensator *k, double h) {
-    enum { W = COMPENSATOR_MAX_STATES + COMPENSATOR_IO };
-    const int n = k->n, w = n + COMPENSATOR_IO;
-    double augmented[W * W] = {0.0}, phi[W * W];
+    const int n = k->n;
+    double a[COMPENSATOR_MAX_STATES * COMPENSATOR_MAX_STATES], b[COMPENSATOR_MAX_STATES * COMPENSATOR_IO];
+    double ad[COMPENSATOR_MAX_STATES * COMPENSATOR_MAX_STATES], bd[COMPENSATOR_MAX_STATES * COMPENSATOR_IO];
     for (int i = 0; i < n; i++) {
-        for (int j = 0; j < n; j++) augmented[i * w + j] = k->a[i][j] * h;
-        for (int j = 0; j < COMPENSATOR_IO; j++) augmented[i * w + n + j] = k->b[i][j] * h;
+        for (int j = 0; j < n; j++) a[i * n + j] = k->a[i][j];
+        for (int j = 0; j < COMPENSATOR_IO; j++) b[i * COMPENSATOR_IO + j] = k->b[i][j];
     }
-    if (!expm(w, augmented, phi))
-        for (int i = 0; i < w * w; i++) phi[i] = NAN;
+    zoh(n, COMPENSATOR_IO, a, b, h, ad, bd);
     for (int i = 0; i < n; i++) {
-        for (int j = 0; j < n; j++) k->ad[i][j] = phi[i * w + j];
-        for (int j = 0; j < COMPENSATOR_IO; j++) k->bd[i][j] = phi[i * w + n + j];
+        for (int j = 0; j < n; j++) k->ad[i][j] = ad[i * n + j];
+        for (int j = 0; j < COMPENSATOR_IO; j++) k->bd[i][j] = bd[i * COMPENSATOR_IO + j];
     }
     k->h = h;
 }
@@ -85,7 +70,7 @@ static int compensator_outputs(const Compensator *k, Errors errors, const void *
                                double *y, char *why) {
     double e[COMPENSATOR_IO];
     if (!errors(unit, v, t, e, why)) return 0;
-    for (int i = 0; i < COMPENSATOR_IO; i++) y[i] = affine_row(k->n, k->c[i], k->d[i], k->x, e);
+    for (int i = 0; i < COMPENSATOR_IO; i++) y[i] = affine_row(k->n, k->c[i], COMPENSATOR_IO, k->d[i], k->x, e);
     return 1;
 }
 
@@ -101,7 +86,7 @@ static int compensator_advance(Compensator *k, const char *who, Errors errors, c
     }
     if (!errors(unit, v, t + 0.5 * dt, e, why)) return 0;
     if (dt != k->h) compensator_zoh(k, dt);
-    for (int i = 0; i < k->n; i++) x[i] = affine_row(k->n, k->ad[i], k->bd[i], k->x, e);
+    for (int i = 0; i < k->n; i++) x[i] = affine_row(k->n, k->ad[i], COMPENSATOR_IO, k->bd[i], k->x, e);
     for (int i = 0; i < k->n; i++)
         if (!isfinite(x[i])) { say(why, "%s: non-finite state at t = %g s", who, t + dt); return 0; }
     memcpy(k->x, x, sizeof(double) * k->n);

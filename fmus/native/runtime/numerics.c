@@ -159,6 +159,23 @@ int expm(int n, const double *a, double *out) {
     return 1;
 }
 
+int zoh(int n, int m, const double *a, const double *b, double h, double *ad, double *bd) {
+    enum { N2 = NUMERICS_MAX_N * NUMERICS_MAX_N };
+    const int w = n + m;
+    double augmented[N2] = {0.0}, phi[N2];
+    if (n < 1 || m < 0 || w > NUMERICS_MAX_N) return 0;
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) augmented[i * w + j] = a[i * n + j] * h;
+        for (int j = 0; j < m; j++) augmented[i * w + n + j] = b[i * m + j] * h;
+    }
+    const int ok = expm(w, augmented, phi);
+    for (int i = 0; i < n; i++) {
+        for (int j = 0; j < n; j++) ad[i * n + j] = ok ? phi[i * w + j] : NAN;
+        for (int j = 0; j < m; j++) bd[i * m + j] = ok ? phi[i * w + n + j] : NAN;
+    }
+    return ok;
+}
+
 /* -- numpy.random.default_rng: SeedSequence, PCG64, uniform ------------------------------------- */
 /* numpy/random/bit_generator.pyx: SeedSequence's hash constants (pool of 4 32-bit words) */
 enum { POOL_SIZE = 4, XSHIFT = 16 };

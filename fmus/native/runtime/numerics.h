@@ -44,6 +44,26 @@ int invert(int n, const double *a, double *inv);
    Pade denominator is singular */
 int expm(int n, const double *a, double *out);
 
+/* the exact zero-order hold of x' = A x + B u over h (subpilot.lti.zoh_matrices, subpilot.designed.zoh):
+   (ad, bd) the blocks of expm([[A h, B h], [0, 0]]) for the row-major n x n a and n x m b
+   (n + m <= NUMERICS_MAX_N); 0, and NaN matrices, where expm fails */
+int zoh(int n, int m, const double *a, const double *b, double h, double *ad, double *bd);
+
+/* one row of subpilot.lti.affine_function: the products row_x[j] x[j] (n_x of them), then row_u[j] u[j]
+   (n_u), summed left to right, the exact zeros left out (0 if every one is) */
+static inline double affine_row(int n_x, const double *row_x, int n_u, const double *row_u, const double *x,
+                                const double *u) {
+    double s = 0.0;
+    int started = 0;
+    for (int j = 0; j < n_x + n_u; j++) {
+        const double coefficient = j < n_x ? row_x[j] : row_u[j - n_x], value = j < n_x ? x[j] : u[j - n_x];
+        if (coefficient == 0.0) continue;
+        s = started ? s + coefficient * value : coefficient * value;
+        started = 1;
+    }
+    return s;
+}
+
 /* numpy's PCG64 state: the 128-bit state and increment as (high, low) halves (portable C99, no
    128-bit integer type needed) */
 typedef struct { uint64_t state_high, state_low, inc_high, inc_low; } Pcg64;
