@@ -213,13 +213,18 @@ def _drive_settings(fmu: Path) -> tuple[list[str], list[int]]:
     return settings, outputs
 
 
-def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float, i: int) -> subprocess.CompletedProcess:
+def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float, i: int,
+              hide_python: bool = False) -> subprocess.CompletedProcess:
     settings, outputs = _drive_settings(fmu)
     md = read_model_description(str(fmu))
     unzipped = Path(extract(str(fmu), unzipdir=str(workdir / fmu.stem)))
     binary = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     cmd = [str(host), str(binary), md.guid, (unzipped / "resources").as_uri(), "0.0", repr(stop), "0.01",
            str(workdir / "out.csv"), ",".join(map(str, outputs)), *settings]
+    if hide_python:
+        empty = workdir / "empty"
+        empty.mkdir(exist_ok=True)
+        cmd = python_hidden(cmd, empty)
     env = dict(exit_env(i, clean_environment()), FMU_HOST_EXIT=exit_mode)
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, **AS_A_SHELL)
 
@@ -227,6 +232,63 @@ def _host_run(host: Path, fmu: Path, workdir: Path, exit_mode: str, stop: float,
 def _all_models() -> list[str]:
     from tests.hosts.test_fmpy_cli import DRIVES
     return list(DRIVES)
+
+
+# -- this machine's Python hidden -----------------------------------------------------------
+def python_installations() -> list[Path]:
+    """The folders that hold this machine's Python for the FMUs: the interpreter's installation
+    (libpython, the standard library) and the virtual environment (numpy, scipy, subpilot)."""
+    return sorted({Path(sys.base_prefix).resolve(), Path(sys.prefix).resolve()})
+
+
+def python_hidden(cmd: list[str], empty: Path) -> list[str]:
+    """``cmd`` in a mount namespace of its own (``unshare -rm``) in which the empty folder ``empty``
+    is bound over every folder of :func:`python_installations`: as on a machine without them."""
+    mounts = " && ".join(f"mount --bind '{empty}' '{p}'" for p in python_installations())
+    probe = " && ".join(f"! test -e '{p}/bin'" for p in python_installations())   # they are hidden
+    return ["unshare", "-rm", "sh", "-c", f'{mounts} && {probe} && exec "$@"', "hidden", *cmd]
+
+
+@pytest.fixture(scope="module")
+def can_hide_python(tmp_path_factory) -> None:
+    empty = tmp_path_factory.mktemp("empty")
+    probe = subprocess.run(python_hidden(["true"], empty), capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip(f"no mount namespace here (unshare -rm): {probe.stderr.strip()}")
+
+
+def _native_models() -> list[str]:
+    return [m for m in _all_models() if m.endswith("Native")]
+
+
+@pytest.mark.hosts
+@pytest.mark.parametrize("model", _native_models())
+def test_c_host_runs_every_native_fmu_with_this_machines_python_hidden(model, can_hide_python, fmu_host, built_fmus,
+                                                                        fmi_layer_run, tmp_path):
+    """Each native FMU in a process that cannot see this machine's Python (nor the venv's numpy):
+    it runs, returns from main with and without dlclose, and equals master.fmi's run."""
+    _, ours = fmi_layer_run(model)
+    for mode in ("return", "dlclose"):
+        d = tmp_path / mode
+        d.mkdir()
+        proc = _host_run(fmu_host, built_fmus / f"{model}.fmu", d, mode, _stop_s(), 1, hide_python=True)
+        assert proc.returncode == 0, (model, mode, proc.returncode, proc.stderr[-2000:])
+        theirs = np.loadtxt(d / "out.csv", delimiter=",", skiprows=1, ndmin=2)
+        assert theirs.shape == ours.shape
+        assert np.all(np.abs(theirs - ours) <= 1e-9 * np.maximum(1.0, np.abs(ours))), model
+
+
+@pytest.mark.hosts
+def test_with_python_hidden_a_python_fmu_cannot_run(can_hide_python, fmu_host, built_fmus, tmp_path):
+    """The hiding works: the pythonfmu plant finds no libpython there (an FMI error, not a crash)."""
+    proc = _host_run(fmu_host, built_fmus / "SubmarinePlant.fmu", tmp_path, "return", 1.0, 1, hide_python=True)
+    assert proc.returncode == 3, (proc.returncode, proc.stderr[-2000:])
+    assert "libpython" in proc.stderr, proc.stderr[-2000:]
+
+
+def _stop_s() -> float:
+    from tests.hosts.test_fmpy_cli import STOP_S
+    return STOP_S
 
 
 @pytest.fixture(scope="module")

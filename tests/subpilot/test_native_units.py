@@ -298,3 +298,107 @@ def test_run_units_native_says_which_units_stay_python(built_fmus, tmp_path):
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert "Python, no native twin: compensator (SteadyStateDecoupling)" in out.stderr
+
+
+# -- bad input, every native twin ---------------------------------------------------------------
+def _instance(path: Path, name: str):
+    """A native FMU instantiated with a captured log, in initialization mode: (slave, variables, log)."""
+    from tests.subpilot.test_native_actuator import LogCapture
+    md = read_model_description(str(path))
+    log = LogCapture()
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    slave.instantiate(callbacks=log.callbacks)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    return slave, {v.name: v for v in md.modelVariables}, log
+
+
+def _out_of_range(twin: str) -> tuple[str, float, str]:
+    """A parameter of ``twin`` with a declared range, a value outside it and the range's words."""
+    from subpilot.registry import UNITS
+    name, allowed = next(iter(UNITS[twin].RANGES.items()))
+    low = allowed.minimum
+    words = (f"> {low:g}" if allowed.exclusive_minimum else f">= {low:g}") + (
+        f" and <= {allowed.maximum:g}" if allowed.maximum is not None else "")
+    return name, (low if allowed.exclusive_minimum else low - 1.0), words
+
+
+def test_a_parameter_outside_its_range_fails_initialization_naming_instance_variable_value_and_range(pair):
+    """Every native twin: its first ranged parameter below its minimum; fmi2ExitInitializationMode
+    fails, the log names the instance, the variable, the value and the range, the outputs are NaN."""
+    from fmpy.fmi1 import FMICallException
+    native = pair[0].stem
+    name, value, words = _out_of_range(TWINS[native])
+    slave, variables, log = _instance(pair[0], "bad")
+    try:
+        if variables[name].type == "Integer":
+            slave.setInteger([variables[name].valueReference], [int(value)])
+        else:
+            slave.setReal([variables[name].valueReference], [value])
+        with pytest.raises(FMICallException):
+            slave.exitInitializationMode()
+        assert (f"{native} instance 'bad' at t = 0 s: invalid parameter: {name} = {value:g}: must be a finite "
+                f"number {words}") in log.text(), log.text()
+        outputs = [v.valueReference for v in variables.values() if v.causality == "output"]
+        assert all(np.isnan(slave.getReal(outputs)))
+    finally:
+        slave.freeInstance()
+
+
+def test_a_non_finite_input_fails_set_real_naming_instance_variable_value_and_time(pair):
+    """Every native twin with inputs: NaN refused by fmi2SetReal after initialization, logged."""
+    from fmpy.fmi1 import FMICallException
+    native = pair[0].stem
+    slave, variables, log = _instance(pair[0], "nan")
+    inputs = [v for v in variables.values() if v.causality == "input"]
+    if not inputs:
+        slave.freeInstance()
+        pytest.skip(f"{native} has no inputs")
+    try:
+        slave.setReal([v.valueReference for v in inputs], [float(v.start or 0.0) for v in inputs])
+        if native == "DesignedCompensatorNative":
+            slave.setReal([variables["speed_fps"].valueReference], [15.0])
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.5)
+        with pytest.raises(FMICallException):
+            slave.setReal([inputs[-1].valueReference], [float("nan")])
+        assert (f"{native} instance 'nan' at t = 0.5 s: non-finite value nan for input '{inputs[-1].name}' "
+                f"refused") in log.text(), log.text()
+    finally:
+        slave.freeInstance()
+
+
+@pytest.mark.parametrize("state, words", [
+    ({"initial_pitch_deg": 84.0, "stern_plane_deg": -30.0},
+     "state pitch_rad is 1.48422 rad (85.0393 deg), |pitch| >= 85 deg (Euler-angle singularity)"),
+])
+def test_a_state_the_plant_cannot_represent_fails_do_step_with_the_variable_and_time(state, words, built_fmus):
+    """Pitch reaching 85 deg (full rise from 84 deg): fmi2DoStep is discarded, the log names the state
+    and the time, and every later step is refused.  (The forward speed's check, u <= 0, is the same
+    branch of model.c's check; no input drives the boat there.)"""
+    from fmpy.fmi1 import FMICallException
+    slave, variables, log = _instance(built_fmus / "SubmarinePlantNative.fmu", "boat")
+    try:
+        for name, value in state.items():
+            if variables[name].causality == "parameter":
+                slave.setReal([variables[name].valueReference], [value])
+        slave.exitInitializationMode()
+        for name, value in state.items():
+            if variables[name].causality == "input":
+                slave.setReal([variables[name].valueReference], [value])
+        t, failed = 0.0, False
+        while t < 600.0 and not failed:
+            try:
+                slave.doStep(t, 1.0)
+                t += 1.0
+            except FMICallException:
+                failed = True
+        assert failed, "the state stayed representable"
+        assert f"SubmarinePlantNative instance 'boat' at t = {t:g} s: step of 1 s failed: SixDofPlant at t={t + 1:g} s: " \
+            in log.text(), log.text()
+        assert words in log.text(), log.text()
+        with pytest.raises(FMICallException):
+            slave.doStep(t, 1.0)
+    finally:
+        slave.freeInstance()
