@@ -28,14 +28,20 @@ from tests.subpilot.test_native_plant import _compare, _xml, agreement
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _build_units():
-    spec = importlib.util.spec_from_file_location("subpilot_native_build_units", ROOT / "fmus/native/build_units.py")
+def _native_module(name: str):
+    """A module of fmus/native (not a package), loaded once."""
     import sys
-    if spec.name not in sys.modules:
+    key = f"subpilot_native_{name}"
+    if key not in sys.modules:
+        spec = importlib.util.spec_from_file_location(key, ROOT / "fmus/native" / f"{name}.py")
         module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module
+        sys.modules[key] = module
         spec.loader.exec_module(module)
-    return sys.modules[spec.name]
+    return sys.modules[key]
+
+
+def _build_units():
+    return _native_module("build_units")
 
 
 TWINS = {name: name[:-len("Native")] for name in NATIVE_FMUS}
@@ -237,27 +243,17 @@ def test_a_scenario_on_native_units_equals_its_python_run(name, built_fmus):
     assert max(worst.values()) <= 1e-9, worst
 
 
-def _agree_on_native_units(scenario_of) -> tuple[dict, float]:
-    """A scenario (``scenario_of()`` makes a fresh one) on the Python units and all native: (the worst
-    agreement per signal, the communication step), the events asserted within one step."""
-    from master.outputs.metrics import scenario_metrics
-    from master.scenario.document import fmu_dir
-    from master.scenario.simulate import run
-    from master.scenario.units import use_units
-    python = run(scenario_of())
-    scenario = scenario_of()
-    use_units(scenario, "native", fmu_dir())
-    assert all(Path(str(u.fmu)).stem.endswith("Native") for u in scenario.units.values()), scenario.units
-    native = run(scenario)
-    assert python.status == native.status == "ok", (python.message, native.message)
-    assert list(native.names) == list(python.names)
-    worst = {n: agreement(native[n], python[n]) for n in python.names}
-    # the events (times a metric reads off the run) within one communication step
-    mp, mn = scenario_metrics(python), scenario_metrics(native)
-    for key, value in mp.items():
-        if key.endswith("_s") and isinstance(value, float):
-            assert abs(mn[key] - value) <= scenario.step_s, key
-    return worst, python
+def _agree_on_native_units(scenario_of) -> tuple[dict, object]:
+    """A scenario (``scenario_of()`` makes a fresh one) on the Python units and all native
+    (fmus/native/agreement.py's compare, which prints the figures of docs/native-fmus.md): (the
+    worst agreement per signal, the Python run), both runs ok, every unit native, the events
+    asserted within one communication step."""
+    c = _native_module("agreement").compare(scenario_of)
+    assert c.python.status == c.native.status == "ok", (c.python.message, c.native.message)
+    assert all(u.endswith("Native") for u in c.native_units), c.native_units
+    assert list(c.native.names) == list(c.python.names)
+    assert all(d <= c.step_s for d in c.events.values()), c.events
+    return c.worst, c.python
 
 
 def test_the_designed_compensator_closed_loop_on_native_units_equals_its_python_run(built_fmus):
