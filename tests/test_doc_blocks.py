@@ -62,6 +62,9 @@ SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
     "for kn in 7 9 11 13 15; do": ([("for kn in 7 9 11 13 15; do", "for kn in 7 15; do"),
                                     ("--no-plots", "--no-plots --set stop_time_s=100"),
                                     ("runs/dc_7 runs/dc_9 runs/dc_11 runs/dc_13 runs/dc_15", "runs/dc_7 runs/dc_15")], False),
+    # the native twins against the Python units, every shipped scenario: two of them
+    "python fmus/native/agreement.py": ([("python fmus/native/agreement.py",
+                                          "python fmus/native/agreement.py jammed_stern_plane vertical_zigzag")], False),
     # the safe operating envelope: two speeds, one jam angle, 100 s
     "python -m master soe --out runs/soe2": ([("--workers 2", "--workers 2 --speeds 10:15:5 --jam-deg 20 --set stop_time_s=100")], False),
     # the jammed stern planes: 100 s of each run
