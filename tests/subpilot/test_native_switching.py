@@ -125,8 +125,9 @@ def test_the_native_jam_recovery_is_the_python_unit_bit_for_bit(seed, built_fmus
     assert len(phases) > 1 or t < params["jam_time_s"]
 
 
-def _refused(path, params: dict, inputs: dict) -> str:
-    """Initialize ``path`` with ``params``: fmi2ExitInitializationMode fails; the log."""
+def _refused(path, params: dict, inputs: dict, integers: dict = {}) -> str:
+    """Initialize ``path`` with the Real ``params`` and ``inputs`` and the Integer ``integers``:
+    fmi2ExitInitializationMode fails; the log."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
     md = read_model_description(str(path))
@@ -137,6 +138,8 @@ def _refused(path, params: dict, inputs: dict) -> str:
     slave.instantiate(callbacks=log.callbacks)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
+    for name, value in integers.items():
+        slave.setInteger([vr[name]], [value])
     for name, value in {**params, **inputs}.items():
         slave.setReal([vr[name]], [value])
     with pytest.raises(FMICallException):
@@ -157,28 +160,15 @@ def test_a_bad_parameter_fails_initialization_naming_instance_variable_and_value
     assert f"{model}Native instance 'bad' at t = 0 s: invalid parameter: {words}" in text, text
 
 
-def test_the_native_signal_generator_refuses_a_negative_pulse_and_a_decreasing_table(built_fmus):
-    path = built_fmus / "SignalGeneratorNative.fmu"
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-    md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    for integers, reals, words in (({"kind": 2}, {"duration_s": -1.0}, "duration_s = -1: must be >= 0"),
-                                   ({"kind": 3, "breakpoints": 3}, {"time_1_s": 0.0, "time_2_s": 5.0, "time_3_s": 4.0},
-                                    "time_1_s ... time_3_s = [0, 5, 4]: must be non-decreasing")):
-        log = LogCapture()
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bad")
-        slave.instantiate(callbacks=log.callbacks)
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        for name, value in integers.items():
-            slave.setInteger([vr[name]], [value])
-        for name, value in reals.items():
-            slave.setReal([vr[name]], [value])
-        with pytest.raises(FMICallException):
-            slave.exitInitializationMode()
-        slave.freeInstance()
-        assert f"SignalGeneratorNative instance 'bad' at t = 0 s: invalid parameter: {words}" in log.text(), log.text()
-    with pytest.raises(ValueError, match="must be non-decreasing"):
-        SignalGenerator(kind="piecewise", **breakpoint_parameters([0.0, 5.0, 4.0], [0.0, 1.0, 2.0]))
+@pytest.mark.parametrize("integers, reals, words", [
+    ({"kind": 2}, {"duration_s": -1.0}, "duration_s = -1: must be >= 0"),
+    ({"kind": 3, "breakpoints": 3}, {"time_1_s": 0.0, "time_2_s": 5.0, "time_3_s": 4.0},
+     "time_1_s ... time_3_s = [0, 5, 4]: must be non-decreasing"),
+])
+def test_the_native_signal_generator_refuses_a_negative_pulse_and_a_decreasing_table(integers, reals, words,
+                                                                                       built_fmus):
+    text = _refused(built_fmus / "SignalGeneratorNative.fmu", reals, {}, integers)
+    assert f"SignalGeneratorNative instance 'bad' at t = 0 s: invalid parameter: {words}" in text, text
+    with pytest.raises(ValueError, match=words.split(": ")[-1]):   # the Python unit refuses it too
+        kind = ("pulse", "piecewise")[integers["kind"] - 2]
+        SignalGenerator(kind=kind, breakpoints=integers.get("breakpoints", 1), **reals)
