@@ -26,6 +26,12 @@ For the 6-DOF plant (:func:`submarine_plant_c`) the trace gives nine functions:
 (:class:`subpilot.plant.SixDofPlant`), plus the ``Coefficients`` and
 ``ShipConstants`` structs and the nominal coefficients (data, from the toml).
 
+The other units' headers, each from its unit's own module: ``linear_plant_c``,
+``actuator_c``, ``steady_state_decoupling_c``, ``total_decoupling_c``,
+``designed_compensator_c`` (the gain table designed_gains.json as data, ``dynamics`` traced
+for its four regimes, the law's named arithmetic), ``signal_generator_c``, ``zigzag_c``,
+``jam_recovery_c``; the branches around the traced pieces are each unit's ``model.c``.
+
     python fmus/native/generate.py            # prints the C header of the plant
 
 ``build_native.py`` writes it into the FMU's ``sources/`` at build time.  Needs

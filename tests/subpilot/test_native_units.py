@@ -3,9 +3,11 @@ model description field by field but for identity, fmpy validate clean, a binary
 needs only libc, libm and the loader and holds no path of the build machine; the
 actuators' step (its branches hand-written around the traced arithmetic) bit for bit the
 Python's over many random cases; the linear plant to rounding; and ``--units native``:
-every shipped scenario whose units all have native twins equal to its Python run within
-1e-9 x max(1, |value|) on every recorded signal, its event times within one
-communication step."""
+every shipped scenario (each of whose units now has a native twin) equal to its Python run
+within 1e-9 x max(1, |value|) on every recorded signal, its event times within one
+communication step (fmus/native/agreement.py's comparison), the designed compensator's
+saturated depth change too; and bad input refused by every twin with instance, variable,
+value and time logged."""
 from __future__ import annotations
 
 import importlib.util
