@@ -400,3 +400,38 @@ def test_a_state_the_plant_cannot_represent_fails_do_step_with_the_variable_and_
             slave.doStep(t, 1.0)
     finally:
         slave.freeInstance()
+
+
+def test_every_native_twin_rolls_back_to_a_serialized_state(pair):
+    """Driven as fmpy simulate drives it (tests/hosts/test_fmpy_cli.py's DRIVES, the input stepped
+    at 2 s): the state at 8 s serialized, 8 s more stepped (the zig-zag's first execute and the jam
+    at 10 s among them), the state restored from its bytes and the 8 s stepped again give the same
+    outputs bit for bit (all of a unit's state is in the FMU state)."""
+    from tests.hosts.test_fmpy_cli import DRIVES
+    native = pair[0].stem
+    base, stepped, after = DRIVES[native]
+    slave, variables, _ = _instance(pair[0], "state")
+    try:
+        vr = {n: variables[n].valueReference for n in base}
+        outputs = [v.valueReference for v in variables.values() if v.causality == "output"]
+        if base:
+            slave.setReal(list(vr.values()), list(base.values()))
+        slave.exitInitializationMode()
+
+        def steps(k0: int, n: int) -> list[list[float]]:
+            rows = []
+            for k in range(k0, k0 + n):
+                if stepped is not None and k * 0.01 >= 2.0:
+                    slave.setReal([vr[stepped]], [after])
+                slave.doStep(k * 0.01, 0.01)
+                rows.append(slave.getReal(outputs))
+            return rows
+        steps(0, 800)
+        saved = slave.serializeFMUstate(slave.getFMUstate())
+        first = steps(800, 800)
+        slave.setFMUstate(slave.deSerializeFMUstate(saved))
+        assert steps(800, 800) == first
+        if stepped is not None:   # the outputs moved in the window
+            assert np.ptp(np.array(first), axis=0).max() > 0.0
+    finally:
+        slave.freeInstance()
