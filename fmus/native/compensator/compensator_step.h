@@ -6,7 +6,7 @@
  *   (Ad, Bd) = the blocks of expm([[A h, B h], [0, 0]]) (runtime/numerics.c's zoh and expm, where
  *              Python calls scipy.linalg.expm), kept for the next steps of the same h;
  *   x <- Ad x + Bd e and y = C x + D e as subpilot.lti.affine_function writes them (numerics.h's
- *              affine_row: each row's products summed left to right, the exact zeros left out).
+ *              affine_sum: each row's products summed left to right, the exact zeros left out).
  * The only arithmetic written here is the step's middle t + dt/2.
  */
 #ifndef SUBPILOT_COMPENSATOR_STEP_H
@@ -44,6 +44,11 @@ static void compensator_setup(Compensator *k, int n, const double *a, const doub
         for (int j = 0; j < COMPENSATOR_IO; j++) k->d[i][j] = d[i * COMPENSATOR_IO + j];
 }
 
+/* one row of subpilot.lti.affine_function over the n states and the two errors (numerics.h's affine_sum) */
+static double affine_row(int n, const double *row_x, const double *row_u, const double *x, const double *u) {
+    return affine_sum(n, row_x, COMPENSATOR_IO, row_u, x, u);
+}
+
 /* subpilot.lti.zoh_matrices for the step h (runtime/numerics.c's zoh; non-finite matrices where expm
  * fails: the state becomes non-finite and the step reports it, as in Python) */
 static void compensator_zoh(Compensator *k, double h) {
@@ -70,7 +75,7 @@ static int compensator_outputs(const Compensator *k, Errors errors, const void *
                                double *y, char *why) {
     double e[COMPENSATOR_IO];
     if (!errors(unit, v, t, e, why)) return 0;
-    for (int i = 0; i < COMPENSATOR_IO; i++) y[i] = affine_row(k->n, k->c[i], COMPENSATOR_IO, k->d[i], k->x, e);
+    for (int i = 0; i < COMPENSATOR_IO; i++) y[i] = affine_row(k->n, k->c[i], k->d[i], k->x, e);
     return 1;
 }
 
@@ -86,7 +91,7 @@ static int compensator_advance(Compensator *k, const char *who, Errors errors, c
     }
     if (!errors(unit, v, t + 0.5 * dt, e, why)) return 0;
     if (dt != k->h) compensator_zoh(k, dt);
-    for (int i = 0; i < k->n; i++) x[i] = affine_row(k->n, k->ad[i], COMPENSATOR_IO, k->bd[i], k->x, e);
+    for (int i = 0; i < k->n; i++) x[i] = affine_row(k->n, k->ad[i], k->bd[i], k->x, e);
     for (int i = 0; i < k->n; i++)
         if (!isfinite(x[i])) { say(why, "%s: non-finite state at t = %g s", who, t + dt); return 0; }
     memcpy(k->x, x, sizeof(double) * k->n);

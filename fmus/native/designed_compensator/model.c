@@ -141,7 +141,7 @@ int model_step(double *v, void *data, double t, double dt, char *why) {
     if (!law(d, v, t, d->x, held, commands, &mode, why)) return 0;
     const StepMap *map = step_map(d, dt, mode);
     for (int i = 0; i < DESIGNED_STATES; i++)
-        x[i] = affine_row(DESIGNED_STATES, &map->ad[i * DESIGNED_STATES], DESIGNED_HELD, &map->bd[i * DESIGNED_HELD],
+        x[i] = affine_sum(DESIGNED_STATES, &map->ad[i * DESIGNED_STATES], DESIGNED_HELD, &map->bd[i * DESIGNED_HELD],
                           d->x, held);
     for (int i = 0; i < DESIGNED_STATES; i++)
         if (!isfinite(x[i])) { say(why, "%s: non-finite state at t = %g s", WHO, t + dt); return 0; }

@@ -51,7 +51,7 @@ int zoh(int n, int m, const double *a, const double *b, double h, double *ad, do
 
 /* one row of subpilot.lti.affine_function: the products row_x[j] x[j] (n_x of them), then row_u[j] u[j]
    (n_u), summed left to right, the exact zeros left out (0 if every one is) */
-static inline double affine_row(int n_x, const double *row_x, int n_u, const double *row_u, const double *x,
+static inline double affine_sum(int n_x, const double *row_x, int n_u, const double *row_u, const double *x,
                                 const double *u) {
     double s = 0.0;
     int started = 0;
