@@ -203,3 +203,30 @@ def test_the_native_designed_compensator_agrees_with_the_python_unit(seed, built
               "schedule_gain_rad_per_ft": float(rng.choice([0.015, rng.uniform(0.005, 0.03)]))}
     worst = _drive(built_fmus, "DesignedCompensator", DesignedCompensator(**params), params, rng, 400)
     assert worst <= 1e-9, worst
+
+
+def test_the_native_designed_compensator_fails_where_the_plane_schedule_is_undefined(built_fmus):
+    """Above about 21.2 kn LIM(U) <= 0: the step is discarded and logged in the Python unit's
+    words (the instance, the time, the speed), as the Python unit raises."""
+    from fmpy.fmi1 import FMICallException
+    from subpilot.designed import DesignedCompensator
+    from subpilot.unit import ModelError
+    from tests.subpilot.test_native_units import _instance
+    values = (100.0, 0.0, 100.0, 0.0, 15.0)
+    slave, variables, log = _instance(built_fmus / "DesignedCompensatorNative.fmu", "undefined")
+    vrs = [variables[n].valueReference for n in DesignedCompensator.INPUTS]
+    try:
+        slave.setReal(vrs, list(values))
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.1)
+        slave.setReal([vrs[-1]], [40.0])
+        with pytest.raises(FMICallException):
+            slave.doStep(0.1, 0.1)
+    finally:
+        slave.freeInstance()
+    unit = DesignedCompensator()
+    unit.initialize(0.0, values)
+    with pytest.raises(ModelError) as python:
+        unit.advance(0.1, 0.1, (*values[:4], 40.0))
+    assert ("DesignedCompensatorNative instance 'undefined' at t = 0.1 s: step of 0.1 s failed: "
+            + str(python.value)) in log.text(), (log.text(), str(python.value))
