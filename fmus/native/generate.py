@@ -26,6 +26,12 @@ For the 6-DOF plant (:func:`submarine_plant_c`) the trace gives nine functions:
 (:class:`subpilot.plant.SixDofPlant`), plus the ``Coefficients`` and
 ``ShipConstants`` structs and the nominal coefficients (data, from the toml).
 
+The other units' headers, each from its unit's own module: ``linear_plant_c``,
+``actuator_c``, ``steady_state_decoupling_c``, ``total_decoupling_c``,
+``designed_compensator_c`` (the gain table designed_gains.json as data, ``dynamics`` traced
+for its four regimes, the law's named arithmetic), ``signal_generator_c``, ``zigzag_c``,
+``jam_recovery_c``; the branches around the traced pieces are each unit's ``model.c``.
+
     python fmus/native/generate.py            # prints the C header of the plant
 
 ``build_native.py`` writes it into the FMU's ``sources/`` at build time.  Needs
@@ -42,7 +48,8 @@ from typing import Iterable, Sequence
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
 
-from subpilot import actuator, compensators, conversions, linear, plant, sixdof, trim
+from subpilot import (actuator, compensators, conversions, designed, interpolation, linear, plant, recovery,
+                      signal_generator, sixdof, trim, zigzag)
 from subpilot.coefficients import load_coefficients
 from subpilot.compiled import rebound
 
@@ -166,8 +173,14 @@ ACTUATOR_ELEMENTARY = {"exp": sp.exp, "fabs": sp.Abs, "copysign": copysign}
 assert set(ACTUATOR_ELEMENTARY) == set(actuator.ELEMENTARY)
 
 
+class sqrt_as_written(sp.Function):
+    """C's sqrt of its argument as the Python writes it (sympy's own sqrt would split sqrt(2 a |e|)
+    into sqrt(2) sqrt(a) sqrt(|e|), which rounds otherwise)."""
+    nargs = 1
+
+
 def printer() -> C99CodePrinter:
-    return C99CodePrinter({"user_functions": {"copysign": "copysign"}})
+    return C99CodePrinter({"user_functions": {"copysign": "copysign", "sqrt_as_written": "sqrt"}})
 
 
 def _header(sources: str, body: Sequence[str]) -> str:
@@ -329,6 +342,159 @@ def total_decoupling_c() -> str:
                                   "limit_initial_ft", "limit_rate_ft_s", "limit_ramp_start_s", "t"))
 
 
+def _constants(module, names: Sequence[str]) -> list[str]:
+    """``static const double NAME = value;`` of the named numbers of ``module`` (data, not equations)."""
+    return [f"static const double {n} = {float(getattr(module, n))!r};  /* {module.__name__}.{n} */" for n in names]
+
+
+def zigzag_c() -> str:
+    """The generated header of ZigZag: its arithmetic (the response's signed change, the command)
+    and its time tolerance; the switching is fmus/native/zigzag/model.c."""
+    z = zigzag
+    return _header("subpilot.zigzag", [*_constants(z, ("EXECUTE_TOLERANCE_S",)), *(f.c(printer()) for f in (
+        _scalar("signed_change_deg", "subpilot.zigzag.signed_change_deg", z.signed_change_deg,
+                "sign", "response_sign", "response_deg", "r0_deg"),
+        _scalar("surface_command_deg", "subpilot.zigzag.surface_command_deg", z.surface_command_deg,
+                "sign", "amplitude_deg")))])
+
+
+def jam_recovery_c() -> str:
+    """The generated header of JamRecovery: the recovery's start, the phases and the time tolerance;
+    the branches are fmus/native/jam_recovery/model.c."""
+    r = recovery
+    return _header("subpilot.recovery", [
+        *_constants(r, ("EVENT_TOLERANCE_S", "NORMAL", "JAMMED", "RECOVERING")),
+        _scalar("recovery_start_s", "subpilot.recovery.recovery_start_s", r.recovery_start_s,
+                "jam_time_s", "reaction_s").c(printer())])
+
+
+def interpolation_functions() -> list[CFunction]:
+    """subpilot.interpolation's two pieces (fraction, blend), each traced on its own."""
+    i = interpolation
+    return [_scalar("fraction", "subpilot.interpolation.fraction", i.fraction, "x", "x0", "x1"),
+            _scalar("blend", "subpilot.interpolation.blend", i.blend, "a", "b", "f")]
+
+
+def _enum(prefix: str, names: Sequence[str], doc: str) -> str:
+    """A C enum of the indices of ``names`` (a Unit's CHOICES: its Integer FMU variable's values)."""
+    return f"/* {doc} */\nenum {{ {', '.join(f'{prefix}_{n} = {k}' for k, n in enumerate(names))} }};"
+
+
+def signal_generator_c() -> str:
+    """The generated header of SignalGenerator: its kinds and interpolations (the Integer
+    parameters' values), the breakpoint table's value references, the time tolerance, and its
+    arithmetic (taken_from_s, pulse_end_s, sine_value, the interpolation's fraction and blend);
+    the branches of value_at are fmus/native/signal_generator/model.c (config.h included first)."""
+    g = signal_generator
+    t = rebound(vars(g), ("taken_from_s", "pulse_end_s", "sine_value"),
+                {"sin": sp.sin, "TIME_TOLERANCE_S": symbol("TIME_TOLERANCE_S")})
+    assert set(g.ELEMENTARY) == {"sin"}
+    tables = [f"static const int {name}[MAX_BREAKPOINTS] = {{{', '.join(f'VR_{p}' for p in params)}}};"
+              for name, params in (("TIME_VRS", g.TIME_PARAMETERS), ("VALUE_VRS", g.VALUE_PARAMETERS))]
+    return _header("subpilot.signal_generator and subpilot.interpolation", [
+        *_constants(g, ("TIME_TOLERANCE_S",)), f"#define MAX_BREAKPOINTS {g.MAX_BREAKPOINTS}",
+        _enum("KIND", g.KINDS, "subpilot.signal_generator.KINDS"),
+        _enum("INTERPOLATION", g.INTERPOLATIONS, "subpilot.signal_generator.INTERPOLATIONS"),
+        "/* the piecewise table's parameters time_<k>_s, value_<k> */\n" + "\n".join(tables),
+        *(f.c(printer()) for f in (
+            _scalar("taken_from_s", "subpilot.signal_generator.taken_from_s", t["taken_from_s"], "event_s"),
+            _scalar("pulse_end_s", "subpilot.signal_generator.pulse_end_s", t["pulse_end_s"], "start_s", "duration_s"),
+            _scalar("sine_value", "subpilot.signal_generator.sine_value", t["sine_value"],
+                    "offset", "amplitude", "omega_rad_s", "phase_rad", "start_s", "t"),
+            *interpolation_functions()))])
+
+
+def _doubles(name: str, values, doc: str) -> str:
+    """``static const double name[...] = {...};`` of a (nested) sequence of floats: data."""
+    def body(v):
+        return "{" + ", ".join(body(x) for x in v) + "}" if isinstance(v, (list, tuple)) else repr(float(v))
+    shape, v = "", values
+    while isinstance(v, (list, tuple)):
+        shape, v = shape + f"[{len(v)}]", v[0]
+    return f"/* {doc} */\nstatic const double {name}{shape} = {body(values)};"
+
+
+def designed_compensator_c() -> str:
+    """The generated header of DesignedCompensator: its gain table (designed_gains.json, data: no
+    parameter of the FMU changes it), the speed-independent dynamics traced for the four regimes
+    (subpilot.designed.dynamics: integrating or not, tracking or not) as functions of the
+    observer, actuator and reference constants, and the law's arithmetic
+    (initial_state, unclamped_commands, plane_schedule_rad, order_error_and_rate_cap,
+    governor_error_ft, error_band_ft, rate_toward_order, limited_error_ft,
+    reference_error_factor, commands_deg; subpilot.interpolation's pieces; fps_to_kn and
+    limit_line_ft); the branches of the law are fmus/native/designed_compensator/model.c."""
+    d = designed
+    table = d.load_table()
+    assert set(d.ELEMENTARY) == {"sqrt", "fabs", "copysign", "min", "max"}
+    t = rebound(vars(d), ("initial_state", "unclamped_commands", "plane_schedule_rad", "order_error_and_rate_cap",
+                          "governor_error_ft", "error_band_ft", "rate_toward_order", "limited_error_ft",
+                          "reference_error_factor", "commands_deg", "dynamics"),
+                {"sqrt": sqrt_as_written, "fabs": sp.Abs, "copysign": copysign, "min": sp.Min, "max": sp.Max,
+                 "RAD_PER_DEG": symbol("RAD_PER_DEG"), "DEG_PER_RAD": symbol("DEG_PER_RAD")})
+    # Python divides by the knot: the same division, not a multiplication by its folded reciprocal
+    to_kn = rebound(vars(conversions), ("fps_to_kn",), {"FT_PER_S_PER_KN": symbol("FT_PER_S_PER_KN")})["fps_to_kn"]
+    n, m = len(d.STATES), len(d.HELD)
+    structure = {k: symbol(k) for k in d.STRUCTURE_KEYS}
+    regimes = []
+    for integrating in (True, False):
+        for tracking in (True, False):
+            a, b = t["dynamics"](structure, symbol("omega"), symbol("damping"), integrating, tracking)
+            regimes.append(CFunction(
+                f"void dynamics_{int(integrating)}{int(tracking)}(double {', double '.join(d.STRUCTURE_KEYS)}, "
+                f"double omega, double damping, double a[{n}][{n}], double b[{n}][{m}])",
+                [*_matrix_assignments("a", a), *_matrix_assignments("b", b)],
+                doc=f"subpilot.designed.dynamics(integrating={integrating}, tracking={tracking})"))
+    x, row = array("x", n), array("row", 21)
+    commands = t["unclamped_commands"](x, row, symbol("ordered_pitch_deg"), symbol("depth_ft"), symbol("pitch_deg"))
+    error_cap = t["order_error_and_rate_cap"](*(symbol(a) for a in ("ordered_depth_ft", "reference_depth_ft",
+                                                                     "rate_limit_fps", "deceleration_fps2")))
+    functions = [
+        *regimes,
+        CFunction("void initial_state(double depth_ft, double pitch_deg, double x[10])",
+                  list(zip((f"x[{i}]" for i in range(n)), t["initial_state"](symbol("depth_ft"), symbol("pitch_deg")))),
+                  doc="subpilot.designed.initial_state"),
+        CFunction("void unclamped_commands(const double x[10], const double row[21], double ordered_pitch_deg, "
+                  "double depth_ft, double pitch_deg, double out[4])",
+                  [(f"out[{i}]", v) for i, v in enumerate(commands)],
+                  doc="subpilot.designed.unclamped_commands: (pitch, pitch reference, stern, bow) rad"),
+        CFunction("void order_error_and_rate_cap(double ordered_depth_ft, double reference_depth_ft, "
+                  "double rate_limit_fps, double deceleration_fps2, double out[2])",
+                  [(f"out[{i}]", v) for i, v in enumerate(error_cap)],
+                  doc="subpilot.designed.order_error_and_rate_cap: (error ft, rate cap ft/s)"),
+        CFunction("void commands_deg(double stern_rad, double bow_rad, double out[2])",
+                  [(f"out[{i}]", v) for i, v in enumerate(t["commands_deg"](symbol("stern_rad"), symbol("bow_rad")))],
+                  doc="subpilot.designed.commands_deg"),
+        _scalar("plane_schedule_rad", "subpilot.designed.plane_schedule_rad", t["plane_schedule_rad"],
+                "max_angle_deg", "schedule_gain_rad_per_ft", "limit_ft"),
+        _scalar("governor_error_ft", "subpilot.designed.governor_error_ft", t["governor_error_ft"],
+                "factor", "sign", "depth_rate_fps", "rate_cap_fps"),
+        _scalar("error_band_ft", "subpilot.designed.error_band_ft", t["error_band_ft"], "factor", "rate_limit_fps"),
+        _scalar("rate_toward_order", "subpilot.designed.rate_toward_order", t["rate_toward_order"],
+                "reference_rate_fps", "error_ft"),
+        _scalar("limited_error_ft", "subpilot.designed.limited_error_ft", t["limited_error_ft"],
+                "factor", "rate_cap_fps", "error_ft"),
+        _scalar("reference_error_factor", "subpilot.designed.reference_error_factor", t["reference_error_factor"],
+                "omega_rad_s", "damping"),
+        *interpolation_functions(),
+        _scalar("fps_to_kn", "subpilot.conversions.fps_to_kn", to_kn, "speed_fps"),
+        _scalar("limit_line_ft", "subpilot.compensators.limit_line_ft", compensators.limit_line_ft, "speed_fps"),
+    ]
+    return _header("subpilot.designed (its gain table designed_gains.json as data), subpilot.interpolation, "
+                   "subpilot.compensators and subpilot.conversions", [
+        f"#define DESIGNED_STATES {n}", f"#define DESIGNED_HELD {m}", f"#define N_SPEEDS {len(table.speeds_kn)}",
+        "#define SCHEDULED 21", *error_limit_constants(),
+        *_constants(conversions, ("RAD_PER_DEG", "FT_PER_S_PER_KN")),
+        _doubles("SPEEDS_KN", table.speeds_kn, "designed_gains.json: the speeds of the table, kn"),
+        _doubles("ROWS", table.flat_rows(), "designed_gains.json: per speed the 21 scheduled numbers "
+                 "(subpilot.designed.GainTable.flat_rows: K row by row, feedforward, pitch per rate, rate limit, "
+                 "braking limit)"),
+        _doubles("REFERENCE_OMEGA_RAD_S", table.reference_omega_rad_s, "designed_gains.json: per band omega_r"),
+        _doubles("REFERENCE_DAMPING", table.reference_damping, "designed_gains.json: per band zeta_r"),
+        _doubles("STRUCTURE", [table.structure[k] for k in d.STRUCTURE_KEYS],
+                 f"designed_gains.json: {', '.join(d.STRUCTURE_KEYS)}"),
+        *(f.c(printer()) for f in functions)])
+
+
 def _struct(name: str, fields: Iterable[str], doc: str) -> str:
     body = "\n".join(f"    double {f};" for f in fields)
     return f"/* {doc} */\ntypedef struct {{\n{body}\n}} {name};"
@@ -352,7 +518,25 @@ def submarine_plant_c() -> str:
         f"/* subpilot.conversions */\nstatic const double RAD_PER_DEG = {conversions.RAD_PER_DEG!r};",
     ]
     parts += [f.c(printer) for f in plant_functions()]
+    parts += draw_parts(printer)
     return "\n\n".join(parts) + "\n"
+
+
+def draw_parts(printer: C99CodePrinter) -> list[str]:
+    """The robustness draws' data and arithmetic: the hydrodynamic derivatives in the order of the
+    draws (subpilot.coefficients.hydrodynamic_derivatives, as offsets into Coefficients) and the
+    factors' interval (factor_bounds); the draws themselves are the runtime's pcg64_uniform."""
+    from subpilot import coefficients
+    names = coefficients.hydrodynamic_derivatives()
+    low, high = coefficients.factor_bounds(symbol("spread"))
+    offsets = ",\n".join(f"    offsetof(Coefficients, {n})" for n in names)
+    return [
+        "#include <stddef.h>",
+        f"/* subpilot.coefficients.hydrodynamic_derivatives(): the order of the draws */\n"
+        f"#define N_HYDRODYNAMIC_DERIVATIVES {len(names)}\n"
+        f"static const size_t HYDRODYNAMIC_DERIVATIVES[N_HYDRODYNAMIC_DERIVATIVES] = {{\n{offsets}\n}};",
+        CFunction("void factor_bounds(double spread, double bounds[2])", [("bounds[0]", low), ("bounds[1]", high)],
+                  doc="subpilot.coefficients.factor_bounds: (low, high) of the factors").c(printer)]
 
 
 if __name__ == "__main__":

@@ -189,3 +189,44 @@ def test_the_native_total_decoupling_refuses_a_final_limit_below_the_initial(bui
     with pytest.raises(FMICallException):
         Driven(built_fmus / "TotalDecouplingNative.fmu", {"limit_initial_ft": 5.0, "limit_final_ft": 4.0}, inputs,
                "refused")
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_native_designed_compensator_agrees_with_the_python_unit(seed, built_fmus):
+    """Random parameters (the clamp on and off, other plane limits), inputs and step sizes (0 too):
+    the speed from 3 to 25 ft/s (1.8 to 14.8 kn: below the table, the end gains, and across its
+    bands), the orders jumping 40 ft and the depth wandering, so the commands clamp, the
+    reference tracks the order, runs at its rate cap and follows the boat."""
+    from subpilot.designed import DesignedCompensator
+    rng = np.random.default_rng(800 + seed)
+    params = {"command_limit_on": bool(rng.random() < 0.75), "max_angle_deg": float(rng.choice([35.0, rng.uniform(5, 35)])),
+              "schedule_gain_rad_per_ft": float(rng.choice([0.015, rng.uniform(0.005, 0.03)]))}
+    worst = _drive(built_fmus, "DesignedCompensator", DesignedCompensator(**params), params, rng, 400)
+    assert worst <= 1e-9, worst
+
+
+def test_the_native_designed_compensator_fails_where_the_plane_schedule_is_undefined(built_fmus):
+    """Above about 21.2 kn LIM(U) <= 0: the step is discarded and logged in the Python unit's
+    words (the instance, the time, the speed), as the Python unit raises."""
+    from fmpy.fmi1 import FMICallException
+    from subpilot.designed import DesignedCompensator
+    from subpilot.unit import ModelError
+    from tests.subpilot.test_native_units import _instance
+    values = (100.0, 0.0, 100.0, 0.0, 15.0)
+    slave, variables, log = _instance(built_fmus / "DesignedCompensatorNative.fmu", "undefined")
+    vrs = [variables[n].valueReference for n in DesignedCompensator.INPUTS]
+    try:
+        slave.setReal(vrs, list(values))
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.1)
+        slave.setReal([vrs[-1]], [40.0])
+        with pytest.raises(FMICallException):
+            slave.doStep(0.1, 0.1)
+    finally:
+        slave.freeInstance()
+    unit = DesignedCompensator()
+    unit.initialize(0.0, values)
+    with pytest.raises(ModelError) as python:
+        unit.advance(0.1, 0.1, (*values[:4], 40.0))
+    assert ("DesignedCompensatorNative instance 'undefined' at t = 0.1 s: step of 0.1 s failed: "
+            + str(python.value)) in log.text(), (log.text(), str(python.value))

@@ -3,9 +3,11 @@ model description field by field but for identity, fmpy validate clean, a binary
 needs only libc, libm and the loader and holds no path of the build machine; the
 actuators' step (its branches hand-written around the traced arithmetic) bit for bit the
 Python's over many random cases; the linear plant to rounding; and ``--units native``:
-every shipped scenario whose units all have native twins equal to its Python run within
-1e-9 x max(1, |value|) on every recorded signal, its event times within one
-communication step."""
+every shipped scenario (each of whose units now has a native twin) equal to its Python run
+within 1e-9 x max(1, |value|) on every recorded signal, its event times within one
+communication step (fmus/native/agreement.py's comparison), the designed compensator's
+saturated depth change too; and bad input refused by every twin with instance, variable,
+value and time logged."""
 from __future__ import annotations
 
 import importlib.util
@@ -28,14 +30,20 @@ from tests.subpilot.test_native_plant import _compare, _xml, agreement
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _build_units():
-    spec = importlib.util.spec_from_file_location("subpilot_native_build_units", ROOT / "fmus/native/build_units.py")
+def _native_module(name: str):
+    """A module of fmus/native (not a package), loaded once."""
     import sys
-    if spec.name not in sys.modules:
+    key = f"subpilot_native_{name}"
+    if key not in sys.modules:
+        spec = importlib.util.spec_from_file_location(key, ROOT / "fmus/native" / f"{name}.py")
         module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module
+        sys.modules[key] = module
         spec.loader.exec_module(module)
-    return sys.modules[spec.name]
+    return sys.modules[key]
+
+
+def _build_units():
+    return _native_module("build_units")
 
 
 TWINS = {name: name[:-len("Native")] for name in NATIVE_FMUS}
@@ -219,35 +227,53 @@ def _scenarios_with_every_unit_native() -> list[str]:
     names = []
     for path in sorted(SCENARIO_DIR.glob("*.toml")):
         units = load_scenario(path.stem, []).units.values()
-        if all(Path(u.fmu).stem + NATIVE_SUFFIX in build.NATIVE_FMUS for u in units):
+        stems = [Path(u.fmu).stem for u in units]   # a model, or already its native twin
+        if all(s in build.NATIVE_FMUS or s + NATIVE_SUFFIX in build.NATIVE_FMUS for s in stems):
             names.append(path.stem)
     return names
 
 
-def test_some_shipped_scenarios_run_all_native(built_fmus):
-    assert {"forced_planes", "initial_pitch"} <= set(_scenarios_with_every_unit_native())
+def test_every_shipped_scenario_runs_all_native(built_fmus):
+    from master.scenario.loader import SCENARIO_DIR
+    assert _scenarios_with_every_unit_native() == sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 
 @pytest.mark.parametrize("name", _scenarios_with_every_unit_native())
 def test_a_scenario_on_native_units_equals_its_python_run(name, built_fmus):
-    from master.outputs.metrics import scenario_metrics
-    from master.scenario.document import fmu_dir
     from master.scenario.loader import load_scenario
-    from master.scenario.simulate import run
-    from master.scenario.units import use_units
-    python = run(load_scenario(name, []))
-    scenario = load_scenario(name, [])
-    use_units(scenario, "native", fmu_dir())
-    native = run(scenario)
-    assert python.status == native.status == "ok", (python.message, native.message)
-    assert list(native.names) == list(python.names)
-    worst = {n: agreement(native[n], python[n]) for n in python.names}
+    worst, _ = _agree_on_native_units(lambda: load_scenario(name, []))
     assert max(worst.values()) <= 1e-9, worst
-    # the events (times a metric reads off the run) within one communication step
-    mp, mn = scenario_metrics(python), scenario_metrics(native)
-    for key, value in mp.items():
-        if key.endswith("_s") and isinstance(value, float):
-            assert abs(mn[key] - value) <= scenario.step_s, key
+
+
+def _agree_on_native_units(scenario_of) -> tuple[dict, object]:
+    """A scenario (``scenario_of()`` makes a fresh one) on the Python units and all native
+    (fmus/native/agreement.py's compare, which prints the figures of docs/native-fmus.md): (the
+    worst agreement per signal, the Python run), both runs ok, every unit native, the events
+    asserted within one communication step."""
+    c = _native_module("agreement").compare(scenario_of)
+    assert c.python.status == c.native.status == "ok", (c.python.message, c.native.message)
+    assert all(u.endswith("Native") for u in c.native_units), c.native_units
+    assert list(c.native.names) == list(c.python.names)
+    assert all(d <= c.step_s for d in c.events.values()), c.events
+    return c.worst, c.python
+
+
+def test_the_designed_compensator_closed_loop_on_native_units_equals_its_python_run(built_fmus):
+    """No shipped scenario has the designed compensator: the 300 ft depth change at 11 kn with it
+    (its commands clamped at the schedule for over 20 s, the governor following the boat) on native
+    units equals the Python run within 1e-9 x max(1, |value|)."""
+    import copy
+    from master.scenario.document import from_document
+    from master.scenario.loader import load_scenario
+
+    def scenario_of():
+        sc = load_scenario("depth_change", {"speed_kn": 11.0, "depth_change_ft": 300.0})
+        doc = copy.deepcopy(sc.document)
+        doc["units"]["compensator"] = {"fmu": "DesignedCompensator", "parameters": {}}
+        return from_document(doc, sc.path, sc.overrides)
+    worst, python = _agree_on_native_units(scenario_of)
+    assert max(worst.values()) <= 1e-9, worst
+    assert np.ptp(python["plant.depth_ft"]) > 290.0
 
 
 def test_run_units_native_says_which_units_stay_python(built_fmus, tmp_path):
@@ -270,3 +296,142 @@ def test_run_units_native_says_which_units_stay_python(built_fmus, tmp_path):
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr
     assert "Python, no native twin: compensator (SteadyStateDecoupling)" in out.stderr
+
+
+# -- bad input, every native twin ---------------------------------------------------------------
+def _instance(path: Path, name: str):
+    """A native FMU instantiated with a captured log, in initialization mode: (slave, variables, log)."""
+    from tests.subpilot.test_native_actuator import LogCapture
+    md = read_model_description(str(path))
+    log = LogCapture()
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    slave.instantiate(callbacks=log.callbacks)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    return slave, {v.name: v for v in md.modelVariables}, log
+
+
+def _out_of_range(twin: str) -> tuple[str, float, str]:
+    """A parameter of ``twin`` with a declared range, a value outside it and the range's words."""
+    from subpilot.registry import UNITS
+    name, allowed = next(iter(UNITS[twin].RANGES.items()))
+    low = allowed.minimum
+    words = (f"> {low:g}" if allowed.exclusive_minimum else f">= {low:g}") + (
+        f" and <= {allowed.maximum:g}" if allowed.maximum is not None else "")
+    return name, (low if allowed.exclusive_minimum else low - 1.0), words
+
+
+def test_a_parameter_outside_its_range_fails_initialization_naming_instance_variable_value_and_range(pair):
+    """Every native twin: its first ranged parameter below its minimum; fmi2ExitInitializationMode
+    fails, the log names the instance, the variable, the value and the range, the outputs are NaN."""
+    from fmpy.fmi1 import FMICallException
+    native = pair[0].stem
+    name, value, words = _out_of_range(TWINS[native])
+    slave, variables, log = _instance(pair[0], "bad")
+    try:
+        if variables[name].type == "Integer":
+            slave.setInteger([variables[name].valueReference], [int(value)])
+        else:
+            slave.setReal([variables[name].valueReference], [value])
+        with pytest.raises(FMICallException):
+            slave.exitInitializationMode()
+        assert (f"{native} instance 'bad' at t = 0 s: invalid parameter: {name} = {value:g}: must be a finite "
+                f"number {words}") in log.text(), log.text()
+        outputs = [v.valueReference for v in variables.values() if v.causality == "output"]
+        assert all(np.isnan(slave.getReal(outputs)))
+    finally:
+        slave.freeInstance()
+
+
+def test_a_non_finite_input_fails_set_real_naming_instance_variable_value_and_time(pair):
+    """Every native twin with inputs: NaN refused by fmi2SetReal after initialization, logged."""
+    from fmpy.fmi1 import FMICallException
+    native = pair[0].stem
+    slave, variables, log = _instance(pair[0], "nan")
+    inputs = [v for v in variables.values() if v.causality == "input"]
+    if not inputs:
+        slave.freeInstance()
+        pytest.skip(f"{native} has no inputs")
+    try:
+        slave.setReal([v.valueReference for v in inputs], [float(v.start or 0.0) for v in inputs])
+        if native == "DesignedCompensatorNative":
+            slave.setReal([variables["speed_fps"].valueReference], [15.0])
+        slave.exitInitializationMode()
+        slave.doStep(0.0, 0.5)
+        with pytest.raises(FMICallException):
+            slave.setReal([inputs[-1].valueReference], [float("nan")])
+        assert (f"{native} instance 'nan' at t = 0.5 s: non-finite value nan for input '{inputs[-1].name}' "
+                f"refused") in log.text(), log.text()
+    finally:
+        slave.freeInstance()
+
+
+@pytest.mark.parametrize("state, words", [
+    ({"initial_pitch_deg": 84.0, "stern_plane_deg": -30.0},
+     "state pitch_rad is 1.48422 rad (85.0393 deg), |pitch| >= 85 deg (Euler-angle singularity)"),
+])
+def test_a_state_the_plant_cannot_represent_fails_do_step_with_the_variable_and_time(state, words, built_fmus):
+    """Pitch reaching 85 deg (full rise from 84 deg): fmi2DoStep is discarded, the log names the state
+    and the time, and every later step is refused.  (The forward speed's check, u <= 0, is the same
+    branch of model.c's check; no input drives the boat there.)"""
+    from fmpy.fmi1 import FMICallException
+    slave, variables, log = _instance(built_fmus / "SubmarinePlantNative.fmu", "boat")
+    try:
+        for name, value in state.items():
+            if variables[name].causality == "parameter":
+                slave.setReal([variables[name].valueReference], [value])
+        slave.exitInitializationMode()
+        for name, value in state.items():
+            if variables[name].causality == "input":
+                slave.setReal([variables[name].valueReference], [value])
+        t, failed = 0.0, False
+        while t < 600.0 and not failed:
+            try:
+                slave.doStep(t, 1.0)
+                t += 1.0
+            except FMICallException:
+                failed = True
+        assert failed, "the state stayed representable"
+        assert f"SubmarinePlantNative instance 'boat' at t = {t:g} s: step of 1 s failed: SixDofPlant at t={t + 1:g} s: " \
+            in log.text(), log.text()
+        assert words in log.text(), log.text()
+        with pytest.raises(FMICallException):
+            slave.doStep(t, 1.0)
+    finally:
+        slave.freeInstance()
+
+
+def test_every_native_twin_rolls_back_to_a_serialized_state(pair):
+    """Driven as fmpy simulate drives it (tests/hosts/test_fmpy_cli.py's DRIVES, the input stepped
+    at 2 s): the state at 8 s serialized, 8 s more stepped (the zig-zag's first execute and the jam
+    at 10 s among them), the state restored from its bytes and the 8 s stepped again give the same
+    outputs bit for bit (all of a unit's state is in the FMU state)."""
+    from tests.hosts.test_fmpy_cli import DRIVES
+    native = pair[0].stem
+    base, stepped, after = DRIVES[native]
+    slave, variables, _ = _instance(pair[0], "state")
+    try:
+        vr = {n: variables[n].valueReference for n in base}
+        outputs = [v.valueReference for v in variables.values() if v.causality == "output"]
+        if base:
+            slave.setReal(list(vr.values()), list(base.values()))
+        slave.exitInitializationMode()
+
+        def steps(k0: int, n: int) -> list[list[float]]:
+            rows = []
+            for k in range(k0, k0 + n):
+                if stepped is not None and k * 0.01 >= 2.0:
+                    slave.setReal([vr[stepped]], [after])
+                slave.doStep(k * 0.01, 0.01)
+                rows.append(slave.getReal(outputs))
+            return rows
+        steps(0, 800)
+        saved = slave.serializeFMUstate(slave.getFMUstate())
+        first = steps(800, 800)
+        slave.setFMUstate(slave.deSerializeFMUstate(saved))
+        assert steps(800, 800) == first
+        if stepped is not None:   # the outputs moved in the window
+            assert np.ptp(np.array(first), axis=0).max() > 0.0
+    finally:
+        slave.freeInstance()
