@@ -362,7 +362,7 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
 
 def cmd_export_ssp(args) -> int:
     import zipfile
-    from master.scenario.ssp import export_ssp
+    from master.scenario.ssp import SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE, export_ssp, signal_generator_fmu
     out = Path(args.out)
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
@@ -371,7 +371,10 @@ def cmd_export_ssp(args) -> int:
     if out.is_dir():
         raise UsageError(f"--out {out}: is a folder")
     scenario = _load_with_units(args)
-    export_ssp(scenario, out)
+    # --units native: the signals too by the native twin, so that the archive needs no Python
+    generator = (SIGNAL_GENERATOR_NATIVE if args.units == "native" and signal_generator_fmu(SIGNAL_GENERATOR_NATIVE).is_file()
+                 else SIGNAL_GENERATOR)
+    export_ssp(scenario, out, generator=generator)
     with zipfile.ZipFile(out) as z:
         fmus = [n for n in z.namelist() if n.endswith(".fmu")]
     generators = len(scenario.signal_specs)

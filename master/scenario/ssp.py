@@ -112,6 +112,8 @@ OMS_FIXED_STEP_SOLVER = "oms-ma"
 OMS_RELATIVE_TOLERANCE = 1e-4
 #: model name of the SignalGenerator FMU (its row in fmus/subpilot/registry.py; build.py builds it)
 SIGNAL_GENERATOR = "SignalGenerator"
+#: its native twin's (fmus/native/build_units.py): the same variables and parameters, no Python
+SIGNAL_GENERATOR_NATIVE = "SignalGeneratorNative"
 SIGNAL_PREFIX = "sig_"
 DEFAULT_STEP_S = 0.01
 #: the order of SI base-unit exponents in master.system.ModelInfo.unit_definitions
@@ -136,9 +138,10 @@ def _number(x: float) -> str:
 # =====================================================================================
 # export
 # =====================================================================================
-def signal_generator_fmu() -> Path:
-    """``SignalGenerator.fmu`` of the build (``python build.py`` makes it)."""
-    return fmu_dir() / f"{SIGNAL_GENERATOR}.fmu"
+def signal_generator_fmu(model: str = SIGNAL_GENERATOR) -> Path:
+    """``SignalGenerator.fmu`` (or ``model``'s, e.g. its native twin) of the build
+    (``python build.py`` makes it)."""
+    return fmu_dir() / f"{model}.fmu"
 
 
 def _generator_parameters(spec: Mapping[str, Any], generator: ModelInfo) -> dict[str, Any]:
@@ -200,7 +203,8 @@ class _Component:
         self.source = ""
 
 
-def _plan(scenario: Scenario, system: System) -> tuple[list[_Component], list[tuple[str, str, str, str, float, float]]]:
+def _plan(scenario: Scenario, system: System,
+          generator: str = SIGNAL_GENERATOR) -> tuple[list[_Component], list[tuple[str, str, str, str, float, float]]]:
     """Components and connections (start unit, output, end unit, input, factor, offset)."""
     components: list[_Component] = []
     for name, unit in system.units.items():
@@ -215,10 +219,10 @@ def _plan(scenario: Scenario, system: System) -> tuple[list[_Component], list[tu
         uname, _, var = target.partition(".")
         target_unit = system.units[uname]
         if generator_info is None:
-            path = signal_generator_fmu()
+            path = signal_generator_fmu(generator)
             if not path.is_file():
                 raise SspError(f"{path} not found: the time-varying signals of scenario '{scenario.name}' need "
-                               f"the SignalGenerator FMU (run 'python build.py')")
+                               f"the {generator} FMU (run 'python build.py')")
             generator_info = model_info(path)
         name = f"{SIGNAL_PREFIX}{uname}_{var}"
         k = 2
@@ -360,12 +364,15 @@ def _system_annotations(system: ET.Element, scenario: Scenario) -> None:
     }, default=str)
 
 
-def export_ssp(scenario: Scenario, out: str | Path, system: System | None = None) -> Path:
+def export_ssp(scenario: Scenario, out: str | Path, system: System | None = None,
+               generator: str = SIGNAL_GENERATOR) -> Path:
     """Write the SSP archive of a resolved scenario to ``out`` (replaced if it
-    exists); returns its path."""
+    exists); returns its path.  ``generator``: the model whose FMU carries the
+    time-varying signals (:data:`SIGNAL_GENERATOR`, or its native twin
+    :data:`SIGNAL_GENERATOR_NATIVE` for an archive without Python)."""
     out = Path(out)
     system = system or build_system(scenario)
-    components, connections = _plan(scenario, system)
+    components, connections = _plan(scenario, system, generator)
     sources: dict[Path, str] = {}
     for comp in components:
         fmu = comp.fmu.resolve()
@@ -758,7 +765,7 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
     signals: dict[str, dict[str, Any]] = {}
     for name in list(units):
         info = infos[name]
-        if info.model_name != SIGNAL_GENERATOR:
+        if info.model_name not in (SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE):
             continue
         fed = [(t, s) for t, s in connections.items() if s.partition(".")[0] == name]
         if not fed or any(not _same_unit(info, s.partition(".")[2], infos[t.partition(".")[0]], t.partition(".")[2])

@@ -72,9 +72,10 @@ import numpy as np
 import pytest
 
 from master.scenario.simulate import run
-from master.scenario.document import build_system, from_document
+from master.scenario.document import build_system, fmu_dir, from_document
 from master.scenario.loader import load_scenario
-from master.scenario.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name
+from master.scenario.ssp import SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE, SSD_NS, SSV_NS, export_ssp, parameter_set_name
+from master.scenario.units import use_units
 from tests.hosts.side_by_side import Ahead, selected
 
 pytestmark = pytest.mark.hosts
@@ -86,6 +87,10 @@ MIN_HEAP_RUNS = 50      #: Ecos runs under MALLOC_CHECK_=3 in all
 TIMEOUT_S = 120
 CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
                      if "compensator" in tomllib.loads(p.read_text(encoding="utf-8")).get("units", {}))
+#: closed loops also run on native units, as ``NAME@native``: ``export-ssp --units native``'s
+#: archive (every component a native twin, the signals by SignalGeneratorNative)
+NATIVE_LOOPS = ("depth_change",)
+CASES = CLOSED_LOOP + [f"{n}@native" for n in NATIVE_LOOPS]
 MALLOC_DEBUG = next((p for p in ("/lib/x86_64-linux-gnu/libc_malloc_debug.so.0", "/usr/lib64/libc_malloc_debug.so.0",
                                  "/lib64/libc_malloc_debug.so.0") if Path(p).is_file()), None)
 
@@ -263,12 +268,20 @@ class Case:
     """One closed-loop scenario: its export, our master's matching run, and the
     Ecos runs (filled in by the ``ecos_runs`` fixture)."""
 
-    def __init__(self, name: str, tmp: Path):
-        self.name = name
-        self.scenario = shortened(name)
+    def __init__(self, case: str, tmp: Path):
+        self.name, _, units = case.partition("@")
+        self.scenario = shortened(self.name)
         self.step = self.scenario.step_s
         self.n = int(round((self.scenario.stop_time_s - self.scenario.start_time_s) / self.step))
-        self.ssp = export_ssp(self.scenario, tmp / f"{name}.ssp")
+        generator = SIGNAL_GENERATOR
+        if units:   # the scenario's units swapped to their native twins (as export-ssp --units native)
+            assert all(c.runs.endswith("Native") for c in use_units(self.scenario, units, fmu_dir()))
+            generator = SIGNAL_GENERATOR_NATIVE
+        self.ssp = export_ssp(self.scenario, tmp / f"{case.replace('@', '_')}.ssp", generator=generator)
+        if units:
+            with zipfile.ZipFile(self.ssp) as z:
+                fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+            assert fmus and all(n.removesuffix(".fmu").endswith("Native") for n in fmus), fmus
         self.parameter_set = parameter_set_name(self.scenario)
         self.reference = run(self.scenario, algorithm="jacobi", coupling="zoh", step_s=self.step, exchange="direct")
         assert self.reference.status == "ok", self.reference.message
@@ -288,7 +301,7 @@ def ecos_submitted(request, built_fmus, ecos_cli, host_pool, tmp_path_factory):
     the extra runs (submitted when first asked for where they were not at once)."""
     tmp = tmp_path_factory.mktemp("ecos")
     cases, jobs = {}, {}
-    for name in CLOSED_LOOP:
+    for name in CASES:
         c = cases[name] = Case(name, tmp)
         ids = sorted(set(c.ids.values()))
         parameters = {i: kind for i, (kind, _) in c.bound.items()}
@@ -334,7 +347,7 @@ def test_export_is_ssp_1_0_with_one_parameter_set_name_for_the_system(built_fmus
 
 
 # -- Ecos --------------------------------------------------------------------------------------------
-@pytest.mark.parametrize("name", CLOSED_LOOP)
+@pytest.mark.parametrize("name", CASES)
 def test_ecos_python_api_runs_the_export_as_our_master_direct_exchange(ecos_runs, name):
     """The Python API (parallel stepping) gives our master's run (jacobi, zoh,
     direct exchange, same step) on every recorded signal; every parameter binding
@@ -351,7 +364,7 @@ def test_ecos_python_api_runs_the_export_as_our_master_direct_exchange(ecos_runs
     assert max(diffs.values()) <= RTOL, {n: d for n, d in diffs.items() if d > RTOL}
 
 
-@pytest.mark.parametrize("name", CLOSED_LOOP)
+@pytest.mark.parametrize("name", CASES)
 def test_ecos_cli_parallel_and_single_threaded_give_the_python_api_run(ecos_runs, name):
     """``ecos simulate --parameterSet NAME`` with parallel stepping and with
     ``--noParallel`` write the same CSV, and every compared signal in it is the

@@ -78,6 +78,7 @@ from master.cosim.fmi import Fmu2Slave
 from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.cosim.signals import make_signal
+from master.scenario.units import use_units
 from master.scenario.ssp import OMS_NS, SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -210,9 +211,9 @@ def fixed_step_like_libcosim(scenario, step_s: float, n_steps: int, init: str = 
 
 
 # -- fixtures ------------------------------------------------------------------------------
-def export(name: str, stop_s: float, out: Path) -> Path:
-    """``python -m master export-ssp NAME --set stop_time_s=STOP_S --out OUT``."""
-    assert cli.main(["export-ssp", name, "--set", f"stop_time_s={stop_s}", "--out", str(out)]) == 0
+def export(name: str, stop_s: float, out: Path, units: str = "python") -> Path:
+    """``python -m master export-ssp NAME --set stop_time_s=STOP_S --units UNITS --out OUT``."""
+    assert cli.main(["export-ssp", name, "--set", f"stop_time_s={stop_s}", "--units", units, "--out", str(out)]) == 0
     return out
 
 
@@ -659,43 +660,56 @@ def test_libcosim_matches_our_jacobi_zoh_where_no_output_has_feedthrough(libcosi
 CLOSED_LOOP = sorted(p.stem for p in (ROOT / "scenarios").glob("*.toml")
                      if "compensator" in tomllib.loads(p.read_text(encoding="utf-8")).get("units", {}))
 SHORT_S = 5.0   #: each closed-loop scenario in libcosim: long enough to step every unit through the order
+#: the closed loops run on native units too (``export-ssp NAME --units native``: every unit
+#: and the signals by native twins, no Python in libcosim's process), as ``NAME@native``
+NATIVE_LOOPS = ("depth_change", "jammed_stern_plane")
 
 
 @pytest.fixture(scope="module")
 def closed_loop_runs(request, built_fmus, host_pool, tmp_path_factory) -> Ahead:
-    """``name -> [future of run_libcosim]``: each selected closed-loop scenario
+    """``name -> (archive, [future of run_libcosim])``: each selected closed-loop scenario
     exported at SHORT_S and run by libcosim twice (``exit_env(0)``: under glibc's heap
     checks, ``exit_env(1)``: as a user runs it), every run submitted to the session's
     pool at once."""
     root = tmp_path_factory.mktemp("closed_loops")
 
-    def submit(name: str) -> list[Future]:
-        work = root / name
+    def submit(case: str) -> tuple[Path, list[Future]]:
+        name, _, units = case.partition("@")
+        work = root / case.replace("@", "_")
         work.mkdir()
-        ssp = export(name, SHORT_S, work / f"{name}.ssp")
+        ssp = export(name, SHORT_S, work / f"{name}.ssp", units or "python")
         runs = []
         for i in range(2):
             where = work / f"run{i}"
             where.mkdir()
             runs.append(host_pool.submit(run_libcosim, ssp, where, SHORT_S, exit_env(i)))
-        return runs
+        return ssp, runs
     return Ahead(submit, selected(request, "test_libcosim_runs_every_closed_loop_export_and_exits_normally", "name"))
 
 
 @pytest.mark.hosts
-@pytest.mark.parametrize("name", CLOSED_LOOP)
-def test_libcosim_runs_every_closed_loop_export_and_exits_normally(name, closed_loop_runs):
+@pytest.mark.parametrize("name", CLOSED_LOOP + [f"{n}@native" for n in NATIVE_LOOPS])
+def test_libcosim_runs_every_closed_loop_export_and_exits_normally(name, closed_loop_runs, built_fmus):
     """Every shipped closed-loop scenario, exported and run by libcosim in a process
     that exits normally (twice, side by side: once under glibc's heap checks, once as
     a user runs it), equals our master's Jacobi, zero-order-hold, direct-exchange run
-    to |d| <= 1e-9 max(1, |ref|)."""
-    sc = load_scenario(name, [f"stop_time_s={SHORT_S}"])
+    to |d| <= 1e-9 max(1, |ref|); ``NAME@native``: the export of ``--units native``
+    (every component a native twin, SignalGeneratorNative included) against our master's
+    run on the same native units."""
+    scenario, _, units = name.partition("@")
+    sc = load_scenario(scenario, [f"stop_time_s={SHORT_S}"])
     doc = dict(sc.document)
     doc["simulation"] = {**doc.get("simulation", {}), "record_interval_s": STEP_S}
-    ref = run(from_document(doc, sc.path, sc.overrides), algorithm="jacobi", coupling="zoh", step_s=STEP_S,
-              exchange="direct")
+    resolved = from_document(doc, sc.path, sc.overrides)
+    if units:
+        choices = use_units(resolved, units, built_fmus)
+        assert all(c.runs.endswith("Native") for c in choices), choices
+        with zipfile.ZipFile(closed_loop_runs[name][0]) as z:
+            fmus = sorted(n for n in z.namelist() if n.endswith(".fmu"))
+        assert fmus and all(n.removesuffix(".fmu").endswith("Native") for n in fmus), fmus
+    ref = run(resolved, algorithm="jacobi", coupling="zoh", step_s=STEP_S, exchange="direct")
     assert ref.status == "ok"
-    for job in closed_loop_runs[name]:
+    for job in closed_loop_runs[name][1]:
         lc = job.result()
         compared = [n for n in _compared(lc) if n in ref.names]
         assert len(compared) >= 5, compared

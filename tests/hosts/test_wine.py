@@ -16,11 +16,9 @@ Every native FMU (``<Name>Native``, fmus/native/build_units.py) carries
 * ``loop_host.c``, cross-compiled, runs the closed loops of native units that
   ``python -m master export-ssp NAME --units native`` writes, under wine, and equals our
   master's run of the same archive (test_loop_host.py's reference: Jacobi, zero-order
-  hold, direct exchange) within :data:`BOUND`.  The archive's SignalGenerator FMUs are
-  Python FMUs (until a native twin of it is built), which have no win64 binary: each
-  is replaced by the value it holds, after the test has checked that the master's
-  signal is that value at every communication point of the run (the loops are chosen
-  so: orders at t = 0);
+  hold, direct exchange) within :data:`BOUND`.  The archive carries its signals by
+  ``SignalGeneratorNative``: every unit of it has a win64 binary, the orders as the
+  scenario times them;
 * the Python FMUs ship linux64 alone (fmus/export/build_export.py says why), and the
   win64 DLL pythonfmu would have shipped does not load under wine (it needs a Windows
   Python, ``python3.dll``, and the MSVC runtime).
@@ -48,9 +46,6 @@ import pytest
 from fmpy import extract, read_model_description
 
 from master import cli
-from master.scenario.document import build_system
-from master.scenario.loader import load_scenario
-from master.scenario.ssp import SIGNAL_GENERATOR, scenario_from_ssp
 from tests.hosts.side_by_side import Ahead, selected
 from tests.hosts.test_c_host import HOST_SOURCE as FMU_HOST_SOURCE, _drive_settings
 from tests.hosts.test_c_host import fmu_host  # noqa: F401  (the Linux build of the host: a fixture)
@@ -65,9 +60,9 @@ TOOLS = ("x86_64-w64-mingw32-gcc", "x86_64-w64-mingw32-objdump", "wine", "winebo
 #: (measured on this machine: 5.6e-17, one sample of one output of the 6-DOF plant, 0 for every
 #: other unit and every closed loop; each test prints its figure)
 BOUND = 1e-15
-#: the closed loops run: scenario -> its --set (every order a constant from t = 0);
+#: the closed loops run: scenario -> its --set (the orders by SignalGeneratorNative);
 #: together they hold every native unit of today's build
-LOOPS = {"depth_change": (), "linear_depth_change": (), "total_decoupling": ("order_time_s=0",),
+LOOPS = {"depth_change": (), "linear_depth_change": (), "total_decoupling": (),
          "depth_change_native_actuators": ()}
 LOOP_STOP_S = 20.0
 WINE_TIMEOUT_S = 300
@@ -350,43 +345,20 @@ def _win64_binary(linux_binary: Path) -> Path:
 
 def wine_plan(ssp: Path, workdir: Path) -> tuple[Path, list[str]]:
     """test_loop_host.py's plan of ``ssp`` for loop_host.exe: the win64 binaries by their
-    Windows paths; a SignalGenerator without one (the Python FMU) replaced by the value
-    the master's signal has at every communication point of the run (asserted constant);
-    any other unit without one fails."""
+    Windows paths; a unit without one fails (``export-ssp --units native`` carries the
+    signals by ``SignalGeneratorNative``: every unit of the archive is native)."""
     plan, labels = write_plan(ssp, workdir)
-    sc = scenario_from_ssp(ssp, generators_as_signals=False)
-    system = build_system(sc)
     text = plan.read_text()
-    without = {f[1] for f in (line.split("\t") for line in text.splitlines())
-               if f[0] == "unit" and not _win64_binary(Path(f[3])).is_file()}
-    others = sorted(n for n in without if system.units[n].info.model_name != SIGNAL_GENERATOR)
-    assert not others, f"{ssp.name}: no win64 binary for {others}"
-    signals = load_scenario(str(ssp)).signals   # what our master's run of the archive uses
-    times = sc.start_time_s + sc.step_s * np.arange(int(round((sc.stop_time_s - sc.start_time_s) / sc.step_s)) + 1)
-    held = {}
-    for c in system.connections:
-        if c.source_unit in without:
-            signal = signals[f"{c.target_unit}.{c.target_var}"]
-            values = {signal(float(t)) for t in times}
-            assert len(values) == 1, f"{ssp.name}: {c.target_unit}.{c.target_var} varies over the run"
-            value = values.pop()
-            value = c.factor * value if c.factor != 1.0 else value
-            value = value + c.offset if c.offset != 0.0 else value
-            vr = system.units[c.target_unit].info.variables[c.target_var].value_reference
-            held[c.target_unit, str(vr)] = value
+    without = sorted(f[1] for f in (line.split("\t") for line in text.splitlines())
+                     if f[0] == "unit" and not _win64_binary(Path(f[3])).is_file())
+    assert not without, f"{ssp.name}: no win64 binary for {without}"
     lines = []
     for line in text.splitlines():
         fields = line.split("\t")
-        if fields[0] in ("unit", "real", "integer", "boolean", "string") and fields[1] in without:
-            continue
-        if fields[0] == "connect" and fields[1] in without:
-            lines.append("\t".join(["real", fields[3], fields[4], repr(held.pop((fields[3], fields[4])))]))
-            continue
         if fields[0] == "unit":
             fields[3] = windows_path(_win64_binary(Path(fields[3])))
             fields[4] = "file:///" + windows_path(Path(fields[4].removeprefix("file://"))).replace("\\", "/")
         lines.append("\t".join(fields))
-    assert not held
     out = workdir / "plan_win64.txt"
     out.write_text("\n".join(lines) + "\n")
     return out, labels
