@@ -268,7 +268,7 @@ def wall_time_line(cosim_s: float, reference_s: float | None, total_s: float) ->
 
 
 def reference_line(differences: dict) -> str:
-    """One line: the largest |co-simulation - reference| of depth (ft) and pitch (deg)."""
+    """One line: the largest ``|co-simulation - reference|`` of depth (ft) and pitch (deg)."""
     parts = [f"max |{what} difference| {differences[name]:.2g} {unit}"
              for what, name, unit in (("depth", "plant.depth_ft", "ft"), ("pitch", "plant.pitch_deg", "deg"))
              if name in differences]

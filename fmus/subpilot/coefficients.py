@@ -85,9 +85,9 @@ def load_coefficients(path: Path = COEFFICIENT_FILE):
 
 # -- robustness draws: the hydrodynamic derivatives scaled -------------------------------------
 #: the force and moment axes of the hydrodynamic coefficients: an entry whose symbol is
-#: one of these letters followed by a prime (X'vr, Y'v|v|, Z'*, K'p, M'q, N'dr) is a
-#: hydrodynamic derivative of Appendix A; mass m', inertias I', BZB', the propulsion law
-#: a1..a3, the tanks and the linear constants A11...B22 are not
+#: one of these letters followed by a prime (``X'vr``, ``Y'v|v|``, ``Z'*``, ``K'p``,
+#: ``M'q``, ``N'dr``) is a hydrodynamic derivative of Appendix A; mass m', inertias I',
+#: BZB', the propulsion law a1..a3, the tanks and the linear constants A11...B22 are not
 HYDRODYNAMIC_AXES = ("X", "Y", "Z", "K", "M", "N")
 
 

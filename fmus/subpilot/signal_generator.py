@@ -9,14 +9,16 @@ archive, an FMU container) needs them as an FMU: this unit, packaged as
 Kinds (parameter ``kind``), with the parameters each reads (the same names and
 meaning as the keys of a scenario's ``[signals."unit.input"]`` table):
 
-``constant``  ``value``
-``step``      ``time_s``, ``initial``, ``final``            final from time_s on
-``pulse``     ``value``, ``start_s``, ``duration_s``, ``base``
-              value on [start_s, start_s + duration_s), base elsewhere
-``piecewise`` ``breakpoints`` = n (1 ... :data:`MAX_BREAKPOINTS`), the breakpoints
-              ``time_1_s`` ... ``time_<n>_s`` (non-decreasing) and their values
-              ``value_1`` ... ``value_<n>``, ``interpolation`` = hold | linear;
-              before the first time, the first value
+* ``constant``: ``value``;
+* ``step``: ``time_s``, ``initial``, ``final``; final from time_s on;
+* ``pulse``: ``value``, ``start_s``, ``duration_s``, ``base``; value on
+  [start_s, start_s + duration_s), base elsewhere;
+* ``piecewise``: ``breakpoints`` = n (1 ... :data:`MAX_BREAKPOINTS`), the breakpoints
+  ``time_1_s`` ... ``time_<n>_s`` (non-decreasing) and their values ``value_1`` ...
+  ``value_<n>``, ``interpolation`` = hold or linear; before the first time, the first
+  value;
+* ``sine``: ``amplitude``, ``omega_rad_s``, ``phase_rad``, ``offset``, ``start_s``;
+  offset + amplitude sin(omega (t - start_s) + phase) from start_s on, offset before.
 
 ``kind`` and ``interpolation`` are Integer parameters of the FMU, the index of the
 name in :data:`KINDS` (0 constant, 1 step, 2 pulse, 3 piecewise, 4 sine) and
@@ -27,9 +29,6 @@ has no arrays, and the piecewise table is Real parameters, a fixed maximum of
 not every one Strings (OMSimulator has none).  A scenario's ``times_s`` and
 ``values`` lists are translated by the master (``master/scenario/ssp.py``);
 :func:`breakpoint_parameters` does it here.
-``sine``      ``amplitude``, ``omega_rad_s``, ``phase_rad``, ``offset``, ``start_s``
-              offset + amplitude sin(omega (t - start_s) + phase) from start_s on,
-              offset before
 
 A jump at time T is taken at every time within :data:`TIME_TOLERANCE_S` of T, so
 that communication points k*h that round to just below T see it.

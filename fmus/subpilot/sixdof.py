@@ -8,13 +8,13 @@ the corrections of coefficients.md, sections 1-3:
   z down; pitch positive bow up; earth axes x, y horizontal, z = depth (down);
 * a force term reads rho/2 L^k X' (velocities) with k fixed by dimensions; the
   OCR's powers of L are corrected where they are wrong (lateral force: the Y'vdot,
-  Y'wp, Y'v|r| group and the Y'r, Y'|r|dr, Y'p group take L^3; rolling moment:
-  the K'pdot, K'qr, K'rdot, K'p|p| group takes L^5);
+  Y'wp, ``Y'v|r|`` group and the Y'r, ``Y'|r|dr``, Y'p group take L^3; rolling moment:
+  the K'pdot, K'qr, K'rdot, ``K'p|p|`` group takes L^5);
 * every (n' - 1) term is zero, the vortex-shedding terms are not used, and the
   "multiplied by u/U near -90 degrees" variants are not used (Note 1 applies: the
   delta-Z'vp and delta-M'rp increments are part of Z'vp and M'rp);
-* the Y'v|v|r line of section B (no coefficient printed, apparently a duplicate
-  of the Y'v|r| term) is omitted;
+* the ``Y'v|v|r`` line of section B (no coefficient printed, apparently a duplicate
+  of the ``Y'v|r|`` term) is omitted;
 * propulsion and resistance: (F_x)_P = rho/2 L^2 (a1 u^2 + a2 u u_c + a3 u_c^2);
 * weight equals buoyancy except for three tank contents on the centreline at
   z = 0 (auxiliary at the CG, forward at x_F, aft at x_A);
@@ -23,7 +23,7 @@ the corrections of coefficients.md, sections 1-3:
 * the six acceleration-dependent terms (added mass) are moved to the left and the
   constant 6x6 mass matrix is inverted once.
 
-Terms with v/|v| use sign(v) with sign(0) = 0.  Planes and rudder are in rad here.
+Terms with ``v/|v|`` use sign(v) with sign(0) = 0.  Planes and rudder are in rad here.
 
 This module is the physics: :func:`forces` (sections A-F), :func:`derivatives`
 (the mass matrix and section G) and the constants they read
@@ -57,7 +57,7 @@ fabs = abs   # |x| (the name C and sympy's printer give it)
 
 
 def sign(x: float) -> float:
-    """sign(x) with sign(0) = 0 (the v/|v|, w/|w| factors of Appendix A)."""
+    """sign(x) with sign(0) = 0 (the ``v/|v|``, ``w/|w|`` factors of Appendix A)."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 

@@ -7,15 +7,15 @@ or kinks) so the monolithic reference can stop its adaptive integrator there.
 
 Kinds (the ``kind`` key of a ``[signals."unit.input"]`` table):
 
-``constant``  ``value``
-``step``      ``time_s``, ``initial``, ``final``        (the DSL's STEP: final from time_s on)
-``pulse``     ``value``, ``start_s``, ``duration_s``, ``base`` = 0
-              (``value`` on [start_s, start_s + duration_s), e.g. a rudder held then reset)
-``piecewise`` ``times_s``, ``values``, ``interpolation`` = ``"hold"`` | ``"linear"``
-              (before the first time: the first value)
-``sine``      ``amplitude``, ``omega_rad_s``, ``phase_rad`` = 0, ``offset`` = 0, ``start_s`` = 0
-              (offset + amplitude sin(omega (t - start_s) + phase) from start_s on; the
-              thesis's plane forcing A sin(B t))
+* ``constant``: ``value``;
+* ``step``: ``time_s``, ``initial``, ``final`` (the DSL's STEP: final from time_s on);
+* ``pulse``: ``value``, ``start_s``, ``duration_s``, ``base`` = 0 (``value`` on
+  [start_s, start_s + duration_s), e.g. a rudder held then reset);
+* ``piecewise``: ``times_s``, ``values``, ``interpolation`` = ``"hold"`` or
+  ``"linear"`` (before the first time: the first value);
+* ``sine``: ``amplitude``, ``omega_rad_s``, ``phase_rad`` = 0, ``offset`` = 0,
+  ``start_s`` = 0 (offset + amplitude sin(omega (t - start_s) + phase) from start_s on;
+  the thesis's plane forcing A sin(B t)).
 """
 from __future__ import annotations
 

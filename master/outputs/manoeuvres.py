@@ -201,7 +201,7 @@ def jam_metrics(t, depth_ft, pitch_deg, z_dot_fps, *, jam_time_s: float) -> tupl
 
     * ``max_depth_excursion_ft``: the deepest point below the depth at the start (0 if
       the boat never went below it), ft;
-    * ``max_pitch_deg``: the largest |pitch| from the jam on, deg;
+    * ``max_pitch_deg``: the largest ``|pitch|`` from the jam on, deg;
     * ``time_to_arrest_s``: from the jam to the first time, after the boat has begun
       to sink (depth rate > 0), that the depth rate is back to zero (interpolated), s;
       0 if it never sank after the jam; None if it is still sinking at the end (a

@@ -3,24 +3,24 @@
 Closed loop (section III design specifications, Tables 06-13 and section V),
 measured from the order (the depth step at ``order_time_s``):
 
-``depth_reached_s``       first time after the order at which the depth reaches the
-                          ordered depth, linearly interpolated between samples, less the
-                          order time; null without a depth change or if never reached
-``overshoot_ft``          largest excursion beyond the ordered depth after it is reached
-                          (0 if none); null without a depth change or if never reached
-``max_pitch_deg``         largest |pitch - ordered pitch| over the run
-``max_bow_plane_deg``     largest |bow plane angle| from 5 s after the order on
-``max_stern_plane_deg``   the same for the stern planes (as the thesis's tables quote)
-``peak_bow_plane_deg``, ``peak_stern_plane_deg``  the same over the whole run
-``max_speed_loss_kn``     largest (command speed - speed), at least 0
-``max_depth_deviation_ft``  largest |depth - ordered depth(t)| over the run
-``final_yaw_deg``         heading change at the end, unwrapped, signed
-``final_pitch_error_deg``, ``final_depth_error_ft``  value minus order at the end
+* ``depth_reached_s``: first time after the order at which the depth reaches the
+  ordered depth, linearly interpolated between samples, less the order time; null
+  without a depth change or if never reached;
+* ``overshoot_ft``: largest excursion beyond the ordered depth after it is reached
+  (0 if none); null without a depth change or if never reached;
+* ``max_pitch_deg``: largest ``|pitch - ordered pitch|`` over the run;
+* ``max_bow_plane_deg``: largest ``|bow plane angle|`` from 5 s after the order on;
+* ``max_stern_plane_deg``: the same for the stern planes (as the thesis's tables quote);
+* ``peak_bow_plane_deg``, ``peak_stern_plane_deg``: the same over the whole run;
+* ``max_speed_loss_kn``: largest (command speed - speed), at least 0;
+* ``max_depth_deviation_ft``: largest ``|depth - ordered depth(t)|`` over the run;
+* ``final_yaw_deg``: heading change at the end, unwrapped, signed;
+* ``final_pitch_error_deg``, ``final_depth_error_ft``: value minus order at the end.
 
 Open loop (Tables 01-05: the non-linear and the linear plant on the same inputs):
 ``max_pitch_difference_deg``, ``max_z_dot_difference_fps``, ``max_depth_difference_ft``
-(largest |non-linear - linear| over the run) and ``max_speed_difference_kn`` (the
-non-linear plant's largest |speed - command speed|).
+(largest ``|non-linear - linear|`` over the run) and ``max_speed_difference_kn`` (the
+non-linear plant's largest ``|speed - command speed|``).
 """
 from __future__ import annotations
 

@@ -9,37 +9,37 @@ nearest valid one.
 The operating envelope (named parameters, wherever they appear: ``[parameters]``,
 ``--set``, or an FMU parameter of the same name)
 
-=====================  ======================  ===============================================
-name                   allowed                 why
-=====================  ======================  ===============================================
-``speed_kn``           0 < v <= 20 kn          ahead motion; LIM(U), the error limiter of the
-                                               steady-state decoupling, is defined up to 20 kn
-``command_speed_kn``   0 < v <= 20 kn          the same speed as an FMU parameter
-``depth_change_ft``    -1000 <= v <= 1000 ft   the operating envelope: at most 1000 ft up or down
-``initial_depth_ft``   0 <= v <= 2000 ft       depth is positive down from the surface (0); the
-                                               model has no free surface: the physical scenarios
-                                               start deeply submerged at 400 ft, the ``_thesis``
-                                               twins at 0, the thesis's start
-ordered depth          0 <= v <= 2000 ft       ``initial_depth_ft + depth_change_ft``: never above
-                                               the surface, never below 2000 ft
-``rudder_deg``         -35 <= v <= 35 deg      the rudder's travel (Appendix D)
+=====================  ========================  ===============================================
+name                   allowed                   why
+=====================  ========================  ===============================================
+``speed_kn``           0 < v <= 20 kn            ahead motion; LIM(U), the error limiter of the
+                                                 steady-state decoupling, is defined up to 20 kn
+``command_speed_kn``   0 < v <= 20 kn            the same speed as an FMU parameter
+``depth_change_ft``    -1000 <= v <= 1000 ft     the operating envelope: at most 1000 ft up or down
+``initial_depth_ft``   0 <= v <= 2000 ft         depth is positive down from the surface (0); the
+                                                 model has no free surface: the physical scenarios
+                                                 start deeply submerged at 400 ft, the ``_thesis``
+                                                 twins at 0, the thesis's start
+ordered depth          0 <= v <= 2000 ft         ``initial_depth_ft + depth_change_ft``: never above
+                                                 the surface, never below 2000 ft
+``rudder_deg``         -35 <= v <= 35 deg        the rudder's travel (Appendix D)
 ``rudder_duration_s``  v >= 0 s
-``weight_error_lb``    -20000 <= v <= 20000 lb 0.1 % of the 2.0e7 lb displacement: the size of
-``forward_trim_lb``    -20000 <= v <= 20000 lb the neutral-trim tank loads over 0-20 kn (the thesis
-                                               studies 1000 lb)
-``initial_pitch_deg``  -80 <= v <= 80 deg      the Euler angles are singular at 90 deg (the plant
-                                               itself refuses |pitch| >= 85 deg)
-``amplitude_deg``      -35 <= v <= 35 deg      a plane's travel
-``omega_rad_s``        0 < v <= 100 rad/s      and at least 10 communication steps per period
-``max_angle_deg``      0 < v <= 35 deg         an actuator's position limit: the planes' travel
+``weight_error_lb``    -20000 <= v <= 20000 lb   0.1 % of the 2.0e7 lb displacement: the size of
+``forward_trim_lb``    -20000 <= v <= 20000 lb   the neutral-trim tank loads over 0-20 kn (the thesis
+                                                 studies 1000 lb)
+``initial_pitch_deg``  -80 <= v <= 80 deg        the Euler angles are singular at 90 deg (the plant
+                                                 itself refuses ``|pitch| >= 85`` deg)
+``amplitude_deg``      -35 <= v <= 35 deg        a plane's travel
+``omega_rad_s``        0 < v <= 100 rad/s        and at least 10 communication steps per period
+``max_angle_deg``      0 < v <= 35 deg           an actuator's position limit: the planes' travel
 ``initial_angle_deg``  -35 <= v <= 35 deg
 ``order_time_s``       0 <= v <= 1e6 s
-``stop_time_s``        0 < v <= 1e6 s          and after ``start_time_s``
-``step_s``             0 < v <= 1000 s         at most the run length, a whole number of steps
-                                               per run (so the run ends at the stop time), and
-                                               at most 1e8 steps
+``stop_time_s``        0 < v <= 1e6 s            and after ``start_time_s``
+``step_s``             0 < v <= 1000 s           at most the run length, a whole number of steps
+                                                 per run (so the run ends at the stop time), and
+                                                 at most 1e8 steps
 ``plane``              ``stern`` or ``bow``
-=====================  ======================  ===============================================
+=====================  ========================  ===============================================
 
 Values: a number is an int or a float, never a bool, always finite; TOML dates and
 times are not scenario values.  ``[simulation] record_interval_s`` is > 0 and gives at

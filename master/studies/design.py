@@ -70,7 +70,7 @@ def reference_feedforward(a3: np.ndarray, b3: np.ndarray, limit_rad: float, weig
     """The steady plane angles per ft/s of depth rate, the pitch per ft/s and the
     rate limit: at rate v and pitch theta = c v (q = 0) the planes are
     ``-B2^-1 (A[:, z_dot] v + A[:, theta] c v)``; c is chosen on a grid of pitch
-    references (|c v_max| <= theta_use) to maximise v_max with every plane within
+    references (``|c v_max| <= theta_use``) to maximise v_max with every plane within
     ``rate_plane_fraction`` of the schedule; and the braking limit of the reference,
     the depth acceleration (pitch rate steady) that ``braking_plane_fraction`` of the
     schedule gives."""
@@ -174,7 +174,7 @@ TABLE_TOLERANCE = 5e-9
 
 
 def table_difference(a: dict, b: dict) -> float:
-    """The largest relative difference (scale: max(|x|, 1e-12)) between the numbers
+    """The largest relative difference (scale: ``max(|x|, 1e-12)``) between the numbers
     of two tables' speed rows (structure and speeds must agree)."""
     if a["structure"] != b["structure"] or [r["speed_kn"] for r in a["speeds"]] != [r["speed_kn"] for r in b["speeds"]]:
         return math.inf

@@ -198,7 +198,7 @@ def run_reference(scenario: Scenario, method: str = "rk4", step_s: float | None 
 
 
 def compare(cosim: Results, ref: Results) -> dict[str, Any]:
-    """Largest |co-simulation - reference| per common output, on the reference's grid."""
+    """Largest ``|co-simulation - reference|`` per common output, on the reference's grid."""
     out = {}
     for name in ref.names:
         if name in cosim and cosim.time.size and ref.time.size:

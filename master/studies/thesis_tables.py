@@ -13,7 +13,7 @@ and the reason; the report flags them and compares ours with the correction.
 from __future__ import annotations
 
 # -- Tables 06-10 (linear model, section II.B) ---------------------------------------------
-#: Table 06, characteristic roots: speed kn -> (real root, complex pair real part, |imag|)
+#: Table 06, characteristic roots: speed kn -> (real root, complex pair real part, ``|imag|``)
 TABLE_06 = {
     1: (-0.2774e-2, -0.5452e-2, 0.4978e-1), 2: (-0.5650e-2, -0.1085e-1, 0.4841e-1),
     3: (-0.8768e-2, -0.1613e-1, 0.4604e-1), 4: (-0.1235e-1, -0.2114e-1, 0.94245e-1),
@@ -40,7 +40,7 @@ TABLE_08 = {
     10: (0.9100e-3, 0.9428e-2), 11: (0.1101e-2, 0.1037e-1), 12: (0.1309e-2, 0.1131e-1),
     13: (0.1537e-2, 0.1225e-1), 14: (0.1783e-2, 0.1319e-1), 15: (0.2047e-2, 0.1414e-1),
 }
-#: Table 09, depth/ds: speed -> (gain, zeros); ("c", re, |im|) is a complex pair,
+#: Table 09, depth/ds: speed -> (gain, zeros); ``("c", re, |im|)`` is a complex pair,
 #: otherwise the two real zeros in the printed order
 TABLE_09 = {
     1: (-0.1904e-2, ("c", -0.7732e-2, 0.5083e-1)), 2: (-0.7618e-2, ("c", -0.1546e-1, 0.4378e-1)),
