@@ -1,10 +1,8 @@
-"""Notebook use: what ``from master import run`` returns, and the README's example as a script."""
+"""Notebook use: what ``from master import run`` returns (the notebooks of ``examples/`` run in
+``tests/test_notebooks.py``; ``examples/depth_change.ipynb`` is what ``examples/notebook.py`` was)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,7 +10,6 @@ import pytest
 from master import load_scenario, run
 from master.cli import main as cli_main
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -41,11 +38,3 @@ def test_plot_returns_a_figure_with_a_panel_per_quantity(short):
     fig = short.plot()
     assert type(fig).__name__ == "Figure"
     assert sum(ax.get_visible() for ax in fig.axes) >= 4     # depth, pitch, planes, speed
-
-
-def test_the_readme_example_runs_as_a_script(tmp_path, built_fmus):
-    proc = subprocess.run([sys.executable, str(ROOT / "examples" / "notebook.py")], cwd=tmp_path,
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.startswith("ok max pitch")
-    assert (tmp_path / "depth_change_9kn.png").stat().st_size > 10_000
