@@ -35,6 +35,7 @@ PROBES = {
     "out_of_trim_monte_carlo": "{'rows': outcome.rows, 'ok': outcome.ok, 'fits': fits}",
     "swapping_a_unit": "{'metrics': {n: r.metrics for n, r in results.items()}, "
                        "'failed': {n: v['failed'] for n, v in verdicts.items()}, "
+                       "'peaks': {n: v['peak_bow_plane_command_deg'] for n, v in verdicts.items()}, "
                        "'fmus': {n: u['fmu'] for n, u in native.scenario.document['units'].items()}, "
                        "'native_minus_python': {s: float(np.max(np.abs(native[s] - python[s]))) "
                        "for s in ('plant.depth_ft', 'plant.pitch_deg')}}",
@@ -231,6 +232,8 @@ def test_swapping_a_unit_notebook(tmp_path_factory):
     failed = v["failed"]
     assert failed == {"steady_state": ["plane_schedule", "plane_limit"],
                       "total_decoupling": ["plane_schedule", "plane_limit"], "designed": []}
+    peaks = v["peaks"]   # the bow command: K1 times the depth error; 46.6 deg (docs/guide/specs.md); inside
+    assert peaks["steady_state"] > 1000 and 40 < peaks["total_decoupling"] < 50 and peaks["designed"] < 35
     m = v["metrics"]
     for name, metrics in m.items():
         assert metrics["depth_reached_s"] < 100 and metrics["overshoot_ft"] < 5 and metrics["max_pitch_deg"] < 2, name
