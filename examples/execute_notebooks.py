@@ -5,7 +5,7 @@
 environment the project is installed in, whatever kernels Jupyter knows), in a scratch
 folder (what a notebook writes, ``runs/...``, stays out of the repository), prints its CPU
 time (the kernel's and its worker processes') and wall time, and writes it back in place
-with its outputs (with ``--check``: writes nothing).  The notebooks are stored so, for the docs site (which
+with its outputs but its cells' stderr, which it prints (with ``--check``: writes nothing).  The notebooks are stored so, for the docs site (which
 shows the stored outputs and runs nothing) and for a reader on the web;
 ``tests/test_notebooks.py`` runs them with :func:`execute` and holds the stored outputs
 to a fresh run's.  Needs ``python -m pip install -e '.[notebooks]'`` (or ``.[test]``) and
@@ -79,6 +79,11 @@ def store(path: Path, write: bool = True) -> str:
     with tempfile.TemporaryDirectory(prefix="subpilot-notebook-") as scratch:
         book = execute(path, Path(scratch))
     cpu_s, wall_s = _children_cpu_s() - cpu_s, time.perf_counter() - wall_s
+    for cell in book.cells:  # warnings (Dask's at a cluster's close on a loaded machine): shown here, not stored
+        if cell.cell_type == "code":
+            for out in [o for o in cell.outputs if o.output_type == "stream" and o.name == "stderr"]:
+                print(f"{path.name}: stderr of a cell, not stored:\n{out.text}", file=sys.stderr)
+                cell.outputs.remove(out)
     nbformat.validate(book)
     if write:
         nbformat.write(book, path)

@@ -107,14 +107,16 @@ def test_every_example_notebook_is_tested():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_stored_with_the_outputs_of_a_whole_run(name):
-    """The rule: stored executed, top to bottom (execution counts 1, 2, ...), no error, a
-    figure among the outputs, the kernel a plain ``python3``."""
+    """The rule: stored executed, top to bottom (execution counts 1, 2, ...), no error and
+    no stderr (``execute_notebooks.py`` prints it instead), a figure among the outputs, the
+    kernel a plain ``python3``."""
     import nbformat
     book = _stored(name)
     nbformat.validate(book)
     code = [c for c in book.cells if c.cell_type == "code"]
     assert [c.execution_count for c in code] == list(range(1, len(code) + 1))
     assert not [o for c in code for o in c.outputs if o.output_type == "error"]
+    assert not [o for c in code for o in c.outputs if o.output_type == "stream" and o.name == "stderr"]
     assert _pngs(book)
     assert book.metadata["kernelspec"]["name"] == "python3"
 
