@@ -63,7 +63,24 @@ def execute(path: Path, workdir: Path, extra_cells: list[str] = ()):
     finally:
         if km.has_kernel:   # a kernel manager given to the client is the caller's to shut down
             km.shutdown_kernel(now=True)
+    for cell in book.cells:
+        if cell.cell_type == "code":
+            cell.outputs = _joined_streams(cell.outputs)
     return book
+
+
+def _joined_streams(outputs: list) -> list:
+    """Consecutive outputs of one stream as one: the kernel sends a cell's printing in
+    pieces as its flush timer fires, more of them on a loaded machine."""
+    joined: list = []
+    for out in outputs:
+        last = joined[-1] if joined else None
+        if (out.output_type == "stream" and last is not None and last.output_type == "stream"
+                and last.name == out.name):
+            last.text += out.text
+        else:
+            joined.append(out)
+    return joined
 
 
 def _children_cpu_s() -> float:

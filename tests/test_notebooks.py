@@ -248,3 +248,17 @@ def test_swapping_a_unit_notebook(tmp_path_factory):
     # tests/subpilot/test_native_actuator.py's)
     assert max(v["native_minus_python"].values()) < 1e-9
     _assert_figures(book, workdir, ["compensators.png"], n_inline=1)
+
+
+def test_a_cells_printing_in_pieces_is_one_output():
+    """The kernel sends a cell's printing in pieces as its flush timer fires (more of them on
+    a loaded machine): :func:`execute` joins consecutive pieces of one stream, so that a
+    stored and a fresh run have the same outputs."""
+    from nbformat.v4 import new_output
+    pieces = [new_output("stream", name="stdout", text="ok "), new_output("stream", name="stdout", text="92.564\n"),
+              new_output("stream", name="stderr", text="a warning\n"), new_output("stream", name="stdout", text="2\n"),
+              new_output("display_data", data={"text/plain": "<Figure>"}), new_output("stream", name="stdout", text="3\n")]
+    joined = _executor()._joined_streams(pieces)
+    assert [(o.output_type, o.get("name"), o.get("text")) for o in joined] == [
+        ("stream", "stdout", "ok 92.564\n"), ("stream", "stderr", "a warning\n"), ("stream", "stdout", "2\n"),
+        ("display_data", None, None), ("stream", "stdout", "3\n")]
