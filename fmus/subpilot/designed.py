@@ -249,7 +249,7 @@ def plane_schedule_rad(max_angle_deg: float, schedule_gain_rad_per_ft: float, li
 def order_error_and_rate_cap(ordered_depth_ft: float, reference_depth_ft: float, rate_limit_fps: float,
                              deceleration_fps2: float) -> tuple[float, float]:
     """(the order's error from the reference, ft; the reference's rate cap, ft/s): the rate toward
-    the order at most sqrt(2 a_max |e|), the rate from which the planes can still stop the boat at
+    the order at most ``sqrt(2 a_max |e|)``, the rate from which the planes can still stop the boat at
     the order, and at most v_max."""
     e = ordered_depth_ft - reference_depth_ft
     return e, min(rate_limit_fps, sqrt(2.0 * deceleration_fps2 * fabs(e)))

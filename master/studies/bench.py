@@ -51,7 +51,7 @@ In one process and one run, on this machine:
   co-simulation alone, not its metrics); ``cosim_native_units_setup_cpu_s`` that of a run of one step: the
   set-up, loading and initializing the FMUs; ``cosim_native_units_steps_to_limit_cpu`` the
   steps alone, the difference, against the limit); ``limit_max_difference``
-  the largest |limit - native co-simulation| / max(1, |value|) over every recorded output
+  the largest ``|limit - native co-simulation| / max(1, |value|)`` over every recorded output
   (0: the same operations in the same order);
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the

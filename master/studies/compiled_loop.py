@@ -220,7 +220,7 @@ def limit_run(scenario, step_s: float | None = None) -> LimitRun:
 
 
 def max_relative_difference(a: np.ndarray, b: np.ndarray) -> float:
-    """The largest |a - b| / max(1, |b|) (NaN where the two are not both finite)."""
+    """The largest ``|a - b| / max(1, |b|)`` (NaN where the two are not both finite)."""
     if a.shape != b.shape:
         return math.nan
     return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b)))) if a.size else 0.0
