@@ -105,6 +105,10 @@ ALLOWED_EXIT = [
     ("python -m master specs", 1),        # exit 1: a run fails a criterion (docs/guide/specs.md)
 ]
 
+#: text of a listing that a block prints only where build.py found a tool: -> the tool; where
+#: it is missing the text is left out of the expected lines (build.py builds linux64 alone
+#: and says so; tests/hosts/test_wine.py installs the tool where it can)
+BUILT_WITH = {", win64": "x86_64-w64-mingw32-gcc"}
 _WALL_TIME = re.compile(r"wall time|\bleft\b|runs/s|\bmin\b \d+ s|\d+ min", re.I)
 
 
@@ -216,6 +220,9 @@ def outcomes(scratch):
 
 
 def _expected_lines(listing: str) -> list[str]:
+    for text, tool in BUILT_WITH.items():
+        if shutil.which(os.environ.get("MINGW_CC", tool)) is None:
+            listing = listing.replace(text, "")
     return [line for line in listing.splitlines() if line.strip() and not _WALL_TIME.search(line)]
 
 
