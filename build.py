@@ -6,7 +6,9 @@ pythonfmu writes them, their binary is the project's own export library,
 ``fmus/export/pyfmi2.c``) and their native twins, ``<Name>Native``, of
 ``fmus/native/build_units.py`` (the twin's equations traced from the Python into C,
 compiled with one C runtime; no Python at run time; each can replace its Python twin
-in any scenario, ``python -m master run SCENARIO --units native`` swaps them all).
+in any scenario, ``python -m master run SCENARIO --units native`` swaps them all), and each
+native twin as an FMI 3.0 Co-Simulation FMU too, ``<Name>Native3`` (the same unit code and
+runtime under ``fmus/native/runtime/fmi3_runtime.c``, the FMI 3.0 API).
 
     python build.py            # build what changed
     python build.py --force    # rebuild everything
@@ -50,6 +52,8 @@ DIGESTS = OUT_DIR / "digests.json"
 #: each depends on its sources under fmus/native and on the subpilot sources it is traced from
 NATIVE_FMUS = ("SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative",
                "SteadyStateDecouplingNative", "TotalDecouplingNative")
+#: the FMI 3.0 builds of the native FMUs, ``<Name>Native3`` (build_units.build_unit(..., fmi=3))
+NATIVE3_FMUS = tuple(f"{name}3" for name in NATIVE_FMUS)
 
 
 class BuildError(RuntimeError):
@@ -144,8 +148,9 @@ def build_native_fmu(name: str) -> Path:
     OUT_DIR.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f".{name}.", dir=OUT_DIR) as tmp:
         units = _native_units()
+        fmi = 3 if name in NATIVE3_FMUS else 2
         try:
-            built = units.build_unit(units.NATIVE_UNITS[name], Path(tmp))
+            built = units.build_unit(units.NATIVE_UNITS[name[:-1] if fmi == 3 else name], Path(tmp), fmi)
         except units.NativeBuildError as exc:
             raise BuildError(str(exc)) from None
         dest = OUT_DIR / built.name
@@ -155,10 +160,12 @@ def build_native_fmu(name: str) -> Path:
 
 def digest_of(name: str) -> str:
     """What an FMU's content depends on."""
-    if name in NATIVE_FMUS:
+    if name in NATIVE_FMUS or name in NATIVE3_FMUS:
         h = hashlib.sha256()
         units = _native_units()
-        for f in units.source_files(units.NATIVE_UNITS[name]):
+        files = (units.fmi3_source_files(units.NATIVE_UNITS[name[:-1]]) if name in NATIVE3_FMUS
+                 else units.source_files(units.NATIVE_UNITS[name]))
+        for f in files:
             h.update(f.read_bytes())
         h.update(_import_subpilot().build_stamp().encode())
         h.update(Path(__file__).read_bytes())
@@ -266,7 +273,7 @@ def up_to_date(name: str, digests: dict[str, str]) -> bool:
 
 def build(force: bool = False, only: list[str] | None = None, quiet: bool = False) -> list[Path]:
     """Build the FMUs that changed (all with ``force``); returns the paths built."""
-    known = list(PYTHON_FMUS) + list(NATIVE_FMUS)
+    known = list(PYTHON_FMUS) + list(NATIVE_FMUS) + list(NATIVE3_FMUS)
     names = only or known
     unknown = [n for n in names if n not in known]
     if unknown:
@@ -278,7 +285,7 @@ def build(force: bool = False, only: list[str] | None = None, quiet: bool = Fals
             if not quiet:
                 print(f"  up to date  build/fmus/{name}.fmu")
             continue
-        path = build_native_fmu(name) if name in NATIVE_FMUS else build_python_fmu(name)
+        path = build_native_fmu(name) if name in NATIVE_FMUS or name in NATIVE3_FMUS else build_python_fmu(name)
         digests[name] = digest_of(name)
         DIGESTS.write_text(json.dumps(digests, indent=2, sort_keys=True) + "\n")
         built.append(path)
@@ -297,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.list:
             digests = load_digests()
-            for name in list(PYTHON_FMUS) + list(NATIVE_FMUS):
+            for name in list(PYTHON_FMUS) + list(NATIVE_FMUS) + list(NATIVE3_FMUS):
                 state = "up to date" if up_to_date(name, digests) else "stale"
                 print(f"{name:24s} {state}")
             return 0

@@ -19,6 +19,14 @@ experiment); only ``modelIdentifier``, the binary's name, ``guid``, ``generation
 holds everything it was compiled from, and nothing of the build machine's paths.
 
     python fmus/native/build_units.py build/fmus      # every native unit
+
+Each native unit is built as an FMI 3.0 Co-Simulation FMU too, ``<Name>Native3``
+(:func:`build_unit` with ``fmi=3``): the same sources and config.h but for its identifier
+and token, compiled with ``runtime/fmi3_runtime.c`` (the FMI 3.0 API over the one runtime)
+in place of ``fmi2_runtime.c``; its model description is the FMI 2.0 one in FMI 3.0's
+form (:func:`fmi3_model_description`).
+
+    python fmus/native/build_units.py build/fmus 3    # every native unit, FMI 3.0
 """
 from __future__ import annotations
 
@@ -204,15 +212,48 @@ def source_files(unit: NativeUnit) -> list[Path]:
         HERE / shared for shared in unit.shared]
 
 
-def build_unit(unit: NativeUnit, out_dir: Path) -> Path:
-    """Build ``out_dir/<name>.fmu``; returns its path (:class:`NativeBuildError` when it cannot)."""
+#: the FMI 3.0 API over the runtime (it compiles fmi2_runtime.c into itself), and the suffix
+#: of the FMI 3.0 builds' model names: ``SubmarinePlantNative`` -> ``SubmarinePlantNative3``
+FMI3_RUNTIME, FMI3_SUFFIX = "fmi3_runtime.c", "3"
+
+
+def fmi3_unit(unit: NativeUnit) -> NativeUnit:
+    """The FMI 3.0 build of ``unit``: the same unit under ``<name>3``."""
+    return dataclasses.replace(unit, name=unit.name + FMI3_SUFFIX)
+
+
+def fmi3_model_description(root: ET.Element) -> ET.Element:
+    """The FMI 3.0 form of a native unit's model description (``fmi3_description.py``)."""
+    return _sibling("fmi3_description").fmi3_model_description(root)
+
+
+def fmi3_platform_folder() -> str:
+    """FMI 3.0's binaries folder of this platform (``x86_64-linux``; build_native's rule)."""
+    return {"linux64": "x86_64-linux"}[build_native.platform_folder()]
+
+
+def fmi3_source_files(unit: NativeUnit) -> list[Path]:
+    """:func:`source_files` of the FMI 3.0 build: those and the FMI 3.0 layer."""
+    return source_files(unit) + [RUNTIME / FMI3_RUNTIME, HERE / "fmi3_description.py"]
+
+
+def build_unit(unit: NativeUnit, out_dir: Path, fmi: int = 2) -> Path:
+    """Build ``out_dir/<name>.fmu`` (``fmi=3``: ``out_dir/<name>3.fmu``, FMI 3.0); returns its
+    path (:class:`NativeBuildError` when it cannot)."""
     files = sources(unit)
+    runtime_c = "fmi2_runtime.c"
+    if fmi == 3:
+        unit, runtime_c = fmi3_unit(unit), FMI3_RUNTIME
+        files[FMI3_RUNTIME] = (RUNTIME / FMI3_RUNTIME).read_bytes()
     digest = hashlib.sha256(b"".join(hashlib.sha256(v).digest() for _, v in sorted(files.items()))).hexdigest()
     root = native_model_description(unit, digest)
     files["config.h"] = config_h(unit, root).encode()
+    documented = root   # documentation_html reads the FMI 2.0 form
+    if fmi == 3:
+        root = fmi3_model_description(root)
     ET.indent(root, "\t")
     xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
-    folder = build_native.platform_folder()
+    folder = build_native.platform_folder() if fmi == 2 else fmi3_platform_folder()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"build_{unit.name}_") as tmp:
@@ -225,7 +266,7 @@ def build_unit(unit: NativeUnit, out_dir: Path) -> Path:
         headers = tmp / "fmi2"
         shutil.copytree(build_native.fmi2_header_dir(), headers)
         cmd = [build_native.find_compiler(), *build_native.CFLAGS, "-Ifmi2", "-Isources",
-               "sources/fmi2_runtime.c", "sources/numerics.c", "sources/model.c",
+               f"sources/{runtime_c}", "sources/numerics.c", "sources/model.c",
                "-o", f"{unit.name}.so", *build_native.LIBS]
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if proc.returncode != 0:
@@ -236,16 +277,17 @@ def build_unit(unit: NativeUnit, out_dir: Path) -> Path:
             fmu.write(tmp / f"{unit.name}.so", f"binaries/{folder}/{unit.name}.so")
             for name in sorted(files):
                 fmu.writestr(f"sources/{name}", files[name])
-            fmu.writestr("documentation/index.html", build_native.documentation_html(root, _model_html(unit)))
+            fmu.writestr("documentation/index.html", build_native.documentation_html(documented, _model_html(unit, fmi)))
         dest = out_dir / f"{unit.name}.fmu"
         shutil.move(str(partial), dest)
     return dest
 
 
-def _model_html(unit: NativeUnit) -> str:
+def _model_html(unit: NativeUnit, fmi: int = 2) -> str:
+    api = ("" if fmi == 2 else "as FMI 3.0 (<code>sources/fmi3_runtime.c</code>, the FMI 3.0 API over it) ")
     return (f"<p>The native twin of the Python FMU <code>{unit.twin}</code>: the same variables, the same "
             f"equations, traced from the Python source into C at build time (<code>sources/"
-            f"{unit.generated_header}</code>) and compiled with subpilot's one FMI 2.0 runtime "
+            f"{unit.generated_header}</code>) and compiled {api}with subpilot's one runtime "
             f"(<code>sources/fmi2_runtime.c</code>, <code>sources/numerics.c</code>) and the unit's "
             f"<code>sources/model.c</code>. No Python or other run time is needed.</p>")
 
@@ -253,4 +295,4 @@ def _model_html(unit: NativeUnit) -> str:
 if __name__ == "__main__":
     target = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE.parents[1] / "build" / "fmus"
     for unit in NATIVE_UNITS.values():
-        print(build_unit(unit, target))
+        print(build_unit(unit, target, int(sys.argv[2]) if len(sys.argv) > 2 else 2))
