@@ -34,7 +34,7 @@ from master.scenario.loader import load_scenario
 from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
-from master.scenario.units import UNIT_SETS, describe, use_units
+from master.scenario.units import FMI_VERSIONS, UNIT_SETS, describe, describe_fmi, use_fmi, use_units
 from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
@@ -109,6 +109,7 @@ def add_run_parser(sub, epilog: str) -> None:
                    help="Jacobi exchange: propagated (default: feedthrough outputs from the inputs of t+h) or "
                         "direct (outputs read right after the step: libcosim's fixed-step algorithm; with --coupling zoh)")
     _add_units_option(r)
+    _add_fmi_option(r)
     r.add_argument("--step", type=float, help="communication step, s (default: the scenario's step_s)")
     r.add_argument("--adaptive", action="store_true",
                    help="adaptive communication step (step doubling with rollback)")
@@ -191,12 +192,21 @@ def _add_units_option(p) -> None:
                         "(the units without one stay Python; the command says which on stderr)")
 
 
+def _add_fmi_option(p) -> None:
+    p.add_argument("--fmi", choices=FMI_VERSIONS, default="2",
+                   help="3: each unit's FMI 3.0 build, <Name>3, where the build has one (today the native twins': "
+                        "with --units native); the units without one stay FMI 2.0 (said on stderr)")
+
+
 def _load_with_units(args):
-    """load_scenario of the command's scenario and --set, on the FMUs of --units (said on stderr)."""
+    """load_scenario of the command's scenario and --set, on the FMUs of --units and --fmi
+    (said on stderr)."""
     scenario = load_scenario(args.scenario, args.overrides)
     choices = use_units(scenario, args.units, fmu_dir())
     if args.units != "python":
         print(describe(choices), file=sys.stderr)
+    if getattr(args, "fmi", "2") != "2":
+        print(describe_fmi(use_fmi(scenario, args.fmi, fmu_dir())), file=sys.stderr)
     return scenario
 
 

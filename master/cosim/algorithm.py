@@ -333,6 +333,8 @@ class Bus:
         self._index = {}
         for k, p in enumerate(self.ports.values()):
             self._index[p.name] = k
+            if p.slave.fmi_version == 3:   # fmi3DoStep's four results (master.cosim.fmi.Fmu3Slave)
+                ns.update({f"R{k}_{i}": r for i, r in enumerate(p.slave.do_step_results)})
             ns.update({f"P{k}": p, f"C{k}": p.c, f"SET{k}": p.raw_set, f"GET{k}": p.raw_get, f"DO{k}": p.raw_do,
                        f"IVR{k}": p.in_vr, f"NIN{k}": p.n_in_c, f"IBUF{k}": p.in_buf,
                        f"OVR{k}": p.out_vr, f"NOUT{k}": p.n_out_c, f"OBUF{k}": p.out_buf})
@@ -380,12 +382,16 @@ class Bus:
                     L += [f"    v = {expr}", f"    o = U[{dst}]",
                           "    if v != o or (v == 0.0 and copysign(1.0, v) != copysign(1.0, o)):",
                           f"        U[{dst}] = v", "        changed = True"]
-                L += ["    if changed:", f"        s = SET{k}(C{k}, IVR{k}, NIN{k}, IBUF{k})", "        if s > 1:",
+                fmi3 = p.slave.fmi_version == 3   # FMI 3.0's get/set take nValues, its doStep four results
+                L += ["    if changed:", f"        s = SET{k}(C{k}, IVR{k}, NIN{k}, IBUF{k}{f', NIN{k}' if fmi3 else ''})",
+                      "        if s > 1:",
                       f"            fail(P{k}, 'fmi2SetReal', s, {'th' if op[3] else 't'}, IVR{k}, {p.n_in})"]
             elif op[0] == "do":
-                L += [f"    s = DO{k}(C{k}, T, H, 1)", "    if s > 1:", f"        fail(P{k}, 'fmi2DoStep', s, t)"]
+                results = "".join(f", R{k}_{i}" for i in range(4)) if p.slave.fmi_version == 3 else ""
+                L += [f"    s = DO{k}(C{k}, T, H, 1{results})", "    if s > 1:", f"        fail(P{k}, 'fmi2DoStep', s, t)"]
             else:
-                L += [f"    s = GET{k}(C{k}, OVR{k}, NOUT{k}, OBUF{k})", "    if s > 1:",
+                n_values = f", NOUT{k}" if p.slave.fmi_version == 3 else ""
+                L += [f"    s = GET{k}(C{k}, OVR{k}, NOUT{k}, OBUF{k}{n_values})", "    if s > 1:",
                       f"        fail(P{k}, 'fmi2GetReal', s, {'th' if op[2] else 't'}, OVR{k}, {p.n_out})"]
         return L
 
@@ -394,12 +400,13 @@ class Bus:
         c = native_step.CStep(plan.midpoint)
         for op in ops:
             k = self._index[op[1].name]
+            fmi = op[1].slave.fmi_version
             if op[0] == "set":
-                c.set_inputs(k, pulls[(op[1].name, op[2])], True, op[3])
+                c.set_inputs(k, pulls[(op[1].name, op[2])], True, op[3], fmi)
             elif op[0] == "do":
-                c.do_step(k)
+                c.do_step(k, fmi)
             else:
-                c.get_outputs(k, op[2])
+                c.get_outputs(k, op[2], fmi)
         return c.source()
 
     def _compile_native(self, source: str, ns: dict):
@@ -414,8 +421,8 @@ class Bus:
         table = (native_step.Port * len(self.ports))()
         for k, p in enumerate(self.ports.values()):
             table[k] = native_step.Port(
-                p.c.value, ctypes.cast(p.set_real, c_void_p).value, ctypes.cast(p.get_real, c_void_p).value,
-                ctypes.cast(p.do_step, c_void_p).value, ctypes.addressof(p.in_vr), p.n_in,
+                p.c.value, ctypes.cast(p.slave.c_set_real, c_void_p).value,
+                ctypes.cast(p.slave.c_get_real, c_void_p).value, ctypes.cast(p.slave.c_do_step, c_void_p).value, ctypes.addressof(p.in_vr), p.n_in,
                 ctypes.addressof(p.in_buf) if p.in_buf is not None else None,
                 ctypes.addressof(p.out_vr), p.n_out,
                 ctypes.addressof(p.out_buf) if p.out_buf is not None else None)

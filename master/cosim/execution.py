@@ -30,7 +30,7 @@ from typing import Any, Callable
 import numpy as np
 
 from master.cosim.algorithm import ALGORITHMS, Bus, StepDoubling
-from master.cosim.fmi import FmiError, Fmu2Slave, real_array, vr_array
+from master.cosim.fmi import FmiError, Fmu2Slave, open_slave, real_array, vr_array
 from master.cosim.observers import FiniteCheck, Progress, Recorder, non_finite as _non_finite
 from master.cosim.signals import Signal
 from master.cosim.system import System
@@ -226,7 +226,7 @@ class Execution:
         for name, unit in self.system.units.items():
             cwd = os.getcwd()
             try:
-                slave = Fmu2Slave(name, unit.fmu, unit.info.model_description)
+                slave = open_slave(name, unit.fmu, unit.info.model_description)   # FMI 2.0 or 3.0
             except Exception as exc:  # fmpy: a binary that is missing or will not load
                 os.chdir(cwd)  # fmpy 0.3 leaves the binary's folder as cwd when loading fails
                 raise SimulationError(f"unit '{name}': cannot load {unit.fmu}: {exc}") from exc

@@ -1,4 +1,4 @@
-"""A literal, fast FMI 2.0 Co-Simulation layer over fmpy's ctypes bindings.
+"""A literal, fast FMI 2.0 and FMI 3.0 Co-Simulation layer over fmpy's ctypes bindings.
 
 One method per FMI function, same names in snake case, no policy.  What it adds
 to :class:`fmpy.fmi2.FMU2Slave`:
@@ -11,6 +11,18 @@ to :class:`fmpy.fmi2.FMU2Slave`:
   variables concerned, the simulation time and the messages the FMU logged
   (pythonfmu logs the Python exception of the model there);
 * log messages are collected per instance instead of printed.
+
+The FMI 3.0 layer, :class:`Fmu3Slave`, is the same over :class:`fmpy.fmi3.FMU3Slave`'s
+functions (``fmi3SetFloat64``, ``fmi3GetFloat64``, ``fmi3DoStep`` ...), with the same
+methods as :class:`Fmu2Slave` so that the layers above take either (:func:`open_slave`
+picks the class by the model description's ``fmiVersion``): ``set_real``/``get_real`` are
+fmi3Set/GetFloat64 (one value per value reference), ``setup_experiment`` keeps the times
+that ``fmi3EnterInitializationMode`` takes, ``do_step`` is fmi3DoStep with its four
+results kept in arguments made once.  Only the raw entry points differ in shape (the
+``nValues`` of get/set, doStep's results): ``fmi_version`` says which, and the generated
+steps (:mod:`master.cosim.algorithm`, :mod:`master.cosim.codegen`) write the calls of each.
+An error names the FMI 3.0 function (``fmi3SetFloat64``) where the layers above name the
+FMI 2.0 one they call for either (:data:`FMI3_NAMES`).
 
 Ordering, exchange, recording and scenarios live in the layers above
 (:mod:`master.system`, :mod:`master.algorithm`).
@@ -36,6 +48,7 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 from fmpy import calloc, free
+from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
 
 STATUS_LABELS = ("ok", "warning", "discard", "error", "fatal", "pending")
 FMI2_OK, FMI2_WARNING, FMI2_DISCARD, FMI2_ERROR, FMI2_FATAL = range(5)
@@ -141,6 +154,8 @@ class Fmu2Slave:
     current communication point, kept for error messages.
     """
 
+    fmi_version = 2
+
     def __init__(self, name: str, fmu_path: str | os.PathLike, model_description=None):
         self.name = name
         self.fmu_path = str(fmu_path)
@@ -171,6 +186,8 @@ class Fmu2Slave:
         self._get_fmu_state = f["fmi2GetFMUstate"]
         self._set_fmu_state = f["fmi2SetFMUstate"]
         self._free_fmu_state = f["fmi2FreeFMUstate"]
+        #: the C functions of the hot path (their addresses go into the compiled step)
+        self.c_set_real, self.c_get_real, self.c_do_step = self._set_real, self._get_real, self._do_step
         #: the hot-path entry points (:func:`raw_function`): set/get/doStep
         self.raw_set_real = raw_function(self._set_real)
         self.raw_get_real = raw_function(self._get_real)
@@ -340,3 +357,193 @@ def all_finite(values, n: int) -> bool:
         if not isfinite(values[i]):
             return False
     return True
+
+
+# -- FMI 3.0 ------------------------------------------------------------------------------
+#: the FMI 3.0 function a layer above means when it names the FMI 2.0 one
+FMI3_NAMES = {"fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64", "fmi2DoStep": "fmi3DoStep",
+              "fmi2SetInteger": "fmi3SetInt32", "fmi2GetInteger": "fmi3GetInt32",
+              "fmi2SetBoolean": "fmi3SetBoolean", "fmi2GetBoolean": "fmi3GetBoolean",
+              "fmi2SetString": "fmi3SetString", "fmi2GetString": "fmi3GetString",
+              "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
+              "fmi2FreeFMUstate": "fmi3FreeFMUState"}
+
+#: instance environment (a number) -> instance name, for the FMI 3.0 logger (which is not told the name)
+_ENVIRONMENTS: dict[int, bytes] = {}
+
+
+def _logger3(env, status, category, message):  # C callback
+    _logger(None, _ENVIRONMENTS.get(env or 0, b""), status, category, message.replace(b"%", b"%%") if message else message)
+
+
+_LOGGER3 = fmi3LogMessageCallback(_logger3)
+_NO_INTERMEDIATE_UPDATE = fmi3IntermediateUpdateCallback()   # NULL: none asked for
+
+
+def open_slave(name: str, fmu_path: str | os.PathLike, model_description=None):
+    """:class:`Fmu2Slave` or :class:`Fmu3Slave`, as the model description's ``fmiVersion`` says."""
+    md = model_description or read_model_description(str(fmu_path))
+    return (Fmu3Slave if md.fmiVersion.startswith("3.") else Fmu2Slave)(name, fmu_path, md)
+
+
+class Fmu3Slave(Fmu2Slave):
+    """One FMI 3.0 Co-Simulation instance, with :class:`Fmu2Slave`'s methods.
+
+    The raw entry points take FMI 3.0's arguments: ``raw_set_real(c, vr, n, values, n)``,
+    ``raw_get_real(c, vr, n, values, n)``, ``raw_do_step(c, t, h, no_set_prior,
+    *do_step_results)``; ``_set_real``/``_get_real``/``_do_step`` take FMI 2.0's
+    (component, vr, n, values) and (component, t, h, no_set_prior), for the layers above.
+    """
+
+    fmi_version = 3
+
+    def __init__(self, name: str, fmu_path: str | os.PathLike, model_description=None):
+        self.name = name
+        self.fmu_path = str(fmu_path)
+        self.model_description = model_description or read_model_description(self.fmu_path)
+        md = self.model_description
+        if md.coSimulation is None or not md.fmiVersion.startswith("3."):
+            raise ValueError(f"unit '{name}': {self.fmu_path} is not an FMI 3.0 co-simulation FMU")
+        self.unzip_dir = extracted_dir(self.fmu_path)
+        self._fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=self.unzip_dir,
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        f = self._fmu._functions
+        self._f = f
+        #: the C functions of the hot path (their addresses go into the compiled step)
+        self.c_set_real, self.c_get_real, self.c_do_step = f["fmi3SetFloat64"], f["fmi3GetFloat64"], f["fmi3DoStep"]
+        self.raw_set_real = raw_function(self.c_set_real)
+        self.raw_get_real = raw_function(self.c_get_real)
+        self.raw_do_step = raw_function(self.c_do_step)
+        #: fmi3DoStep's results: eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime
+        self.step_results = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), c_double())
+        self.do_step_results = tuple(byref(r) for r in self.step_results)
+        self.component = None
+        self.time = None
+        self._experiment = (0.0, None, None)
+        self._name_b = name.encode("utf-8")
+        self._environment = len(_ENVIRONMENTS) + 1
+        _ENVIRONMENTS[self._environment] = self._name_b
+        self._vr_names = {v.valueReference: v.name for v in md.modelVariables}
+
+    def _fail(self, function: str, status: int, vr=None, n: int = 0):
+        super()._fail(FMI3_NAMES.get(function, function), status, vr, n)
+
+    # -- FMI 2.0's shapes over the FMI 3.0 functions, for the layers above ----------------
+    def _set_real(self, component, vr, n, values):
+        return self.c_set_real(component, vr, n, values, n)
+
+    def _get_real(self, component, vr, n, values):
+        return self.c_get_real(component, vr, n, values, n)
+
+    def _do_step(self, component, t, h, no_set_prior):
+        return self.c_do_step(component, t, h, bool(no_set_prior), *self.do_step_results)
+
+    # -- creation, initialization, destruction --------------------------------------
+    def instantiate(self, visible: bool = False, logging_on: bool = True) -> None:
+        resource = os.path.join(self.unzip_dir, "resources") + os.sep
+        self.component = self._f["fmi3InstantiateCoSimulation"](
+            self._name_b, self.model_description.instantiationToken.encode(), resource.encode(), visible,
+            logging_on, False, False, None, 0, c_void_p(self._environment), _LOGGER3, _NO_INTERMEDIATE_UPDATE)
+        if not self.component:
+            raise FmiError(self.name, "fmi3InstantiateCoSimulation", FMI2_ERROR, None, (), self.messages())
+
+    def setup_experiment(self, start_time: float = 0.0, stop_time: float | None = None,
+                         tolerance: float | None = None) -> None:
+        """FMI 3.0 has no fmi2SetupExperiment: the times go to fmi3EnterInitializationMode."""
+        self.time = start_time
+        self._experiment = (start_time, stop_time, tolerance)
+
+    def enter_initialization_mode(self) -> None:
+        start, stop, tolerance = self._experiment
+        s = self._f["fmi3EnterInitializationMode"](self.component, tolerance is not None, tolerance or 0.0,
+                                                    start, stop is not None, stop or 0.0)
+        if s > FMI2_WARNING:
+            self._fail("fmi3EnterInitializationMode", s)
+
+    def exit_initialization_mode(self) -> None:
+        s = self._f["fmi3ExitInitializationMode"](self.component)
+        if s > FMI2_WARNING:
+            self._fail("fmi3ExitInitializationMode", s)
+
+    def terminate(self) -> None:
+        s = self._f["fmi3Terminate"](self.component)
+        if s > FMI2_WARNING:
+            self._fail("fmi3Terminate", s)
+
+    def free_instance(self) -> None:
+        if self.component:
+            self._f["fmi3FreeInstance"](self.component)
+            self.component = None
+
+    # -- values (hot path: caller-owned preallocated arrays) -------------------------
+    def set_real(self, vr, n: int, values) -> None:
+        s = self.c_set_real(self.component, vr, n, values, n)
+        if s > FMI2_WARNING:
+            self._fail("fmi3SetFloat64", s, vr, n)
+
+    def get_real(self, vr, n: int, values) -> None:
+        s = self.c_get_real(self.component, vr, n, values, n)
+        if s > FMI2_WARNING:
+            self._fail("fmi3GetFloat64", s, vr, n)
+
+    def do_step(self, current_time: float, step_size: float, no_set_prior: int = 1) -> None:
+        self.time = current_time
+        s = self.c_do_step(self.component, current_time, step_size, bool(no_set_prior), *self.do_step_results)
+        if s > FMI2_WARNING:
+            self._fail("fmi3DoStep", s)
+
+    # -- values (start values and parameters; not for the hot path) ------------------
+    def _set(self, function: str, ctype, vrs: Sequence[int], values: Sequence) -> None:
+        vr = vr_array(vrs)
+        s = self._f[function](self.component, vr, len(vrs), (ctype * len(vrs))(*values), len(vrs))
+        if s > FMI2_WARNING:
+            self._fail(function, s, vr, len(vrs))
+
+    def _get(self, function: str, ctype, vrs: Sequence[int]) -> list:
+        vr = vr_array(vrs)
+        out = (ctype * len(vrs))()
+        s = self._f[function](self.component, vr, len(vrs), out, len(vrs))
+        if s > FMI2_WARNING:
+            self._fail(function, s, vr, len(vrs))
+        return list(out)
+
+    def set_integer(self, vrs: Sequence[int], values: Sequence[int]) -> None:
+        self._set("fmi3SetInt32", ctypes.c_int32, vrs, values)
+
+    def set_boolean(self, vrs: Sequence[int], values: Sequence[bool]) -> None:
+        self._set("fmi3SetBoolean", ctypes.c_bool, vrs, [bool(v) for v in values])
+
+    def set_string(self, vrs: Sequence[int], values: Sequence[str]) -> None:
+        self._set("fmi3SetString", c_char_p, vrs, [str(v).encode("utf-8") for v in values])
+
+    def get_integers(self, vrs: Sequence[int]) -> list[int]:
+        return self._get("fmi3GetInt32", ctypes.c_int32, vrs)
+
+    def get_booleans(self, vrs: Sequence[int]) -> list[bool]:
+        return [bool(v) for v in self._get("fmi3GetBoolean", ctypes.c_bool, vrs)]
+
+    def get_strings(self, vrs: Sequence[int]) -> list[str]:
+        return [v.decode("utf-8") if v else "" for v in self._get("fmi3GetString", c_char_p, vrs)]
+
+    # -- state (rollback) ------------------------------------------------------------
+    @property
+    def can_get_and_set_state(self) -> bool:
+        return bool(self.model_description.coSimulation.canGetAndSetFMUstate)
+
+    def get_fmu_state(self, state: c_void_p | None = None) -> c_void_p:
+        """fmi3GetFMUState; pass a previous state to overwrite it in place."""
+        state = state if state is not None else c_void_p()
+        s = self._f["fmi3GetFMUState"](self.component, byref(state))
+        if s > FMI2_WARNING:
+            self._fail("fmi3GetFMUState", s)
+        return state
+
+    def set_fmu_state(self, state: c_void_p) -> None:
+        s = self._f["fmi3SetFMUState"](self.component, state)
+        if s > FMI2_WARNING:
+            self._fail("fmi3SetFMUState", s)
+
+    def free_fmu_state(self, state: c_void_p) -> None:
+        s = self._f["fmi3FreeFMUState"](self.component, byref(state))
+        if s > FMI2_WARNING:
+            self._fail("fmi3FreeFMUState", s)

@@ -100,10 +100,13 @@ class ModelInfo:
         optional, choices = _our_annotations(path)
         variables: dict[str, Variable] = {}
         for v in md.modelVariables:
+            if v.causality == "independent":   # FMI 3.0's time: the master's own clock
+                continue
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+            typ = FMI3_TYPES.get(v.type, v.type)
             variables[v.name] = Variable(v.name, v.valueReference, v.causality, v.variability,
-                                         v.type, unit, v.start, v.description or "",
-                                         *_limits(v), choices.get(v.name, ()) if v.type == "Integer" else ())
+                                         typ, unit, v.start, v.description or "",
+                                         *_limits(v), choices.get(v.name, ()) if typ == "Integer" else ())
         inputs = tuple(v.name for v in md.modelVariables if v.causality == "input")
         outputs = tuple(v.name for v in md.modelVariables if v.causality == "output")
         input_set = set(inputs)
@@ -123,6 +126,9 @@ class ModelInfo:
                    bool(md.coSimulation.canGetAndSetFMUstate), md, optional & input_set)
 
 
+#: an FMI 3.0 variable's type as the master names it (FMI 2.0's): the layers above see one set
+FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
 #: the annotations of a ScalarVariable written by subpilot.fmi_adapter: an optional input,
 #: the names of an Integer choice
 OPTIONAL_INPUT_TOOL, OPTIONAL_INPUT_TAG, CHOICE_PATH = "subpilot", "OptionalInput", "Choices/Choice"
@@ -139,8 +145,11 @@ def _our_annotations(path: str) -> tuple[frozenset, dict[str, tuple[str, ...]]]:
     except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError):
         return frozenset(), {}
     optional, choices = set(), {}
-    for sv in root.iter("ScalarVariable"):
-        tool = sv.find(f"Annotations/Tool[@name='{OPTIONAL_INPUT_TOOL}']")
+    fmi3 = root.get("fmiVersion", "").startswith("3.")
+    variables = root.find("ModelVariables") if fmi3 else root.iter("ScalarVariable")
+    for sv in variables if variables is not None else ():
+        tool = sv.find(f"Annotations/Annotation[@type='{OPTIONAL_INPUT_TOOL}']" if fmi3 else
+                       f"Annotations/Tool[@name='{OPTIONAL_INPUT_TOOL}']")   # FMI 3.0's form, FMI 2.0's
         if tool is None:
             continue
         if tool.find(OPTIONAL_INPUT_TAG) is not None:

@@ -410,11 +410,13 @@ def binary_problems(unit: str, info) -> list[str]:
     if cs is None or not str(info.path).endswith(".fmu"):
         return []
     try:
-        from fmpy import platform, sharedLibraryExtension
+        from fmpy import platform, platform_tuple, sharedLibraryExtension
         with zipfile.ZipFile(info.path) as z:
             names = z.namelist()
     except (OSError, zipfile.BadZipFile, ImportError):
         return []
+    if md.fmiVersion.startswith("3."):   # FMI 3.0's binaries folder: x86_64-linux
+        platform = platform_tuple
     wanted = f"binaries/{platform}/{cs.modelIdentifier}{sharedLibraryExtension}"
     if wanted in names:
         return []

@@ -6,6 +6,11 @@ same equations traced into C, no Python at run time.  ``--units native`` (``run`
 ``export-ssp``) replaces the FMU of each unit that names a model of the build folder by
 that model's native twin where the build has one; a unit without a twin keeps its Python
 FMU, and :func:`describe` says which.  A unit given as a path to an FMU is never swapped.
+
+``--fmi 3`` (``run``) then replaces the FMU of each unit by its FMI 3.0 build, ``<Name>3``
+of the build folder, where the build has one (:func:`use_fmi`; today the native twins'
+``<Name>Native3``, so with ``--units native``); a unit without one stays FMI 2.0, and
+:func:`describe_fmi` says which.  A scenario may name FMI 2.0 and 3.0 units side by side.
 """
 from __future__ import annotations
 
@@ -61,4 +66,42 @@ def describe(choices: list[UnitChoice]) -> str:
     text = "units: native " + (", ".join(native) or "none")
     if python:
         text += "; Python, no native twin: " + ", ".join(python)
+    return text
+
+
+#: the FMI versions a scenario's units can be swapped to (``--fmi``), and the suffix of an
+#: FMI 3.0 build's model name (``SubmarinePlantNative`` -> ``SubmarinePlantNative3``)
+FMI_VERSIONS, FMI3_SUFFIX = ("2", "3"), "3"
+
+
+def fmi3_build(fmu: Path, fmu_dir: Path) -> Path | None:
+    """The FMI 3.0 build of the model FMU ``fmu`` in ``fmu_dir``, if the build has one."""
+    if fmu.parent != fmu_dir or fmu.stem.endswith(FMI3_SUFFIX):
+        return None
+    build = fmu_dir / f"{fmu.stem}{FMI3_SUFFIX}.fmu"
+    return build if build.is_file() else None
+
+
+def use_fmi(scenario, fmi: str, fmu_dir: Path) -> list[UnitChoice]:
+    """Point the units of ``scenario`` at their FMI 3.0 builds where the build has them
+    (``fmi == "3"``; in place); returns what each unit runs."""
+    if fmi not in FMI_VERSIONS:
+        raise ValueError(f"fmi = {fmi!r}; allowed: {', '.join(FMI_VERSIONS)}")
+    choices = []
+    for name, spec in scenario.units.items():
+        build = fmi3_build(Path(spec.fmu), fmu_dir) if fmi == "3" else None
+        named = Path(spec.fmu).stem
+        if build is not None:
+            spec.fmu = build
+        choices.append(UnitChoice(name, named, Path(spec.fmu).stem))
+    return choices
+
+
+def describe_fmi(choices: list[UnitChoice]) -> str:
+    """One line: which units run FMI 3.0 builds and which stay FMI 2.0 (no FMI 3.0 build)."""
+    three = [f"{c.unit} ({c.runs})" for c in choices if c.runs.endswith(FMI3_SUFFIX)]
+    two = [f"{c.unit} ({c.runs})" for c in choices if not c.runs.endswith(FMI3_SUFFIX)]
+    text = "fmi: 3.0 " + (", ".join(three) or "none")
+    if two:
+        text += "; FMI 2.0, no FMI 3.0 build: " + ", ".join(two)
     return text
