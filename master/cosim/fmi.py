@@ -157,12 +157,7 @@ class Fmu2Slave:
     fmi_version = 2
 
     def __init__(self, name: str, fmu_path: str | os.PathLike, model_description=None):
-        self.name = name
-        self.fmu_path = str(fmu_path)
-        self.model_description = model_description or read_model_description(self.fmu_path)
-        md = self.model_description
-        if md.coSimulation is None:
-            raise ValueError(f"unit '{name}': {self.fmu_path} is not an FMI 2.0 co-simulation FMU")
+        md = self._describe(name, fmu_path, model_description)
         self.unzip_dir = extracted_dir(self.fmu_path)
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzip_dir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
@@ -196,6 +191,15 @@ class Fmu2Slave:
         self.time = None
         self._name_b = name.encode("utf-8")
         self._vr_names = {v.valueReference: v.name for v in md.modelVariables}
+
+    def _describe(self, name: str, fmu_path, model_description):
+        """Keep the name, the path and the model description (read if not given); a
+        :class:`ValueError` unless it is a co-simulation FMU of this class's FMI version."""
+        self.name, self.fmu_path = name, str(fmu_path)
+        md = self.model_description = model_description or read_model_description(self.fmu_path)
+        if md.coSimulation is None or not md.fmiVersion.startswith(f"{self.fmi_version}."):
+            raise ValueError(f"unit '{name}': {self.fmu_path} is not an FMI {self.fmi_version}.0 co-simulation FMU")
+        return md
 
     # -- errors ---------------------------------------------------------------------
     def messages(self, clear: bool = False) -> list[str]:
@@ -366,7 +370,8 @@ FMI3_NAMES = {"fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64", 
               "fmi2SetBoolean": "fmi3SetBoolean", "fmi2GetBoolean": "fmi3GetBoolean",
               "fmi2SetString": "fmi3SetString", "fmi2GetString": "fmi3GetString",
               "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
-              "fmi2FreeFMUstate": "fmi3FreeFMUState"}
+              "fmi2FreeFMUstate": "fmi3FreeFMUState", "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
+              "fmi2Terminate": "fmi3Terminate"}
 
 #: instance environment (a number) -> instance name, for the FMI 3.0 logger (which is not told the name)
 _ENVIRONMENTS: dict[int, bytes] = {}
@@ -398,17 +403,17 @@ class Fmu3Slave(Fmu2Slave):
     fmi_version = 3
 
     def __init__(self, name: str, fmu_path: str | os.PathLike, model_description=None):
-        self.name = name
-        self.fmu_path = str(fmu_path)
-        self.model_description = model_description or read_model_description(self.fmu_path)
-        md = self.model_description
-        if md.coSimulation is None or not md.fmiVersion.startswith("3."):
-            raise ValueError(f"unit '{name}': {self.fmu_path} is not an FMI 3.0 co-simulation FMU")
+        md = self._describe(name, fmu_path, model_description)
         self.unzip_dir = extracted_dir(self.fmu_path)
         self._fmu = FMU3Slave(guid=md.instantiationToken, unzipDirectory=self.unzip_dir,
                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         f = self._fmu._functions
         self._f = f
+        # what Fmu2Slave's methods call, where FMI 3.0's function has FMI 2.0's arguments
+        self._exit_init, self._terminate = f["fmi3ExitInitializationMode"], f["fmi3Terminate"]
+        self._free_instance = f["fmi3FreeInstance"]
+        self._get_fmu_state, self._set_fmu_state = f["fmi3GetFMUState"], f["fmi3SetFMUState"]
+        self._free_fmu_state = f["fmi3FreeFMUState"]
         #: the C functions of the hot path (their addresses go into the compiled step)
         self.c_set_real, self.c_get_real, self.c_do_step = f["fmi3SetFloat64"], f["fmi3GetFloat64"], f["fmi3DoStep"]
         self.raw_set_real = raw_function(self.c_set_real)
@@ -460,38 +465,6 @@ class Fmu3Slave(Fmu2Slave):
         if s > FMI2_WARNING:
             self._fail("fmi3EnterInitializationMode", s)
 
-    def exit_initialization_mode(self) -> None:
-        s = self._f["fmi3ExitInitializationMode"](self.component)
-        if s > FMI2_WARNING:
-            self._fail("fmi3ExitInitializationMode", s)
-
-    def terminate(self) -> None:
-        s = self._f["fmi3Terminate"](self.component)
-        if s > FMI2_WARNING:
-            self._fail("fmi3Terminate", s)
-
-    def free_instance(self) -> None:
-        if self.component:
-            self._f["fmi3FreeInstance"](self.component)
-            self.component = None
-
-    # -- values (hot path: caller-owned preallocated arrays) -------------------------
-    def set_real(self, vr, n: int, values) -> None:
-        s = self.c_set_real(self.component, vr, n, values, n)
-        if s > FMI2_WARNING:
-            self._fail("fmi3SetFloat64", s, vr, n)
-
-    def get_real(self, vr, n: int, values) -> None:
-        s = self.c_get_real(self.component, vr, n, values, n)
-        if s > FMI2_WARNING:
-            self._fail("fmi3GetFloat64", s, vr, n)
-
-    def do_step(self, current_time: float, step_size: float, no_set_prior: int = 1) -> None:
-        self.time = current_time
-        s = self.c_do_step(self.component, current_time, step_size, bool(no_set_prior), *self.do_step_results)
-        if s > FMI2_WARNING:
-            self._fail("fmi3DoStep", s)
-
     # -- values (start values and parameters; not for the hot path) ------------------
     def _set(self, function: str, ctype, vrs: Sequence[int], values: Sequence) -> None:
         vr = vr_array(vrs)
@@ -524,26 +497,3 @@ class Fmu3Slave(Fmu2Slave):
 
     def get_strings(self, vrs: Sequence[int]) -> list[str]:
         return [v.decode("utf-8") if v else "" for v in self._get("fmi3GetString", c_char_p, vrs)]
-
-    # -- state (rollback) ------------------------------------------------------------
-    @property
-    def can_get_and_set_state(self) -> bool:
-        return bool(self.model_description.coSimulation.canGetAndSetFMUstate)
-
-    def get_fmu_state(self, state: c_void_p | None = None) -> c_void_p:
-        """fmi3GetFMUState; pass a previous state to overwrite it in place."""
-        state = state if state is not None else c_void_p()
-        s = self._f["fmi3GetFMUState"](self.component, byref(state))
-        if s > FMI2_WARNING:
-            self._fail("fmi3GetFMUState", s)
-        return state
-
-    def set_fmu_state(self, state: c_void_p) -> None:
-        s = self._f["fmi3SetFMUState"](self.component, state)
-        if s > FMI2_WARNING:
-            self._fail("fmi3SetFMUState", s)
-
-    def free_fmu_state(self, state: c_void_p) -> None:
-        s = self._f["fmi3FreeFMUState"](self.component, byref(state))
-        if s > FMI2_WARNING:
-            self._fail("fmi3FreeFMUState", s)

@@ -38,10 +38,35 @@ class UnitChoice:
 
 def native_twin(fmu: Path, fmu_dir: Path) -> Path | None:
     """The native twin of the model FMU ``fmu`` in ``fmu_dir``, if the build has one."""
-    if fmu.parent != fmu_dir or fmu.stem.endswith(NATIVE_SUFFIX):
+    return _build_of(fmu, fmu_dir, NATIVE_SUFFIX)
+
+
+def _build_of(fmu: Path, fmu_dir: Path, suffix: str) -> Path | None:
+    """``fmu_dir/<stem><suffix>.fmu`` for the model FMU ``fmu`` of ``fmu_dir`` (not itself
+    one such), if the build has it."""
+    if fmu.parent != fmu_dir or fmu.stem.endswith(suffix):
         return None
-    twin = fmu_dir / f"{fmu.stem}{NATIVE_SUFFIX}.fmu"
-    return twin if twin.is_file() else None
+    build = fmu_dir / f"{fmu.stem}{suffix}.fmu"
+    return build if build.is_file() else None
+
+
+def _swap(scenario, find) -> list[UnitChoice]:
+    """Point each unit of ``scenario`` at ``find(its FMU)`` where that is not None (in place)."""
+    choices = []
+    for name, spec in scenario.units.items():
+        named = Path(spec.fmu).stem
+        build = find(Path(spec.fmu))
+        if build is not None:
+            spec.fmu = build
+        choices.append(UnitChoice(name, named, Path(spec.fmu).stem))
+    return choices
+
+
+def _said(choices: list[UnitChoice], suffix: str, head: str, others: str) -> str:
+    """``head`` and the units whose FMU's name ends with ``suffix``, then ``others`` and the rest."""
+    chosen = [f"{c.unit} ({c.runs})" for c in choices if c.runs.endswith(suffix)]
+    rest = [f"{c.unit} ({c.runs})" for c in choices if not c.runs.endswith(suffix)]
+    return f"{head} " + (", ".join(chosen) or "none") + (f"; {others}: " + ", ".join(rest) if rest else "")
 
 
 def use_units(scenario, units: str, fmu_dir: Path) -> list[UnitChoice]:
@@ -49,24 +74,12 @@ def use_units(scenario, units: str, fmu_dir: Path) -> list[UnitChoice]:
     what each unit runs."""
     if units not in UNIT_SETS:
         raise ValueError(f"units = {units!r}; allowed: {', '.join(UNIT_SETS)}")
-    choices = []
-    for name, spec in scenario.units.items():
-        twin = native_twin(Path(spec.fmu), fmu_dir) if units == "native" else None
-        named = Path(spec.fmu).stem
-        if twin is not None:
-            spec.fmu = twin
-        choices.append(UnitChoice(name, named, Path(spec.fmu).stem))
-    return choices
+    return _swap(scenario, lambda fmu: native_twin(fmu, fmu_dir) if units == "native" else None)
 
 
 def describe(choices: list[UnitChoice]) -> str:
     """One line: which units run native twins and which fall back to Python."""
-    native = [f"{c.unit} ({c.runs})" for c in choices if c.runs.endswith(NATIVE_SUFFIX)]
-    python = [f"{c.unit} ({c.runs})" for c in choices if not c.runs.endswith(NATIVE_SUFFIX)]
-    text = "units: native " + (", ".join(native) or "none")
-    if python:
-        text += "; Python, no native twin: " + ", ".join(python)
-    return text
+    return _said(choices, NATIVE_SUFFIX, "units: native", "Python, no native twin")
 
 
 #: the FMI versions a scenario's units can be swapped to (``--fmi``), and the suffix of an
@@ -76,10 +89,7 @@ FMI_VERSIONS, FMI3_SUFFIX = ("2", "3"), "3"
 
 def fmi3_build(fmu: Path, fmu_dir: Path) -> Path | None:
     """The FMI 3.0 build of the model FMU ``fmu`` in ``fmu_dir``, if the build has one."""
-    if fmu.parent != fmu_dir or fmu.stem.endswith(FMI3_SUFFIX):
-        return None
-    build = fmu_dir / f"{fmu.stem}{FMI3_SUFFIX}.fmu"
-    return build if build.is_file() else None
+    return _build_of(fmu, fmu_dir, FMI3_SUFFIX)
 
 
 def use_fmi(scenario, fmi: str, fmu_dir: Path) -> list[UnitChoice]:
@@ -87,21 +97,9 @@ def use_fmi(scenario, fmi: str, fmu_dir: Path) -> list[UnitChoice]:
     (``fmi == "3"``; in place); returns what each unit runs."""
     if fmi not in FMI_VERSIONS:
         raise ValueError(f"fmi = {fmi!r}; allowed: {', '.join(FMI_VERSIONS)}")
-    choices = []
-    for name, spec in scenario.units.items():
-        build = fmi3_build(Path(spec.fmu), fmu_dir) if fmi == "3" else None
-        named = Path(spec.fmu).stem
-        if build is not None:
-            spec.fmu = build
-        choices.append(UnitChoice(name, named, Path(spec.fmu).stem))
-    return choices
+    return _swap(scenario, lambda fmu: fmi3_build(fmu, fmu_dir) if fmi == "3" else None)
 
 
 def describe_fmi(choices: list[UnitChoice]) -> str:
     """One line: which units run FMI 3.0 builds and which stay FMI 2.0 (no FMI 3.0 build)."""
-    three = [f"{c.unit} ({c.runs})" for c in choices if c.runs.endswith(FMI3_SUFFIX)]
-    two = [f"{c.unit} ({c.runs})" for c in choices if not c.runs.endswith(FMI3_SUFFIX)]
-    text = "fmi: 3.0 " + (", ".join(three) or "none")
-    if two:
-        text += "; FMI 2.0, no FMI 3.0 build: " + ", ".join(two)
-    return text
+    return _said(choices, FMI3_SUFFIX, "fmi: 3.0", "FMI 2.0, no FMI 3.0 build")

@@ -239,44 +239,43 @@ def test_the_fmu_state_of_each_fmi3_build_is_got_set_and_serialized(builds):
         pair.free()
 
 
-def test_a_non_finite_input_is_fmi3error_naming_instance_variable_value_and_time(builds):
+@pytest.fixture
+def boat(builds):
+    """The unit's FMI 3.0 build as instance 'boat', in initialization mode (freed after)."""
     pair = Pair(builds, name="boat")
-    s3 = pair.slaves[1]
-    try:
+    yield pair, pair.slaves[1]
+    pair.free()
+
+
+def test_a_non_finite_input_is_fmi3error_naming_instance_variable_value_and_time(boat):
+    pair, s3 = boat
+    s3.exit_initialization_mode()
+    s3.do_step(0.0, 0.5)
+    first = pair.inputs[0]
+    with pytest.raises(FmiError) as err:
+        s3.set_real(vr_array([first.valueReference]), 1, real_array(1, [math.nan]))
+    e = err.value
+    assert (e.unit, e.function, e.status, e.variables) == ("boat", "fmi3SetFloat64", 3, (first.name,))
+    message = e.messages[-1]
+    assert "instance 'boat' at t = 0.5 s" in message and f"'{first.name}'" in message and "nan" in message
+    assert "fmi2" not in str(e)
+
+
+def test_a_parameter_out_of_range_fails_fmi3_initialization_naming_it(boat, builds):
+    pair, s3 = boat
+    bounded = [v for v in s3.model_description.modelVariables if v.causality == "parameter"
+               and v.type == "Float64" and v.min is not None]
+    if not bounded:
+        pytest.skip(f"{builds[1].stem} has no Float64 parameter with a min")
+    v = bounded[0]
+    bad = float(v.min) - 1.0
+    s3.set_real(vr_array([v.valueReference]), 1, real_array(1, [bad]))
+    with pytest.raises(FmiError) as err:
         s3.exit_initialization_mode()
-        s3.do_step(0.0, 0.5)
-        first = pair.inputs[0]
-        with pytest.raises(FmiError) as err:
-            s3.set_real(vr_array([first.valueReference]), 1, real_array(1, [math.nan]))
-        e = err.value
-        assert (e.unit, e.function, e.status, e.variables) == ("boat", "fmi3SetFloat64", 3, (first.name,))
-        message = e.messages[-1]
-        assert f"instance 'boat' at t = 0.5 s" in message and f"'{first.name}'" in message and "nan" in message
-        assert "fmi2" not in str(e)
-    finally:
-        pair.free()
-
-
-def test_a_parameter_out_of_range_fails_fmi3_initialization_naming_it(builds):
-    pair = Pair(builds, name="boat")
-    s3 = pair.slaves[1]
-    try:
-        md = s3.model_description
-        bounded = [v for v in md.modelVariables if v.causality == "parameter" and v.type == "Float64"
-                   and v.min is not None]
-        if not bounded:
-            pytest.skip(f"{builds[1].stem} has no Float64 parameter with a min")
-        v = bounded[0]
-        bad = float(v.min) - 1.0
-        s3.set_real(vr_array([v.valueReference]), 1, real_array(1, [bad]))
-        with pytest.raises(FmiError) as err:
-            s3.exit_initialization_mode()
-        e = err.value
-        assert (e.function, e.status) == ("fmi3ExitInitializationMode", 3)
-        assert f"invalid parameter: {v.name} = {bad:.17g}: must be a finite number" in e.messages[-1]
-        assert "instance 'boat' at t = 0 s" in e.messages[-1]
-    finally:
-        pair.free()
+    e = err.value
+    assert (e.function, e.status) == ("fmi3ExitInitializationMode", 3)
+    assert f"invalid parameter: {v.name} = {bad:.17g}: must be a finite number" in e.messages[-1]
+    assert "instance 'boat' at t = 0 s" in e.messages[-1]
 
 
 def test_a_wrong_instantiation_token_is_refused_with_a_message(builds):

@@ -427,55 +427,26 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) REFUSED("fmi3Evalua
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
     REFUSED("fmi3EnterContinuousTimeMode", "Co-Simulation only")
 
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
-                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
-                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
-                                    fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate, (void)terminateSimulation, (void)nominalsOfContinuousStatesChanged,
-        (void)valuesOfContinuousStatesChanged, (void)nextEventTimeDefined, (void)nextEventTime;
-    return refused(instance, "fmi3UpdateDiscreteStates", "no event mode");
-}
+/* fn(instance, the arguments of its signature), refused for `reason` */
+#define REFUSE(fn, reason, ...) fmi3Status fn(fmi3Instance instance, __VA_ARGS__) REFUSED(#fn, reason)
+#define PER_ELEMENT "providesPerElementDependencies=\"false\": the dependencies are in the ModelStructure"
+REFUSE(fmi3UpdateDiscreteStates, "no event mode", fmi3Boolean *discreteStatesNeedUpdate,
+       fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+       fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime)
+REFUSE(fmi3GetNumberOfVariableDependencies, PER_ELEMENT, fmi3ValueReference valueReference, size_t *nDependencies)
+REFUSE(fmi3GetVariableDependencies, PER_ELEMENT, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
+       fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
+       fmi3DependencyKind dependencyKinds[], size_t nDependencies)
+REFUSE(fmi3GetDirectionalDerivative, "providesDirectionalDerivatives=\"false\"", const fmi3ValueReference unknowns[],
+       size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+       fmi3Float64 sensitivity[], size_t nSensitivity)
+REFUSE(fmi3GetAdjointDerivative, "providesAdjointDerivatives=\"false\"", const fmi3ValueReference unknowns[],
+       size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+       fmi3Float64 sensitivity[], size_t nSensitivity)
+REFUSE(fmi3GetOutputDerivatives, "maxOutputDerivativeOrder=\"0\"", const fmi3ValueReference vr[], size_t nvr,
+       const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
 
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
-                                               size_t *nDependencies) {
-    (void)valueReference, (void)nDependencies;
-    return refused(instance, "fmi3GetNumberOfVariableDependencies",
-                   "providesPerElementDependencies=\"false\": the dependencies are in the ModelStructure");
-}
-
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
-                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
-                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
-                                       size_t nDependencies) {
-    (void)dependent, (void)elementIndicesOfDependent, (void)independents, (void)elementIndicesOfIndependents,
-        (void)dependencyKinds, (void)nDependencies;
-    return refused(instance, "fmi3GetVariableDependencies",
-                   "providesPerElementDependencies=\"false\": the dependencies are in the ModelStructure");
-}
-
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity,
-        (void)nSensitivity;
-    return refused(instance, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives=\"false\"");
-}
-
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
-                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
-                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity,
-        (void)nSensitivity;
-    return refused(instance, "fmi3GetAdjointDerivative", "providesAdjointDerivatives=\"false\"");
-}
-
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
-                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
-    (void)vr, (void)nvr, (void)orders, (void)values, (void)nValues;
-    return refused(instance, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder=\"0\"");
-}
-
-#define NO_CLOCKS(fn, ...) fmi3Status fn(fmi3Instance instance, __VA_ARGS__) REFUSED(#fn, "this FMU has no clocks")
+#define NO_CLOCKS(fn, ...) REFUSE(fn, "this FMU has no clocks", __VA_ARGS__)
 NO_CLOCKS(fmi3GetIntervalDecimal, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[],
           fmi3IntervalQualifier qualifiers[])
 NO_CLOCKS(fmi3GetIntervalFraction, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
@@ -491,7 +462,7 @@ NO_CLOCKS(fmi3SetShiftFraction, const fmi3ValueReference vr[], size_t nvr, const
           const fmi3UInt64 resolutions[])
 NO_CLOCKS(fmi3ActivateModelPartition, fmi3ValueReference clockReference, fmi3Float64 activationTime)
 
-#define MODEL_EXCHANGE_ONLY(fn, ...) fmi3Status fn(fmi3Instance instance, __VA_ARGS__) REFUSED(#fn, "Co-Simulation only")
+#define MODEL_EXCHANGE_ONLY(fn, ...) REFUSE(fn, "Co-Simulation only", __VA_ARGS__)
 MODEL_EXCHANGE_ONLY(fmi3CompletedIntegratorStep, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                     fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
 MODEL_EXCHANGE_ONLY(fmi3SetTime, fmi3Float64 time)
