@@ -79,24 +79,23 @@ static void log_adapter(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
 #define CHECK_N(n, nValues) do { if ((nValues) != (n)) return (fmi3Status)fail(inst, fmi2Error, \
         "%zu values for %zu value references: these units have no arrays", (size_t)(nValues), (size_t)(n)); } while (0)
 
-/* 1 if every value reference names a variable of the runtime's type `type`; else logs
- * which one is not, in FMI 3.0's type names */
+/* the number of value references naming FMI 3.0's time (a Float64), or -1 when one names no
+ * variable of the runtime's type `type` (logged, in FMI 3.0's type names) */
 static int of_type(Instance3 *w, const fmi3ValueReference vr[], size_t nvr, VariableType type) {
     static const char *const NAMES[] = {"Float64", "Int32", "Boolean", "String"};
-    if (nvr > 0 && !vr) { fail(w->inner, fmi2Error, "%s: null array", w->calling); return 0; }
+    if (nvr > 0 && !vr) { fail(w->inner, fmi2Error, "%s: null array", w->calling); return -1; }
+    int times = 0;
     for (size_t i = 0; i < nvr; i++) {
-        if (vr[i] == TIME_VR && type == TYPE_REAL) continue;
-        if (vr[i] >= N_VARIABLES) {
+        if (vr[i] < N_VARIABLES && VARIABLES[vr[i]].type == type) continue;
+        if (vr[i] == TIME_VR && type == TYPE_REAL) { times++; continue; }
+        if (vr[i] >= N_VARIABLES)
             fail(w->inner, fmi2Error, "%s: unknown value reference %u", w->calling, (unsigned)vr[i]);
-            return 0;
-        }
-        if (VARIABLES[vr[i]].type != type) {
+        else
             fail(w->inner, fmi2Error, "%s: %s (value reference %u) is a %s, not a %s", w->calling,
                  VARIABLES[vr[i]].name, (unsigned)vr[i], NAMES[VARIABLES[vr[i]].type], NAMES[type]);
-            return 0;
-        }
+        return -1;
     }
-    return 1;
+    return times;
 }
 
 /* -- inquire version, logging ------------------------------------------------------------- */
@@ -221,11 +220,10 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           size_t nValues) {
     ENTER("fmi3GetFloat64");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_REAL)) return fmi3Error;
-    size_t i = 0;
-    while (i < nvr && vr[i] != TIME_VR) i++;
-    if (i == nvr) return (fmi3Status)fmi2GetReal(inst, vr, nvr, values);
-    for (i = 0; i < nvr; i++) {   /* time among them: one by one */
+    const int times = of_type(w, vr, nvr, TYPE_REAL);
+    if (times < 0) return fmi3Error;
+    if (times == 0) return (fmi3Status)fmi2GetReal(inst, vr, nvr, values);
+    for (size_t i = 0; i < nvr; i++) {   /* time among them: one by one */
         fmi2Status s = vr[i] == TIME_VR ? fmi2OK : fmi2GetReal(inst, &vr[i], 1, &values[i]);
         if (s > fmi2Warning) return (fmi3Status)s;
         if (vr[i] == TIME_VR) values[i] = inst->s->time;
@@ -237,10 +235,9 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Float64 values[], size_t nValues) {
     ENTER("fmi3SetFloat64");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_REAL)) return fmi3Error;
-    for (size_t i = 0; i < nvr; i++)
-        if (vr[i] == TIME_VR)
-            return (fmi3Status)fail(inst, fmi2Error, "fmi3SetFloat64: cannot set the independent variable 'time'");
+    const int times = of_type(w, vr, nvr, TYPE_REAL);
+    if (times < 0) return fmi3Error;
+    if (times > 0) return (fmi3Status)fail(inst, fmi2Error, "fmi3SetFloat64: cannot set the independent variable 'time'");
     return (fmi3Status)fmi2SetReal(inst, vr, nvr, values);
 }
 
@@ -248,7 +245,7 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
                         size_t nValues) {
     ENTER("fmi3GetInt32");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_INTEGER)) return fmi3Error;
+    if (of_type(w, vr, nvr, TYPE_INTEGER) < 0) return fmi3Error;
     return (fmi3Status)fmi2GetInteger(inst, vr, nvr, (fmi2Integer *)values);
 }
 
@@ -256,7 +253,7 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
                         size_t nValues) {
     ENTER("fmi3SetInt32");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_INTEGER)) return fmi3Error;
+    if (of_type(w, vr, nvr, TYPE_INTEGER) < 0) return fmi3Error;
     return (fmi3Status)fmi2SetInteger(inst, vr, nvr, (const fmi2Integer *)values);
 }
 
@@ -264,9 +261,9 @@ fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                           size_t nValues) {
     ENTER("fmi3GetBoolean");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_BOOLEAN)) return fmi3Error;
+    if (of_type(w, vr, nvr, TYPE_BOOLEAN) < 0) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
-        fmi2Boolean b;
+        fmi2Boolean b = fmi2False;
         fmi2Status s = fmi2GetBoolean(inst, &vr[i], 1, &b);
         if (s > fmi2Warning) return (fmi3Status)s;
         values[i] = b != fmi2False;
@@ -278,7 +275,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                           const fmi3Boolean values[], size_t nValues) {
     ENTER("fmi3SetBoolean");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_BOOLEAN)) return fmi3Error;
+    if (of_type(w, vr, nvr, TYPE_BOOLEAN) < 0) return fmi3Error;
     for (size_t i = 0; i < nvr; i++) {
         const fmi2Boolean b = values[i] ? fmi2True : fmi2False;
         fmi2Status s = fmi2SetBoolean(inst, &vr[i], 1, &b);
@@ -291,7 +288,7 @@ fmi3Status fmi3GetString(fmi3Instance instance, const fmi3ValueReference vr[], s
                          size_t nValues) {
     ENTER("fmi3GetString");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_STRING)) return fmi3Error;
+    if (of_type(w, vr, nvr, TYPE_STRING) < 0) return fmi3Error;
     return (fmi3Status)fmi2GetString(inst, vr, nvr, values);
 }
 
@@ -299,7 +296,7 @@ fmi3Status fmi3SetString(fmi3Instance instance, const fmi3ValueReference vr[], s
                          const fmi3String values[], size_t nValues) {
     ENTER("fmi3SetString");
     CHECK_N(nvr, nValues);
-    if (!of_type(w, vr, nvr, TYPE_STRING)) return fmi3Error;
+    if (of_type(w, vr, nvr, TYPE_STRING) < 0) return fmi3Error;
     return (fmi3Status)fmi2SetString(inst, vr, nvr, values);
 }
 
