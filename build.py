@@ -13,6 +13,7 @@ runtime under ``fmus/native/runtime/fmi3_runtime.c``, the FMI 3.0 API).
     python build.py            # build what changed
     python build.py --force    # rebuild everything
     python build.py --list     # show the FMUs and whether they are up to date
+    python build.py --fmi 3    # only the FMI 3.0 FMUs (--fmi 2: only the FMI 2.0 ones)
 
 The Python FMUs are the rows of :data:`subpilot.registry.FMUS`.  Each one's
 pythonfmu script is written here, at build time, from one template
@@ -300,15 +301,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("names", nargs="*", help="FMU model names (default: all)")
     parser.add_argument("--force", action="store_true", help="rebuild even if up to date")
     parser.add_argument("--list", action="store_true", help="list the FMUs and their state")
+    parser.add_argument("--fmi", choices=("2", "3"), help="only the FMUs of this FMI version (default: both)")
     args = parser.parse_args(argv)
     try:
+        names = args.names or None
+        if args.fmi:   # the FMI 3.0 FMUs are NATIVE3_FMUS, every other one is FMI 2.0
+            names = [n for n in names or list(PYTHON_FMUS) + list(NATIVE_FMUS) + list(NATIVE3_FMUS)
+                     if (n in NATIVE3_FMUS) == (args.fmi == "3")]
+            if not names:
+                return 0   # none of those named is of that version
         if args.list:
             digests = load_digests()
-            for name in list(PYTHON_FMUS) + list(NATIVE_FMUS) + list(NATIVE3_FMUS):
+            for name in names or list(PYTHON_FMUS) + list(NATIVE_FMUS) + list(NATIVE3_FMUS):
                 state = "up to date" if up_to_date(name, digests) else "stale"
                 print(f"{name:24s} {state}")
             return 0
-        build(force=args.force, only=args.names or None)
+        build(force=args.force, only=names)
     except BuildError as exc:
         print(f"build.py: error: {exc}", file=sys.stderr)
         return 2

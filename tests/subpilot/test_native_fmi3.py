@@ -30,8 +30,14 @@ FMPY = [sys.executable, "-c", "import sys; from fmpy.cli import main; sys.exit(m
 TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
-def test_build_makes_an_fmi3_build_of_every_native_unit(build_module):
+def test_build_makes_an_fmi3_build_of_every_native_unit(build_module, built_fmus, capsys):
     assert list(build_module.NATIVE3_FMUS) == [f"{name}3" for name in NATIVE_FMUS]
+    assert build_module.main(["--list", "--fmi", "3"]) == 0   # --fmi chooses the version
+    assert [line.split()[0] for line in capsys.readouterr().out.splitlines()] == list(build_module.NATIVE3_FMUS)
+    assert build_module.main(["--list", "--fmi", "2"]) == 0
+    listed = [line.split(maxsplit=1) for line in capsys.readouterr().out.splitlines()]
+    assert [name for name, _ in listed] == list(build_module.PYTHON_FMUS) + NATIVE_FMUS
+    assert {state for _, state in listed} == {"up to date"}   # built_fmus built them all
 
 
 @pytest.fixture(params=NATIVE_FMUS)
