@@ -377,6 +377,16 @@ FMI3_NAMES = {"fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64", 
 _ENVIRONMENTS: dict[int, bytes] = {}
 
 
+def _environment_of(name: bytes) -> int:
+    """The instance environment of the instances named ``name`` (one number per name)."""
+    with _LOG_LOCK:
+        for env, known in _ENVIRONMENTS.items():
+            if known == name:
+                return env
+        _ENVIRONMENTS[len(_ENVIRONMENTS) + 1] = name
+        return len(_ENVIRONMENTS)
+
+
 def _logger3(env, status, category, message):  # C callback
     _logger(None, _ENVIRONMENTS.get(env or 0, b""), status, category, message.replace(b"%", b"%%") if message else message)
 
@@ -426,8 +436,7 @@ class Fmu3Slave(Fmu2Slave):
         self.time = None
         self._experiment = (0.0, None, None)
         self._name_b = name.encode("utf-8")
-        self._environment = len(_ENVIRONMENTS) + 1
-        _ENVIRONMENTS[self._environment] = self._name_b
+        self._environment = _environment_of(self._name_b)
         self._vr_names = {v.valueReference: v.name for v in md.modelVariables}
 
     def _fail(self, function: str, status: int, vr=None, n: int = 0):
