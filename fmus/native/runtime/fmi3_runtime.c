@@ -79,9 +79,10 @@ static void log_adapter(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
 #define CHECK_N(n, nValues) do { if ((nValues) != (n)) return (fmi3Status)fail(inst, fmi2Error, \
         "%zu values for %zu value references: these units have no arrays", (size_t)(nValues), (size_t)(n)); } while (0)
 
-/* the number of value references naming FMI 3.0's time (a Float64), or -1 when one names no
- * variable of the runtime's type `type` (logged, in FMI 3.0's type names) */
-static int of_type(Instance3 *w, const fmi3ValueReference vr[], size_t nvr, VariableType type) {
+/* of_type's slow path: the number of value references naming FMI 3.0's time (a Float64), or
+ * -1 when one names no variable of the runtime's type `type` (logged, in FMI 3.0's type names) */
+static int __attribute__((noinline)) of_type_checked(Instance3 *w, const fmi3ValueReference vr[], size_t nvr,
+                                                     VariableType type) {
     static const char *const NAMES[] = {"Float64", "Int32", "Boolean", "String"};
     if (nvr > 0 && !vr) { fail(w->inner, fmi2Error, "%s: null array", w->calling); return -1; }
     int times = 0;
@@ -96,6 +97,14 @@ static int of_type(Instance3 *w, const fmi3ValueReference vr[], size_t nvr, Vari
         return -1;
     }
     return times;
+}
+
+/* the same, its common case (every value reference a variable of that type) inline: the hot path */
+static inline int of_type(Instance3 *w, const fmi3ValueReference vr[], size_t nvr, VariableType type) {
+    size_t i = 0;
+    if (vr)
+        while (i < nvr && vr[i] < N_VARIABLES && VARIABLES[vr[i]].type == type) i++;
+    return i == nvr ? 0 : of_type_checked(w, vr, nvr, type);
 }
 
 /* -- inquire version, logging ------------------------------------------------------------- */
