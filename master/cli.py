@@ -360,6 +360,7 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     _add_units_option(p)
+    _add_fmi_option(p)
     p.set_defaults(handler=cmd_export_ssp)
 
 

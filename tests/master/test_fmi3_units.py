@@ -17,6 +17,7 @@ from master.scenario.document import fmu_dir
 from master.scenario.loader import SCENARIO_DIR, load_scenario
 from master.scenario.simulate import run
 from master.scenario.units import describe_fmi, use_fmi, use_units
+from tests.hosts.test_ssp_ecos import ecos_cli, run_cli  # noqa: F401  (the Ecos CLI fixture, its runner)
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
@@ -149,3 +150,36 @@ def test_a_failing_fmi3_unit_names_the_unit_the_function_the_variable_and_the_ti
     assert bad.status == "failed"
     assert "unit 'plant': fmi3ExitInitializationMode returned error at t = 0 s" in bad.message, bad.message
     assert "invalid parameter" in bad.message and "max_substep_s" in bad.message
+
+
+@pytest.mark.hosts
+def test_export_ssp_of_fmi3_units_runs_in_ecos_as_in_our_master(built_fmus, ecos_cli, tmp_path):
+    """SSP 1.0 takes any FMU; Ecos reads FMI 3.0 (libcosim reads FMI 2.0 only): the
+    archive of depth_change on the FMI 3.0 builds, its signal generator an FMI 2.0 FMU,
+    gives in Ecos's CLI our master's run with Ecos's algorithm to the six decimals it writes."""
+    import zipfile
+    ssp = tmp_path / "dc3.ssp"
+    out = subprocess.run([sys.executable, "-m", "master", "export-ssp", "depth_change", "--units", "native", "--fmi",
+                          "3", "--set", "stop_time_s=10", "--out", str(ssp)], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    with zipfile.ZipFile(ssp) as z:
+        fmus = sorted(n for n in z.namelist() if n.endswith(".fmu"))
+    assert fmus == ["resources/PlaneActuatorsNative3.fmu", "resources/SignalGenerator.fmu",
+                    "resources/SteadyStateDecouplingNative3.fmu", "resources/SubmarinePlantNative3.fmu"]
+    ecos = run_cli(ecos_cli, ssp, "depth_change", 0.01, 1000, True, tmp_path / "ecos")
+    assert ecos["returncode"] == 0, ecos["output"][-3000:]
+    scenario = load_scenario("depth_change", ["stop_time_s=10"])
+    use_units(scenario, "native", fmu_dir())
+    use_fmi(scenario, "3", fmu_dir())
+    ours = run(scenario, algorithm="jacobi", coupling="zoh", exchange="direct")
+    assert ours.status == "ok", ours.message
+    header, rows = ecos["header"], ecos["rows"]
+    at = {round(float(row[1]), 6): row for row in rows}
+    checked = 0
+    for k in range(len(ours.time)):   # every recorded row
+        row = at[round(float(ours.time[k]), 6)]
+        for name in ("plant.depth_ft", "plant.pitch_deg", "actuators.bow_plane_deg"):
+            ecos_value = float(row[header.index(name.replace(".", "::") + "[REAL]")])
+            assert abs(ecos_value - ours[name][k]) <= 5.01e-7, (name, ours.time[k], ecos_value, ours[name][k])
+            checked += 1
+    assert checked >= 30
