@@ -6,11 +6,13 @@ binary checks; fmpy validate clean, ``fmpy simulate`` exits 0, only fmi3* export
 side by side through the master's FMI layers (random inputs and step sizes) the outputs bit
 for bit those of the FMI 2.0 build, the FMU state got, set and serialized; bad input
 answered with fmi3Error and a message naming the instance, the variable, the value and the
-time."""
+time; a C host (``fmi3_host.c``, a process without Python that returns from main, the
+library unloaded or not) gets our FMI layer's outputs bit for bit."""
 from __future__ import annotations
 
 import ctypes
 import math
+import os
 import subprocess
 import sys
 import zipfile
@@ -296,3 +298,53 @@ def test_a_wrong_instantiation_token_is_refused_with_a_message(builds):
         assert token in err.value.messages[-1] and "instance 'boat'" in err.value.messages[-1]
     finally:
         s3.model_description.instantiationToken = token
+
+
+# -- a host that is not Python --------------------------------------------------------------------
+HOST_SOURCE = Path(__file__).resolve().parent / "fmi3_host.c"
+
+
+@pytest.fixture(scope="module")
+def fmi3_host(tmp_path_factory) -> Path:
+    """``fmi3_host.c`` compiled with the system compiler and fmpy's FMI 3.0 headers."""
+    from tests.helpers import load_build_native
+    native = load_build_native()
+    try:
+        cc = native.find_compiler()
+    except native.NativeBuildError as exc:
+        pytest.skip(str(exc))
+    binary = tmp_path_factory.mktemp("fmi3_host") / "fmi3_host"
+    subprocess.run([cc, "-std=c99", "-O2", "-Wall", f"-I{native.fmi2_header_dir()}", str(HOST_SOURCE), "-o",
+                    str(binary), "-ldl"], check=True, capture_output=True, text=True)
+    return binary
+
+
+@pytest.mark.hosts
+@pytest.mark.parametrize("unload", [0, 1])
+def test_a_c_host_without_python_runs_each_fmi3_build_as_our_fmi_layer(builds, fmi3_host, unload, tmp_path):
+    md = read_model_description(str(builds[1]))
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    centre, spread = AROUND[inputs[0].unit or inputs[0].declaredType.unit]
+    value, steps, h = centre + 0.5 * spread, 200, 0.05
+    with zipfile.ZipFile(builds[1]) as z:
+        z.extractall(tmp_path)
+    library = tmp_path / "binaries" / "x86_64-linux" / f"{builds[1].stem}.so"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k not in ("LD_PRELOAD", "VIRTUAL_ENV")}
+    proc = subprocess.run([str(fmi3_host), str(library), md.instantiationToken, str(steps), repr(h), str(unload),
+                           str(inputs[0].valueReference), repr(value), *[str(v.valueReference) for v in outputs]],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr   # returned from main, the library unloaded or not
+    hosted = [[float(x) for x in line.split(",")] for line in proc.stdout.splitlines()]
+    slave = Fmu3Slave("host", builds[1], md)
+    slave.instantiate()
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
+    slave.set_real(vr_array([inputs[0].valueReference]), 1, real_array(1, [value]))
+    slave.exit_initialization_mode()
+    ours = []
+    for k in range(steps):
+        slave.do_step(k * h, h)
+        ours.append(slave.get_reals([v.valueReference for v in outputs]))
+    slave.free_instance()
+    assert len(hosted) == steps and _same(hosted, ours)
