@@ -94,3 +94,20 @@ def selected(request, test_name: str) -> list:
     tests does only that of the selected ones."""
     return [item for item in request.session.items
             if getattr(item, "originalname", None) == test_name and getattr(item, "module", None) is request.module]
+
+
+def compile_c_host(source: Path, exe: Path, *flags: str) -> Path:
+    """A C host ``source`` compiled to ``exe`` with the system compiler against fmpy's FMI
+    headers (FMI 2.0 and 3.0), warnings as errors; the test is skipped without a compiler."""
+    import subprocess
+    import pytest
+    build_native = load_build_native()
+    try:
+        compiler = build_native.find_compiler()
+    except build_native.NativeBuildError as exc:
+        pytest.skip(str(exc))
+    proc = subprocess.run([compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror",
+                           f"-I{build_native.fmi2_header_dir()}", str(source), "-o", str(exe), "-ldl", *flags],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe

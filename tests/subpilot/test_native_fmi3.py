@@ -307,16 +307,8 @@ HOST_SOURCE = Path(__file__).resolve().parent / "fmi3_host.c"
 @pytest.fixture(scope="module")
 def fmi3_host(tmp_path_factory) -> Path:
     """``fmi3_host.c`` compiled with the system compiler and fmpy's FMI 3.0 headers."""
-    from tests.helpers import load_build_native
-    native = load_build_native()
-    try:
-        cc = native.find_compiler()
-    except native.NativeBuildError as exc:
-        pytest.skip(str(exc))
-    binary = tmp_path_factory.mktemp("fmi3_host") / "fmi3_host"
-    subprocess.run([cc, "-std=c99", "-O2", "-Wall", f"-I{native.fmi2_header_dir()}", str(HOST_SOURCE), "-o",
-                    str(binary), "-ldl"], check=True, capture_output=True, text=True)
-    return binary
+    from tests.helpers import compile_c_host
+    return compile_c_host(HOST_SOURCE, tmp_path_factory.mktemp("fmi3_host") / "fmi3_host")
 
 
 @pytest.mark.hosts
