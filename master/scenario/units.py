@@ -6,11 +6,6 @@ same equations traced into C, no Python at run time.  ``--units native`` (``run`
 ``export-ssp``) replaces the FMU of each unit that names a model of the build folder by
 that model's native twin where the build has one; a unit without a twin keeps its Python
 FMU, and :func:`describe` says which.  A unit given as a path to an FMU is never swapped.
-
-``--fmi 3`` (``run``) then replaces the FMU of each unit by its FMI 3.0 build, ``<Name>3``
-of the build folder, where the build has one (:func:`use_fmi`; today the native twins'
-``<Name>Native3``, so with ``--units native``); a unit without one stays FMI 2.0, and
-:func:`describe_fmi` says which.  A scenario may name FMI 2.0 and 3.0 units side by side.
 """
 from __future__ import annotations
 
@@ -20,6 +15,34 @@ from pathlib import Path
 #: the unit sets a scenario can run on
 UNIT_SETS = ("python", "native")
 NATIVE_SUFFIX = "Native"
+
+
+# ``--fmi 3`` (``run``, ``export-ssp``) then replaces the FMU of each unit by its FMI 3.0 build,
+# ``<Name>3`` of the build folder, where the build has one (:func:`use_fmi`; today the native
+# twins' ``<Name>Native3``, so with ``--units native``); a unit without one stays FMI 2.0, and
+# :func:`describe_fmi` says which.  A scenario may name FMI 2.0 and 3.0 units side by side.
+#: the FMI versions a scenario's units can be swapped to (``--fmi``), and the suffix of an
+#: FMI 3.0 build's model name (``SubmarinePlantNative`` -> ``SubmarinePlantNative3``)
+FMI_VERSIONS, FMI3_SUFFIX = ("2", "3"), "3"
+
+
+def fmi3_build(fmu: Path, fmu_dir: Path) -> Path | None:
+    """The FMI 3.0 build of the model FMU ``fmu`` in ``fmu_dir``, if the build has one."""
+    return _build_of(fmu, fmu_dir, FMI3_SUFFIX)
+
+
+def use_fmi(scenario, fmi: str, fmu_dir: Path) -> list[UnitChoice]:
+    """Point the units of ``scenario`` at their FMI 3.0 builds where the build has them
+    (``fmi == "3"``; in place); returns what each unit runs."""
+    if fmi not in FMI_VERSIONS:
+        raise ValueError(f"fmi = {fmi!r}; allowed: {', '.join(FMI_VERSIONS)}")
+    return _swap(scenario, lambda fmu: fmi3_build(fmu, fmu_dir) if fmi == "3" else None)
+
+
+def describe_fmi(choices: list[UnitChoice]) -> str:
+    """One line: which units run FMI 3.0 builds and which stay FMI 2.0 (no FMI 3.0 build), in
+    :func:`describe`'s form."""
+    return _said(choices, FMI3_SUFFIX, "fmi: 3.0", "FMI 2.0, no FMI 3.0 build")
 
 
 @dataclass(frozen=True)
@@ -79,27 +102,10 @@ def use_units(scenario, units: str, fmu_dir: Path) -> list[UnitChoice]:
 
 def describe(choices: list[UnitChoice]) -> str:
     """One line: which units run native twins and which fall back to Python."""
-    return _said(choices, NATIVE_SUFFIX, "units: native", "Python, no native twin")
+    native = [f"{c.unit} ({c.runs})" for c in choices if c.runs.endswith(NATIVE_SUFFIX)]
+    python = [f"{c.unit} ({c.runs})" for c in choices if not c.runs.endswith(NATIVE_SUFFIX)]
+    text = "units: native " + (", ".join(native) or "none")
+    if python:
+        text += "; Python, no native twin: " + ", ".join(python)
+    return text
 
-
-#: the FMI versions a scenario's units can be swapped to (``--fmi``), and the suffix of an
-#: FMI 3.0 build's model name (``SubmarinePlantNative`` -> ``SubmarinePlantNative3``)
-FMI_VERSIONS, FMI3_SUFFIX = ("2", "3"), "3"
-
-
-def fmi3_build(fmu: Path, fmu_dir: Path) -> Path | None:
-    """The FMI 3.0 build of the model FMU ``fmu`` in ``fmu_dir``, if the build has one."""
-    return _build_of(fmu, fmu_dir, FMI3_SUFFIX)
-
-
-def use_fmi(scenario, fmi: str, fmu_dir: Path) -> list[UnitChoice]:
-    """Point the units of ``scenario`` at their FMI 3.0 builds where the build has them
-    (``fmi == "3"``; in place); returns what each unit runs."""
-    if fmi not in FMI_VERSIONS:
-        raise ValueError(f"fmi = {fmi!r}; allowed: {', '.join(FMI_VERSIONS)}")
-    return _swap(scenario, lambda fmu: fmi3_build(fmu, fmu_dir) if fmi == "3" else None)
-
-
-def describe_fmi(choices: list[UnitChoice]) -> str:
-    """One line: which units run FMI 3.0 builds and which stay FMI 2.0 (no FMI 3.0 build)."""
-    return _said(choices, FMI3_SUFFIX, "fmi: 3.0", "FMI 2.0, no FMI 3.0 build")

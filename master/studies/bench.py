@@ -36,9 +36,7 @@ In one process and one run, on this machine:
   twin on it (``--units native``, :mod:`master.scenario.units`; all of them for this
   scenario), the master's step as above; ``cosim_native_units_to_cosim`` its ratio to
   ``cosim_wall_s`` (the Python units), in the same run, and ``native_units`` which units ran
-  native; ``cosim_native_fmi3_wall_s`` the same on the twins' FMI 3.0 builds (``--fmi 3``),
-  ``cosim_native_fmi3_to_native_units`` its ratio to the FMI 2.0 builds' run, and
-  ``native_fmi3_units`` which ran;
+  native;
 * ``cosim_fresh_process_numba_wall_s`` / ``..._python_wall_s``: one run in a new
   process from its start, with the plant compiled or in Python: whether the
   compiled path pays for itself, its start-up included (null when numba is
@@ -66,7 +64,7 @@ from master.cosim.fmi import extracted_dir
 from master.scenario.document import ROOT, fmu_dir, from_document
 from master.scenario.loader import load_scenario
 from master.scenario.ssp import export_ssp
-from master.scenario.units import describe, describe_fmi, use_fmi, use_units
+from master.scenario.units import describe, use_units
 from master.studies.reference import run_reference
 from master.studies.runner import run_and_measure
 
@@ -131,15 +129,12 @@ def _best(times: list[float]) -> float:
     return min(times)
 
 
-def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python",
-                  fmi: str = "2") -> tuple[float, float, int, Any]:
+def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python") -> tuple[float, float, int, Any]:
     """(cold wall s, best warm wall s, steps, last results) of the depth change on the unit set
     ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
-    then says which), with ``fmi="3"`` on their FMI 3.0 builds where they have some."""
+    then says which)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
     choices = use_units(sc, units, fmu_dir())
-    if fmi != "2":
-        choices = use_fmi(sc, fmi, fmu_dir())
     runs = []
     res = None
     for _ in range(1 + repeat):
@@ -148,7 +143,7 @@ def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python",
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
-    res.info["units"] = describe(choices) if fmi == "2" else describe_fmi(choices)
+    res.info["units"] = describe(choices)
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
 
 
@@ -336,7 +331,6 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
     with python_master_step():    # the same, with the master's step in Python (the baseline)
         _, cosim_py_step, _, _ = measure_cosim(repeat, stop)
     _, cosim_native_units, _, native_res = measure_cosim(repeat, stop, "native")
-    _, cosim_native_fmi3, _, native3_res = measure_cosim(repeat, stop, "native", "3")
     step_s = float(res.info["step_s"])
     reference = measure_reference(repeat, stop)
     best_method, best = None, math.inf
@@ -396,9 +390,6 @@ def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
         "cosim_native_units_wall_s": cosim_native_units,
         "cosim_native_units_to_cosim": cosim_native_units / cosim,
         "native_units": native_res.info["units"],
-        "cosim_native_fmi3_wall_s": cosim_native_fmi3,
-        "cosim_native_fmi3_to_native_units": cosim_native_fmi3 / cosim_native_units,
-        "native_fmi3_units": native3_res.info["units"],
         "scenario": SCENARIO,
         "stop_time_s": float(res.time[-1]),
         "step_s": step_s,
@@ -416,8 +407,6 @@ _ROWS = (
     ("cosim_python_step_to_cosim", "  Python step / compiled step", ""),
     ("cosim_native_units_wall_s", "  units native (--units native)", "s"),
     ("cosim_native_units_to_cosim", "  native twins / Python units", ""),
-    ("cosim_native_fmi3_wall_s", "  their FMI 3.0 builds (--fmi 3)", "s"),
-    ("cosim_native_fmi3_to_native_units", "  FMI 3.0 / FMI 2.0 builds", ""),
     ("reference_wall_s", "reference, RK4 at the plant's step", "s"),
     ("reference_best_wall_s", "reference, best adaptive solver", "s"),
     ("libcosim_wall_s", "libcosim, from the SSP export", "s"),
@@ -456,6 +445,5 @@ def table(r: dict[str, Any]) -> str:
     extra = [f"reference best method: {r['reference_best_method']} (rtol {BEST_RTOL:g}, atol {BEST_ATOL:g})",
              f"plant right-hand side: {r['plant_backend']}; master step: {r['master_step']}",
              f"--units native row: {r.get('native_units')}",
-             f"--fmi 3 row: {r.get('native_fmi3_units')}",
              f"libcosim: {r['libcosim_note']}"]
     return "\n".join(lines + [""] + extra)

@@ -184,12 +184,3 @@ def test_export_ssp_of_fmi3_units_runs_in_ecos_as_in_our_master(built_fmus, ecos
             checked += 1
     assert checked >= 30
 
-
-def test_bench_measures_the_native_units_fmi3_builds(built_fmus):
-    from master.studies import bench
-    cold, warm, steps, res = bench.measure_cosim(1, 2.0, "native", "3")
-    assert res.status == "ok" and steps == 200 and cold > 0 and warm > 0
-    assert res.info["units"] == ("fmi: 3.0 plant (SubmarinePlantNative3), compensator (SteadyStateDecouplingNative3), "
-                                 "actuators (PlaneActuatorsNative3)")
-    rows = [key for key, _, _ in bench._ROWS]
-    assert rows.index("cosim_native_fmi3_wall_s") == rows.index("cosim_native_units_to_cosim") + 1
