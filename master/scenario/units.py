@@ -108,4 +108,3 @@ def describe(choices: list[UnitChoice]) -> str:
     if python:
         text += "; Python, no native twin: " + ", ".join(python)
     return text
-
