@@ -26,6 +26,11 @@ NATIVE_SUFFIX = "Native"
 FMI_VERSIONS, FMI3_SUFFIX = ("2", "3"), "3"
 
 
+def is_native(model: str) -> bool:
+    """Whether the model ``model`` is a native twin, FMI 2.0 or 3.0 (``XNative``, ``XNative3``)."""
+    return model.endswith(NATIVE_SUFFIX) or model.endswith(NATIVE_SUFFIX + FMI3_SUFFIX)
+
+
 def fmi3_build(fmu: Path, fmu_dir: Path) -> Path | None:
     """The FMI 3.0 build of the model FMU ``fmu`` in ``fmu_dir``, if the build has one."""
     return _build_of(fmu, fmu_dir, FMI3_SUFFIX)
@@ -102,8 +107,8 @@ def use_units(scenario, units: str, fmu_dir: Path) -> list[UnitChoice]:
 
 def describe(choices: list[UnitChoice]) -> str:
     """One line: which units run native twins and which fall back to Python."""
-    native = [f"{c.unit} ({c.runs})" for c in choices if c.runs.endswith(NATIVE_SUFFIX)]
-    python = [f"{c.unit} ({c.runs})" for c in choices if not c.runs.endswith(NATIVE_SUFFIX)]
+    native = [f"{c.unit} ({c.runs})" for c in choices if is_native(c.runs)]
+    python = [f"{c.unit} ({c.runs})" for c in choices if not is_native(c.runs)]
     text = "units: native " + (", ".join(native) or "none")
     if python:
         text += "; Python, no native twin: " + ", ".join(python)

@@ -16,7 +16,7 @@ import pytest
 from master.scenario.document import fmu_dir
 from master.scenario.loader import SCENARIO_DIR, load_scenario
 from master.scenario.simulate import run
-from master.scenario.units import describe_fmi, use_fmi, use_units
+from master.scenario.units import describe, describe_fmi, use_fmi, use_units
 from tests.hosts.test_ssp_ecos import ecos_cli, run_cli  # noqa: F401  (the Ecos CLI fixture, its runner)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -99,9 +99,12 @@ def test_a_scenario_mixes_fmi2_and_fmi3_units_by_naming_them(runs, tmp_path):
     path.write_text(text.replace('fmu = "SubmarinePlant"', 'fmu = "SubmarinePlantNative3"'), encoding="utf-8")
     scenario = load_scenario(str(path), [])
     use_units(scenario, "native", fmu_dir())   # the compensator's and the actuators' FMI 2.0 twins
-    assert describe_fmi(use_fmi(scenario, "2", fmu_dir())) == (
+    choices = use_fmi(scenario, "2", fmu_dir())
+    assert describe_fmi(choices) == (
         "fmi: 3.0 plant (SubmarinePlantNative3); FMI 2.0, no FMI 3.0 build: compensator "
         "(SteadyStateDecouplingNative), actuators (PlaneActuatorsNative)")
+    assert describe(choices) == ("units: native plant (SubmarinePlantNative3), compensator "
+                                 "(SteadyStateDecouplingNative), actuators (PlaneActuatorsNative)")
     _bit_for_bit(runs("depth_change")[0], run(scenario))
 
 
