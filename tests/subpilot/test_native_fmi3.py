@@ -169,7 +169,8 @@ class Pair:
         return got
 
     def set_inputs(self, values) -> None:
-        self.each("set_real", self.in_vr, len(self.inputs), real_array(len(values), values))
+        if self.inputs:
+            self.each("set_real", self.in_vr, len(self.inputs), real_array(len(values), values))
 
     def random_inputs(self, rng) -> list[float]:
         return [AROUND[v.unit or v.declaredType.unit][0] + AROUND[v.unit or v.declaredType.unit][1] * rng.normal()
@@ -247,6 +248,10 @@ def test_the_fmu_state_of_each_fmi3_build_is_got_set_and_serialized(builds):
         pair.free()
 
 
+def _first_real_parameter(md):
+    return next(v for v in md.modelVariables if v.causality == "parameter" and v.type == "Float64")
+
+
 @pytest.fixture
 def boat(builds):
     """The unit's FMI 3.0 build as instance 'boat', in initialization mode (freed after)."""
@@ -257,15 +262,18 @@ def boat(builds):
 
 def test_a_non_finite_input_is_fmi3error_naming_instance_variable_value_and_time(boat):
     pair, s3 = boat
-    s3.exit_initialization_mode()
-    s3.do_step(0.0, 0.5)
-    first = pair.inputs[0]
+    if pair.inputs:   # an input, while stepping
+        s3.exit_initialization_mode()
+        s3.do_step(0.0, 0.5)
+        first, when = pair.inputs[0], "0.5"
+    else:             # a unit without inputs (the signal generator): a parameter, in initialization
+        first, when = _first_real_parameter(s3.model_description), "0"
     with pytest.raises(FmiError) as err:
         s3.set_real(vr_array([first.valueReference]), 1, real_array(1, [math.nan]))
     e = err.value
     assert (e.unit, e.function, e.status, e.variables) == ("boat", "fmi3SetFloat64", 3, (first.name,))
     message = e.messages[-1]
-    assert "instance 'boat' at t = 0.5 s" in message and f"'{first.name}'" in message and "nan" in message
+    assert f"instance 'boat' at t = {when} s" in message and f"'{first.name}'" in message and "nan" in message
     assert "fmi2" not in str(e)
 
 
@@ -317,8 +325,13 @@ def test_a_c_host_without_python_runs_each_fmi3_build_as_our_fmi_layer(builds, f
     md = read_model_description(str(builds[1]))
     inputs = [v for v in md.modelVariables if v.causality == "input"]
     outputs = [v for v in md.modelVariables if v.causality == "output"]
-    centre, spread = AROUND[inputs[0].unit or inputs[0].declaredType.unit]
-    value, steps, h = centre + 0.5 * spread, 200, 0.05
+    if inputs:
+        centre, spread = AROUND[inputs[0].unit or inputs[0].declaredType.unit]
+        value = centre + 0.5 * spread
+    else:   # a unit without inputs: the host sets a parameter to its start value
+        inputs = [_first_real_parameter(md)]
+        value = float(inputs[0].start)
+    steps, h = 200, 0.05
     with zipfile.ZipFile(builds[1]) as z:
         z.extractall(tmp_path)
     library = tmp_path / "binaries" / "x86_64-linux" / f"{builds[1].stem}.so"
