@@ -34,7 +34,7 @@ from master.scenario.loader import load_scenario
 from master.scenario.loader import SCENARIO_DIR
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number, check_sampling, check_timing
 from master.scenario.expressions import parse_overrides
-from master.scenario.units import UNIT_SETS, describe, use_units
+from master.scenario.units import FMI_VERSIONS, UNIT_SETS, describe, describe_fmi, use_fmi, use_units
 from master.studies.runner import run_and_measure
 
 EPILOG = "exit codes: 0 success, 2 usage or scenario error, 3 simulation failure, 130 interrupted"
@@ -109,6 +109,7 @@ def add_run_parser(sub, epilog: str) -> None:
                    help="Jacobi exchange: propagated (default: feedthrough outputs from the inputs of t+h) or "
                         "direct (outputs read right after the step: libcosim's fixed-step algorithm; with --coupling zoh)")
     _add_units_option(r)
+    _add_fmi_option(r)
     r.add_argument("--step", type=float, help="communication step, s (default: the scenario's step_s)")
     r.add_argument("--adaptive", action="store_true",
                    help="adaptive communication step (step doubling with rollback)")
@@ -198,12 +199,21 @@ def _tell_units(units: str, lines) -> None:
             print(line, file=sys.stderr)
 
 
+def _add_fmi_option(p) -> None:
+    p.add_argument("--fmi", choices=FMI_VERSIONS, default="2",
+                   help="3: each unit's FMI 3.0 build, <Name>3, where the build has one (today the native twins': "
+                        "with --units native); the units without one stay FMI 2.0 (said on stderr)")
+
+
 def _load_with_units(args):
-    """load_scenario of the command's scenario and --set, on the FMUs of --units (said on stderr)."""
+    """load_scenario of the command's scenario and --set, on the FMUs of --units and --fmi
+    (said on stderr)."""
     scenario = load_scenario(args.scenario, args.overrides)
     choices = use_units(scenario, args.units, fmu_dir())
     if args.units != "python":
         print(describe(choices), file=sys.stderr)
+    if getattr(args, "fmi", "2") != "2":
+        print(describe_fmi(use_fmi(scenario, args.fmi, fmu_dir())), file=sys.stderr)
     return scenario
 
 
@@ -357,6 +367,7 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the archive to write")
     p.add_argument("--force", action="store_true", help="overwrite an existing file")
     _add_units_option(p)
+    _add_fmi_option(p)
     p.set_defaults(handler=cmd_export_ssp)
 
 
@@ -371,9 +382,12 @@ def cmd_export_ssp(args) -> int:
     if out.is_dir():
         raise UsageError(f"--out {out}: is a folder")
     scenario = _load_with_units(args)
-    # --units native: the signals too by the native twin, so that the archive needs no Python
-    generator = (SIGNAL_GENERATOR_NATIVE if args.units == "native" and signal_generator_fmu(SIGNAL_GENERATOR_NATIVE).is_file()
-                 else SIGNAL_GENERATOR)
+    # --units native: the signals too by the native twin (its FMI 3.0 build with --fmi 3), so
+    # that the archive needs no Python
+    generator = SIGNAL_GENERATOR
+    if args.units == "native":
+        native = SIGNAL_GENERATOR_NATIVE + ("3" if getattr(args, "fmi", "2") == "3" else "")
+        generator = native if signal_generator_fmu(native).is_file() else generator
     export_ssp(scenario, out, generator=generator)
     with zipfile.ZipFile(out) as z:
         fmus = [n for n in z.namelist() if n.endswith(".fmu")]

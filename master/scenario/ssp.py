@@ -114,6 +114,8 @@ OMS_RELATIVE_TOLERANCE = 1e-4
 SIGNAL_GENERATOR = "SignalGenerator"
 #: its native twin's (fmus/native/build_units.py): the same variables and parameters, no Python
 SIGNAL_GENERATOR_NATIVE = "SignalGeneratorNative"
+#: every build of it whose instances read back as signals (the native twin's FMI 3.0 build too)
+SIGNAL_GENERATORS = (SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE, f"{SIGNAL_GENERATOR_NATIVE}3")
 SIGNAL_PREFIX = "sig_"
 DEFAULT_STEP_S = 0.01
 #: the order of SI base-unit exponents in master.system.ModelInfo.unit_definitions
@@ -765,7 +767,7 @@ def _generators_to_signals(units: dict[str, dict[str, Any]], infos: dict[str, Mo
     signals: dict[str, dict[str, Any]] = {}
     for name in list(units):
         info = infos[name]
-        if info.model_name not in (SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE):
+        if info.model_name not in SIGNAL_GENERATORS:
             continue
         fed = [(t, s) for t, s in connections.items() if s.partition(".")[0] == name]
         if not fed or any(not _same_unit(info, s.partition(".")[2], infos[t.partition(".")[0]], t.partition(".")[2])
