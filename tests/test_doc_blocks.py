@@ -108,7 +108,7 @@ ALLOWED_EXIT = [
 #: text of a listing that a block prints only where build.py found a tool: -> the tool; where
 #: it is missing the text is left out of the expected lines (build.py builds linux64 alone
 #: and says so; tests/hosts/test_wine.py installs the tool where it can)
-BUILT_WITH = {", win64": "x86_64-w64-mingw32-gcc"}
+BUILT_WITH = {", win64": "x86_64-w64-mingw32-gcc", ", x86_64-windows": "x86_64-w64-mingw32-gcc"}
 _WALL_TIME = re.compile(r"wall time|\bleft\b|runs/s|\bmin\b \d+ s|\d+ min", re.I)
 
 
