@@ -916,8 +916,14 @@ def cmd_soe(args) -> int:
 
 
 #: the sub-commands, in the order of ``--help``, and the function adding each one's parser
+def add_limit_parser(subparsers, epilog: str) -> None:
+    """``limit``: the minimum-time depth change (:mod:`master.studies.limit.command`)."""
+    from master.studies.limit.command import add_limit_parser as add
+    add(subparsers, epilog)
+
+
 COMMANDS = {"list": add_list_parser, "critical-speed": add_critical_speed_parser, "run": add_run_parser,
             "linearize": add_analysis_parsers, "roots": add_analysis_parsers, "report": add_report_parser,
             "sweep": add_sweep_parser, "export-ssp": add_export_ssp_parser, "bench": add_bench_parser,
             "compare": add_compare_parser, "specs": add_specs_parser, "analyze": add_analyze_parser,
-            "design": add_design_parser, "soe": add_soe_parser}
+            "design": add_design_parser, "soe": add_soe_parser, "limit": add_limit_parser}
