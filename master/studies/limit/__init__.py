@@ -81,7 +81,8 @@ def parse_values(items: Iterable[str], option: str) -> list[float]:
 
 
 def limit_case(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mesh: Mesh = DEFAULT_MESH,
-               tolerance: float = TOLERANCE, refine: bool = True, check_replay: bool = True) -> dict[str, Any]:
+               tolerance: float = TOLERANCE, refine: bool = True, check_replay: bool = True,
+               max_iterations: int = 3000) -> dict[str, Any]:
     """The minimum time of one depth change (see the module's doc).  Raises
     :class:`LimitSolveError` when a solve does not converge."""
     if plant not in PLANTS:
@@ -90,8 +91,8 @@ def limit_case(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof"
     cpu0 = time.process_time()
     boat = Boat(speed_kn, plant)
     solves = {}
-    coarse = _solved(solve(speed_kn, depth_change_ft, plant=plant, mesh=mesh, tolerance=tolerance, boat=boat),
-                     "the problem")
+    coarse = _solved(solve(speed_kn, depth_change_ft, plant=plant, mesh=mesh, tolerance=tolerance, boat=boat,
+                           max_iterations=max_iterations), "the problem")
     solves["mesh"] = coarse
     best = coarse
     if refine:

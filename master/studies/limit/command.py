@@ -29,6 +29,8 @@ def add_limit_parser(subparsers, epilog: str) -> None:
                    help="sixdof (default): the non-linear 6-DOF plant; linear: the linear vertical-plane model")
     p.add_argument("--intervals", type=int, default=None, metavar="N",
                    help="mesh intervals before the order and after it (default 40 each; refined to twice)")
+    p.add_argument("--max-iterations", type=int, default=3000, metavar="N",
+                   help="IPOPT's iteration limit (default 3000); reaching it is exit 3")
     p.add_argument("--no-refine", action="store_true", help="skip the refinement check")
     p.add_argument("--no-replay", action="store_true", help="skip the replay through the FMUs")
     p.add_argument("--compensator", action="append", default=[], metavar="NAME",
@@ -52,6 +54,8 @@ def cmd_limit(args) -> int:
     for kn in speeds:
         for ft in changes:
             limit.check_case(kn, ft)
+    if args.max_iterations < 1:
+        raise UsageError(f"--max-iterations {args.max_iterations}: at least 1")
     mesh = limit.DEFAULT_MESH
     if args.intervals is not None:
         if args.intervals < 4:
@@ -72,7 +76,7 @@ def cmd_limit(args) -> int:
         for ft in changes:
             try:
                 doc = limit.limit_case(kn, ft, plant=args.plant, mesh=mesh, refine=not args.no_refine,
-                                       check_replay=not args.no_replay)
+                                       check_replay=not args.no_replay, max_iterations=args.max_iterations)
             except limit.LimitSolveError as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return EXIT_FAILED

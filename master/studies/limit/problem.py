@@ -252,10 +252,11 @@ def overshoot_limit_ft(change_ft: float) -> float:
 
 def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mesh: Mesh = Mesh(),
           margins: Margins = Margins(), tolerance: float = 1e-8, guess: Solution | None = None,
-          boat: Boat | None = None, print_level: int = 0) -> Solution:
+          boat: Boat | None = None, print_level: int = 0, max_iterations: int = 3000) -> Solution:
     """The minimum time to first reach a depth change of ``depth_change_ft`` (ft, +
     deeper) at ``speed_kn``, on ``mesh``, each constraint backed off by ``margins``;
-    ``guess``: a solution to start from (interpolated onto this mesh)."""
+    ``guess``: a solution to start from (interpolated onto this mesh); at most
+    ``max_iterations`` IPOPT iterations."""
     import casadi as ca
     boat = boat or Boat(speed_kn, plant)
     sign = 1.0 if depth_change_ft > 0 else -1.0
@@ -312,7 +313,7 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     opti.minimize(T1)
     _initial_guess(opti, (Xs, scale), (Us, 30.0), (T1s, 100.0), boat, mesh, sign, change, guess)
     opti.solver("ipopt", {"print_time": False},
-                {"print_level": print_level, "tol": tolerance, "max_iter": 3000, "sb": "yes",
+                {"print_level": print_level, "tol": tolerance, "max_iter": max_iterations, "sb": "yes",
                  "constr_viol_tol": 1e-9})
     cpu0 = time.process_time()
     try:
