@@ -26,8 +26,9 @@ from master.studies.limit.replay import INITIAL_DEPTH_FT, replay
 __all__ = ["limit_case", "LimitSolveError", "check_case", "parse_values", "Mesh", "MESH_TOLERANCE",
            "DEFAULT_MESH", "TOLERANCE"]
 
-#: the mesh of the table: 40 intervals to the order, 40 after it, 4 RK4 sub-steps each
-DEFAULT_MESH = Mesh(intervals=40, settle_intervals=40, horizon_s=400.0, substeps=4)
+#: the mesh of the table: 40 intervals to the order, 10 more of their length after it, 30 to 400 s,
+#: 4 RK4 sub-steps each
+DEFAULT_MESH = Mesh(intervals=40, settle_intervals=30, horizon_s=400.0, substeps=4, after_intervals=10)
 #: IPOPT's convergence tolerance (its ``tol``; constraints within 1e-9)
 TOLERANCE = 1e-8
 #: the refinement check: the optimum on the mesh halved moves by less than this fraction of itself
@@ -40,7 +41,7 @@ class LimitSolveError(RuntimeError):
     def __init__(self, solution: Solution, what: str):
         self.solution = solution
         super().__init__(f"limit: {what} of {solution.depth_change_ft:g} ft at {solution.speed_kn:g} kn "
-                         f"({solution.plant}, {solution.mesh.intervals}+{solution.mesh.settle_intervals} intervals) "
+                         f"({solution.plant}, {solution.mesh.total} intervals) "
                          f"did not converge: IPOPT {solution.status} after {solution.iterations} iterations, "
                          f"largest constraint violation {solution.max_violation:.3g}")
 
@@ -120,7 +121,7 @@ def limit_case(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof"
         doc["replay_signals"] = played.get("signals")
         doc["backed_off_solution"] = backed
     doc["solves"] = {name: {"status": s.status, "iterations": s.iterations, "max_violation": s.max_violation,
-                            "cpu_s": s.cpu_s, "time_s": s.time_s, "intervals": s.mesh.intervals + s.mesh.settle_intervals}
+                            "cpu_s": s.cpu_s, "time_s": s.time_s, "intervals": s.mesh.total}
                      for name, s in solves.items()}
     doc["solution"] = best
     doc["cpu_s"] = time.process_time() - cpu0

@@ -28,7 +28,8 @@ def add_limit_parser(subparsers, epilog: str) -> None:
     p.add_argument("--plant", choices=("sixdof", "linear"), default="sixdof",
                    help="sixdof (default): the non-linear 6-DOF plant; linear: the linear vertical-plane model")
     p.add_argument("--intervals", type=int, default=None, metavar="N",
-                   help="mesh intervals before the order and after it (default 40 each; refined to twice)")
+                   help="mesh intervals to the order (default 40; a quarter as many more of their length "
+                        "after it, three quarters to 400 s; refined to twice as many)")
     p.add_argument("--max-iterations", type=int, default=3000, metavar="N",
                    help="IPOPT's iteration limit (default 3000); reaching it is exit 3")
     p.add_argument("--no-refine", action="store_true", help="skip the refinement check")
@@ -60,7 +61,8 @@ def cmd_limit(args) -> int:
     if args.intervals is not None:
         if args.intervals < 4:
             raise UsageError(f"--intervals {args.intervals}: at least 4")
-        mesh = limit.Mesh(args.intervals, args.intervals, mesh.horizon_s, mesh.substeps)
+        mesh = limit.Mesh(args.intervals, (3 * args.intervals) // 4, mesh.horizon_s, mesh.substeps,
+                          max(1, args.intervals // 4))
     out = Path(args.out) if args.out else None
     if out is not None:
         if out.exists() and not out.is_dir():
@@ -90,15 +92,16 @@ def cmd_limit(args) -> int:
                       + (f" (refined mesh {row['mesh_change_s']:+.3f} s)" if row["mesh_change_s"] is not None else "")
                       + (f"; replay {rep['depth_reached_s']:.2f} s, overshoot {rep['overshoot_ft']:.2f} ft, pitch "
                          f"{rep['max_pitch_deg']:.3f} deg, {'holds' if rep['holds'] else 'DOES NOT HOLD'}"
-                         if rep and rep.get("depth_reached_s") is not None else "")
-                      + f"; cpu {row['cpu_s']:.1f} s", flush=True)
+                         if rep and rep.get("depth_reached_s") is not None else ""), flush=True)
     prov = limit.provenance(mesh, limit.TOLERANCE, args.plant)
     doc = table.document(rows, prov)
     if out is not None:
         table.write_outputs(out, doc)
     print(json.dumps(doc, indent=1) if args.json else table.console_table(rows))
     if not args.json:
-        print(f"limit: {len(rows)} cases, wall time {time.perf_counter() - wall0:.1f} s"
+        cpu = sum(r["cpu_s"] for r in rows)
+        print(f"limit: {len(rows)} cases, {cpu:.1f} s CPU ({cpu / len(rows):.1f} s a case), "
+              f"wall time {time.perf_counter() - wall0:.1f} s"
               + (f"; {out / 'limit.md'}" if out is not None else ""))
     return limit.exit_code_of(rows)
 

@@ -46,9 +46,10 @@ straight line of LIM(U) above 11.82 ft/s: :func:`subpilot.compensators.limit_lin
 traced, so min(40 ft, line) = LIM(U), within 0.005 ft at the break) and 35 deg.
 
 Phases: phase 1, ``intervals`` of T1/N (T1 free, minimised), ends on the ordered
-depth: T1 is the time the order is first reached; phase 2, ``settle_intervals``
-over the rest of the horizon, to 400 s after the order (the specification suite's
-run), every constraint held.  Each interval's command is held (piecewise
+depth: T1 is the time the order is first reached; phase 2, ``after_intervals`` of
+the same length (where the overshoot peaks) and ``settle_intervals`` over the rest
+of the horizon, to 400 s after the order (the specification suite's run), every
+constraint held.  Each interval's command is held (piecewise
 constant), the plant integrated by ``substeps`` RK4 sub-steps.  The problem is
 solved by direct multiple shooting with IPOPT (CasADi's ``nlpsol`` through
 ``Opti``), the states scaled to their typical magnitudes.
@@ -110,16 +111,24 @@ REPLAY_MARGINS = Margins(pitch_deg=0.05, overshoot_ft=0.05, command_deg=0.1, gap
 
 @dataclass(frozen=True)
 class Mesh:
-    """The discretisation: ``intervals`` of phase 1 (to the order), ``settle_intervals``
-    of phase 2 (from the order to ``horizon_s`` s), ``substeps`` RK4 sub-steps per interval."""
-    intervals: int = 60
-    settle_intervals: int = 40
+    """The discretisation: ``intervals`` of T1/intervals in phase 1 (to the order); in
+    phase 2 first ``after_intervals`` more of that length (where the overshoot peaks),
+    then ``settle_intervals`` to ``horizon_s`` s; ``substeps`` RK4 sub-steps per interval."""
+    intervals: int = 40
+    settle_intervals: int = 30
     horizon_s: float = 400.0
     substeps: int = 4
+    after_intervals: int = 10
 
     def refined(self) -> "Mesh":
         """Every interval halved (twice the intervals, the same sub-steps per interval)."""
-        return Mesh(2 * self.intervals, 2 * self.settle_intervals, self.horizon_s, self.substeps)
+        return Mesh(2 * self.intervals, 2 * self.settle_intervals, self.horizon_s, self.substeps,
+                    2 * self.after_intervals)
+
+    @property
+    def total(self) -> int:
+        """The number of intervals."""
+        return self.intervals + self.after_intervals + self.settle_intervals
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -242,8 +251,10 @@ class Solution:
 
 def mesh_times(mesh: Mesh, t1: float) -> np.ndarray:
     """The nodes (s) of both phases for a time ``t1`` to the order."""
-    return np.concatenate([np.linspace(0.0, t1, mesh.intervals + 1),
-                           np.linspace(t1, mesh.horizon_s, mesh.settle_intervals + 1)[1:]])
+    h1 = t1 / mesh.intervals
+    t2 = t1 + mesh.after_intervals * h1
+    return np.concatenate([h1 * np.arange(mesh.intervals + mesh.after_intervals + 1),
+                           np.linspace(t2, mesh.horizon_s, mesh.settle_intervals + 1)[1:]])
 
 
 def overshoot_limit_ft(change_ft: float) -> float:
@@ -263,8 +274,8 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     change = abs(depth_change_ft)
     n = boat.n_plant
     nx = n + 2
-    N1, N2, M = mesh.intervals, mesh.settle_intervals, mesh.substeps
-    N = N1 + N2
+    N1, Na, N2, M = mesh.intervals, mesh.after_intervals, mesh.settle_intervals, mesh.substeps
+    N = mesh.total
     F = boat.interval(M)
     opti = ca.Opti()
     # the states scaled to their typical magnitudes (ft/s, rad/s, rad, ft, deg)
@@ -275,7 +286,9 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     U = 30.0 * Us
     T1s = opti.variable()
     T1 = 100.0 * T1s
-    h1, h2 = T1 / N1, (mesh.horizon_s - T1) / N2
+    h1 = T1 / N1
+    h2 = (mesh.horizon_s - (N1 + Na) * h1) / N2
+    H = ca.horzcat(ca.repmat(h1, 1, N1 + Na), ca.repmat(h2, 1, N2))
     x0 = np.concatenate([boat.initial, [0.0, 0.0]])
     opti.subject_to(X[:, 0] == x0)
     # the depth change as "deeper is positive" in the problem: a rise is the mirror
@@ -285,13 +298,8 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     depth_max = change + overshoot_limit_ft(change) - margins.overshoot_ft
     gap_max = boat.rate_limit_deg_s * boat.time_constant_s - margins.gap_deg
     low, _ = boat.schedule_limits(x0)
-    step1 = F.map(N1)
-    step2 = F.map(N2)
-    end1, sub1 = step1(X[:, 0:N1], U[:, 0:N1], ca.repmat(h1, 1, N1))
-    end2, sub2 = step2(X[:, N1:N], U[:, N1:N], ca.repmat(h2, 1, N2))
-    opti.subject_to(X[:, 1:N1 + 1] == end1)
-    opti.subject_to(X[:, N1 + 1:N + 1] == end2)
-    sub = ca.horzcat(sub1, sub2)
+    end, sub = F.map(N)(X[:, 0:N], U, H)
+    opti.subject_to(X[:, 1:N + 1] == end)
     depth_of = lambda x: sign * x[z, :]
     opti.subject_to(opti.bounded(-pitch_max, sub[th, :], pitch_max))
     opti.subject_to(depth_of(sub) <= depth_max)
@@ -309,7 +317,8 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
                 opti.subject_to(ca.vec(command[row, :] - bound) <= 0)
                 opti.subject_to(ca.vec(-command[row, :] - bound) <= 0)
     opti.subject_to(depth_of(X[:, N1]) == change + margins.reach_ft)
-    opti.subject_to(opti.bounded(1.0, T1, mesh.horizon_s - 1.0))
+    opti.subject_to(T1 >= 1.0)
+    opti.subject_to(h2 >= 0.5)    # the settling intervals at least 0.5 s long
     opti.minimize(T1)
     _initial_guess(opti, (Xs, scale), (Us, 30.0), (T1s, 100.0), boat, mesh, sign, change, guess)
     opti.solver("ipopt", {"print_time": False},
@@ -341,7 +350,7 @@ def _initial_guess(opti, X, U, T1, boat: Boat, mesh: Mesh, sign: float, change: 
     """Initial values of the scaled variables (each given as (variable, scale)): the
     guess's solution interpolated onto this mesh (a linear model's states mapped to
     the 6-DOF's: u = u_c, w = z_dot + u_c theta), or a smooth depth profile."""
-    N1, N = mesh.intervals, mesh.intervals + mesh.settle_intervals
+    N1, N = mesh.intervals, mesh.total
     (Xv, xscale), (Uv, uscale), (Tv, tscale) = X, U, T1
     if guess is not None:
         t1 = guess.time_s
@@ -356,7 +365,7 @@ def _initial_guess(opti, X, U, T1, boat: Boat, mesh: Mesh, sign: float, change: 
         opti.set_initial(Tv, t1 / tscale)
         return
     t1 = change / (0.06 * boat.u_c) + 10.0
-    frac = np.concatenate([np.linspace(0.0, 1.0, N1 + 1), np.ones(mesh.settle_intervals)])
+    frac = np.concatenate([np.linspace(0.0, 1.0, N1 + 1), np.ones(N - N1)])
     xs = np.tile(np.concatenate([boat.initial, [0.0, 0.0]]), (N + 1, 1))
     xs[:, boat.depth_index] = sign * change * (3 * frac ** 2 - 2 * frac ** 3)
     opti.set_initial(Xv, (xs / xscale).T)

@@ -76,9 +76,9 @@ def markdown(doc: Mapping[str, Any]) -> str:
     names = sorted({n for r in rows for n in r.get("compensators", {})})
     p = doc["provenance"]
     out = ["# Minimum times of depth changes (`python -m master limit`)", "",
-           f"Solver: {p['solver']}; plant: {p['plant']}; mesh: {p['mesh']['intervals']} + "
-           f"{p['mesh']['settle_intervals']} intervals to {p['mesh']['horizon_s']:g} s, {p['mesh']['substeps']} RK4 "
-           f"sub-steps each, refined to {p['refined_mesh']['intervals']} + {p['refined_mesh']['settle_intervals']}; "
+           f"Solver: {p['solver']}; plant: {p['plant']}; mesh: {p['mesh']['intervals']} intervals to the order, "
+           f"{p['mesh']['after_intervals']} + {p['mesh']['settle_intervals']} after it to {p['mesh']['horizon_s']:g} s, "
+           f"{p['mesh']['substeps']} RK4 sub-steps each, refined to twice as many; "
            f"IPOPT tol {p['tolerance']:g}; replay margins {p['replay_margins']}; coefficient file sha256 "
            f"`{p['coefficients_sha256']}`.", "",
            "| speed kn | change ft | minimum s | refinement moves it s | replay reaches s | replay holds | required s |"
