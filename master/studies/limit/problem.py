@@ -318,7 +318,7 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
                 opti.subject_to(ca.vec(-command[row, :] - bound) <= 0)
     opti.subject_to(depth_of(X[:, N1]) == change + margins.reach_ft)
     opti.subject_to(T1 >= 1.0)
-    opti.subject_to(h2 >= 0.5)    # the settling intervals at least 0.5 s long
+    opti.subject_to(h2 >= 0.01)   # the settling intervals of positive length (0.01 s at least)
     opti.minimize(T1)
     _initial_guess(opti, (Xs, scale), (Us, 30.0), (T1s, 100.0), boat, mesh, sign, change, guess)
     opti.solver("ipopt", {"print_time": False},

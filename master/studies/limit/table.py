@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -50,7 +51,11 @@ def document(rows: Sequence[Mapping[str, Any]], provenance: Mapping[str, Any]) -
 
 
 def _f(x, fmt: str = "8.1f") -> str:
-    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+    """``x`` formatted, or ``-`` (right-aligned to the format's width) where there is none."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        width = re.match(r"[+-]?(\d*)", fmt).group(1)
+        return "-".rjust(int(width or 1))
+    return format(x, fmt)
 
 
 def console_table(rows: Sequence[Mapping[str, Any]]) -> str:
