@@ -758,16 +758,23 @@ def add_specs_parser(subparsers, epilog: str) -> None:
     p.set_defaults(handler=cmd_specs)
 
 
+def checked_out_folder(out: str | None, force: bool) -> Path | None:
+    """A study's ``--out`` folder (None without one): a folder, empty unless ``force``."""
+    if not out:
+        return None
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    return out
+
+
 def cmd_specs(args) -> int:
     from master.studies import specs
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        if out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out}: exists and is not a folder")
-        if out.is_dir() and any(out.iterdir()) and not args.force:
-            raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    out = checked_out_folder(args.out, args.force)
     docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
                            overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
                            progress=not args.quiet and not args.json and sys.stderr.isatty())

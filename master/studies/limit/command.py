@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
 
 from master.errors import EXIT_FAILED, UsageError
 
@@ -48,6 +47,7 @@ def add_limit_parser(subparsers, epilog: str) -> None:
 def cmd_limit(args) -> int:
     import json
 
+    from master.cli import checked_out_folder
     from master.studies import limit
     from master.studies.limit import table
     speeds = limit.parse_values(args.speed_kn or ["3"], "--speed-kn")
@@ -63,12 +63,7 @@ def cmd_limit(args) -> int:
             raise UsageError(f"--intervals {args.intervals}: at least 4")
         mesh = limit.Mesh(args.intervals, (3 * args.intervals) // 4, mesh.horizon_s, mesh.substeps,
                           max(1, args.intervals // 4))
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        if out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out}: exists and is not a folder")
-        if out.is_dir() and any(out.iterdir()) and not args.force:
-            raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    out = checked_out_folder(args.out, args.force)
     comps = {}
     if args.compensator:
         comps = _compensator_times(args.compensator, speeds, changes, args.quiet)
