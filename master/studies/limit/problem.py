@@ -20,8 +20,8 @@ not smooth: Z'w|q| sign(w) |w| |q| = Z'w|q| w |q|, M'|w|q |w| q and the C1 w|w| 
 Z'w|w|, M'w|w| (the cross-flow speed sqrt(v^2 + w^2) = |w|, whose derivative CasADi
 would evaluate as 0/0 at w = 0, the start of every run).  IPOPT stalls on their
 kinks (it cycles without converging), so the tracer binds ``fabs`` to
-sqrt(x^2 + :data:`FABS_SMOOTHING`^2) and ``sqrt`` to sqrt(x +
-:data:`SQRT_SMOOTHING`^2): each moves its value by at most its epsilon (1e-5 in the
+sqrt(x^2 + e^2), e = :data:`FABS_SMOOTHING`, and ``sqrt`` to sqrt(x + e^2),
+e = :data:`SQRT_SMOOTHING`: each moves its value by at most its epsilon (1e-5 in the
 argument's unit, rad/s for |q|; 1e-3 ft/s for |w|), and the optimum by 0.02 s at
 3 kn, 100 ft against epsilons ten times smaller (233.13 s against 233.11 s); the
 replay (:mod:`.replay`) then runs the commands on the plant unit itself, with
