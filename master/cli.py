@@ -27,7 +27,7 @@ from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
 from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError,
                            UsageErrors)
-from master.outputs.files import OutputError, RunFolder, write_csv, write_json
+from master.outputs.files import OutputError, RunFolder, checked_out_folder, write_csv, write_json
 from master.outputs.plots import plot_results
 from master.scenario.document import build_system, fmu_dir
 from master.scenario.loader import load_scenario
@@ -756,18 +756,6 @@ def add_specs_parser(subparsers, epilog: str) -> None:
                    help="override a scenario parameter or FMU variable in every run, after the run's own")
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.set_defaults(handler=cmd_specs)
-
-
-def checked_out_folder(out: str | None, force: bool) -> Path | None:
-    """A study's ``--out`` folder (None without one): a folder, empty unless ``force``."""
-    if not out:
-        return None
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
-    return out
 
 
 def cmd_specs(args) -> int:

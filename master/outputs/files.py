@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from master.errors import UsageError
+
 
 def column_names(names, units) -> list[str]:
     return ["time [s]"] + [f"{n} [{u}]" if u else n for n, u in zip(names, units)]
@@ -215,3 +217,15 @@ def _jsonable(x):
     if isinstance(x, Path):
         return str(x)
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def checked_out_folder(out: str | None, force: bool) -> Path | None:
+    """A study's ``--out`` folder (None without one): a folder, empty unless ``force``."""
+    if not out:
+        return None
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    return out

@@ -243,3 +243,21 @@ def test_a_solver_that_does_not_converge_is_exit_3_with_its_status(capsys):
     assert main(["limit", "--speed-kn", "9", "--depth-change-ft", "10", "--max-iterations", "3", "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "Maximum_Iterations_Exceeded" in err and "largest constraint violation" in err
+
+
+SHIPPED = [ROOT / "master" / "studies" / "limit" / "tables" / name for name in ("limit_10_100ft.json", "limit_300ft.json")]
+
+
+def test_the_shipped_tables_are_proven_and_agree_with_this_run(three_knots):
+    """The shipped tables (docs/study/limit.md's commands): every case refined within its
+    bound and replayed, breaking nothing; the 3 kn, 100 ft case as this run finds it,
+    within the refinement's change; the designed compensator beside it slower."""
+    rows = [r for path in SHIPPED for r in table.read_table(path)["rows"]]
+    assert len(rows) == 17
+    for r in rows:
+        assert r["mesh_within_tolerance"] and r["replay"]["holds"], r
+        designed = r["compensators"].get("designed")
+        if designed is not None and designed["depth_reached_s"] is not None:
+            assert designed["depth_reached_s"] > r["minimum_time_s"]
+    (row,) = [r for r in rows if (r["speed_kn"], r["depth_change_ft"]) == (3.0, 100.0)]
+    assert abs(row["minimum_time_s"] - three_knots["minimum_time_s"]) < abs(three_knots["mesh_change_s"])

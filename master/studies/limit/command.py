@@ -47,7 +47,7 @@ def add_limit_parser(subparsers, epilog: str) -> None:
 def cmd_limit(args) -> int:
     import json
 
-    from master.cli import checked_out_folder
+    from master.outputs.files import checked_out_folder
     from master.studies import limit
     from master.studies.limit import table
     speeds = limit.parse_values(args.speed_kn or ["3"], "--speed-kn")

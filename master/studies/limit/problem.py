@@ -326,23 +326,25 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
                  "constr_viol_tol": 1e-9})
     cpu0 = time.process_time()
     try:
-        sol = opti.solve()
-        value, ok = sol.value, True
+        value, ok = opti.solve().value, True
     except RuntimeError:
         value, ok = opti.debug.value, False
     cpu = time.process_time() - cpu0
     stats = opti.stats()
     t1 = float(value(T1))
-    times = mesh_times(mesh, t1)
-    g = np.asarray(value(opti.g)).ravel()
-    lbg, ubg = np.asarray(value(opti.lbg)).ravel(), np.asarray(value(opti.ubg)).ravel()
-    viol = float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
     return Solution(speed_kn=float(speed_kn), depth_change_ft=float(depth_change_ft), plant=boat.plant, mesh=mesh,
-                    margins=margins, time_s=t1, times_s=times,
+                    margins=margins, time_s=t1, times_s=mesh_times(mesh, t1),
                     commands_deg=np.asarray(value(U)).T.reshape(N, 2), states=np.asarray(value(X)).T,
                     status=str(stats.get("return_status")), success=ok and bool(stats.get("success")),
-                    iterations=int(stats.get("iter_count", 0)), max_violation=viol, cpu_s=cpu,
-                    tolerance=tolerance)
+                    iterations=int(stats.get("iter_count", 0)), max_violation=_largest_violation(opti, value),
+                    cpu_s=cpu, tolerance=tolerance)
+
+
+def _largest_violation(opti, value) -> float:
+    """The largest violation of any constraint by the iterate (0 if none)."""
+    g = np.asarray(value(opti.g)).ravel()
+    lbg, ubg = np.asarray(value(opti.lbg)).ravel(), np.asarray(value(opti.ubg)).ravel()
+    return float(np.max(np.concatenate([[0.0], lbg - g, g - ubg])))
 
 
 def _initial_guess(opti, X, U, T1, boat: Boat, mesh: Mesh, sign: float, change: float,
