@@ -154,7 +154,7 @@ def test_linear_minimum_time_agrees_with_an_independent_linear_program():
     bisected LP (0.25 s grid, exact ZOH) agree within the LP's grid step plus the
     mesh's refinement change."""
     horizon = 40.0     # both problems held to 40 s (the LP stays small)
-    doc = limit_case(9.0, 10.0, plant="linear", mesh=Mesh(40, 30, horizon, 4, 10), check_replay=False)
+    doc = limit_case(9.0, 10.0, plant="linear", mesh=Mesh(40, 30, horizon, 4, 10, 12), check_replay=False)
     lp = lp_minimum_time(9.0, 10.0, dt=0.25, horizon_s=horizon)
     # the LP's time is the first 0.25 s grid point at the order: within (T - 0.25, T + 0.25] of the optimum
     assert abs(doc["minimum_time_s"] - lp) <= 0.25 + abs(doc["mesh_change_s"]) + 1e-3, (doc["minimum_time_s"], lp)

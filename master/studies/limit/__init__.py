@@ -26,9 +26,10 @@ from master.studies.limit.replay import INITIAL_DEPTH_FT, replay
 __all__ = ["limit_case", "LimitSolveError", "check_case", "parse_values", "Mesh", "MESH_TOLERANCE",
            "DEFAULT_MESH", "TOLERANCE"]
 
-#: the mesh of the table: 40 intervals to the order, 10 more of their length after it, 30 to 400 s,
-#: 4 RK4 sub-steps each
-DEFAULT_MESH = Mesh(intervals=40, settle_intervals=30, horizon_s=400.0, substeps=4, after_intervals=10)
+#: the mesh of the table: 40 intervals to the order, 10 more of their length after it, 4 RK4 sub-steps
+#: each; 30 to 400 s, 12 sub-steps each
+DEFAULT_MESH = Mesh(intervals=40, settle_intervals=30, horizon_s=400.0, substeps=4, after_intervals=10,
+                    settle_substeps=12)
 #: IPOPT's convergence tolerance (its ``tol``; constraints within 1e-9)
 TOLERANCE = 1e-8
 #: the refinement check: the optimum on the mesh halved moves by less than this fraction of itself

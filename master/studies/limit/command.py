@@ -62,7 +62,7 @@ def cmd_limit(args) -> int:
         if args.intervals < 4:
             raise UsageError(f"--intervals {args.intervals}: at least 4")
         mesh = limit.Mesh(args.intervals, (3 * args.intervals) // 4, mesh.horizon_s, mesh.substeps,
-                          max(1, args.intervals // 4))
+                          max(1, args.intervals // 4), mesh.settle_substeps)
     out = checked_out_folder(args.out, args.force)
     comps = {}
     if args.compensator:

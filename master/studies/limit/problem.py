@@ -106,24 +106,26 @@ class Margins:
 
 
 #: the margins of the replay (item 2): each constraint backed off by these
-REPLAY_MARGINS = Margins(pitch_deg=0.05, overshoot_ft=0.05, command_deg=0.1, gap_deg=0.1, reach_ft=0.02)
+REPLAY_MARGINS = Margins(pitch_deg=0.05, overshoot_ft=0.1, command_deg=0.1, gap_deg=0.1, reach_ft=0.02)
 
 
 @dataclass(frozen=True)
 class Mesh:
     """The discretisation: ``intervals`` of T1/intervals in phase 1 (to the order); in
     phase 2 first ``after_intervals`` more of that length (where the overshoot peaks),
-    then ``settle_intervals`` to ``horizon_s`` s; ``substeps`` RK4 sub-steps per interval."""
+    then ``settle_intervals`` to ``horizon_s`` s; ``substeps`` RK4 sub-steps per interval,
+    ``settle_substeps`` in the settling intervals (longer: their sub-steps as short)."""
     intervals: int = 40
     settle_intervals: int = 30
     horizon_s: float = 400.0
     substeps: int = 4
     after_intervals: int = 10
+    settle_substeps: int = 12
 
     def refined(self) -> "Mesh":
         """Every interval halved (twice the intervals, the same sub-steps per interval)."""
         return Mesh(2 * self.intervals, 2 * self.settle_intervals, self.horizon_s, self.substeps,
-                    2 * self.after_intervals)
+                    2 * self.after_intervals, self.settle_substeps)
 
     @property
     def total(self) -> int:
@@ -275,8 +277,7 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     n = boat.n_plant
     nx = n + 2
     N1, Na, N2, M = mesh.intervals, mesh.after_intervals, mesh.settle_intervals, mesh.substeps
-    N = mesh.total
-    F = boat.interval(M)
+    N, M2 = mesh.total, mesh.settle_substeps
     opti = ca.Opti()
     # the states scaled to their typical magnitudes (ft/s, rad/s, rad, ft, deg)
     scale = np.concatenate([boat.scale, [30.0, 30.0]])
@@ -298,8 +299,11 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     depth_max = change + overshoot_limit_ft(change) - margins.overshoot_ft
     gap_max = boat.rate_limit_deg_s * boat.time_constant_s - margins.gap_deg
     low, _ = boat.schedule_limits(x0)
-    end, sub = F.map(N)(X[:, 0:N], U, H)
-    opti.subject_to(X[:, 1:N + 1] == end)
+    Nf = N1 + Na                   # the intervals of the phase-1 length
+    end1, sub1 = boat.interval(M).map(Nf)(X[:, 0:Nf], U[:, 0:Nf], H[:, 0:Nf])
+    end2, sub2 = boat.interval(M2).map(N2)(X[:, Nf:N], U[:, Nf:N], H[:, Nf:N])
+    opti.subject_to(X[:, 1:N + 1] == ca.horzcat(end1, end2))
+    sub = ca.horzcat(sub1, sub2)
     depth_of = lambda x: sign * x[z, :]
     opti.subject_to(opti.bounded(-pitch_max, sub[th, :], pitch_max))
     opti.subject_to(depth_of(sub) <= depth_max)
@@ -311,7 +315,7 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
         # interval's command against the speeds it is held over)
         start_line = boat.schedule_limits(X[:, 0:N])[1] - margins.command_deg
         line = boat.schedule_limits(sub)[1] - margins.command_deg
-        held = ca.horzcat(*[ca.repmat(U[:, k], 1, M) for k in range(N)])
+        held = ca.horzcat(*[ca.repmat(U[:, k], 1, M if k < Nf else M2) for k in range(N)])
         for command, bound in ((U, start_line), (held, line)):
             for row in (0, 1):
                 opti.subject_to(ca.vec(command[row, :] - bound) <= 0)
