@@ -84,9 +84,11 @@ SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
                                 ("--vary speed_kn=7:15:2 --out runs/table13", "--workers 1 --vary speed_kn=9:9:1 --out runs/table13"),
                                 ("--vary speed_kn=7:15:2 --out runs/table14", "--workers 1 --vary speed_kn=9:9:1 --set stop_time_s=50 --out runs/table14"),
                                 ("--samples 200", "--workers 1 --samples 2 --set stop_time_s=50")], False),
-    # the minimum-time table: one case of each command (the 300 ft one not replayed, not refined)
-    "python -m master limit --speed-kn 3:15:2": ([("--speed-kn 3:15:2 --depth-change-ft 10 --depth-change-ft 100", "--speed-kn 15 --depth-change-ft 10"),
-                                                  ("--speed-kn 7:15:4 --depth-change-ft 300 --compensator designed", "--speed-kn 15 --depth-change-ft 300 --no-replay --no-refine")], False),
+    # the minimum-time tables: one case of each command (the 10 ft one not replayed, not refined)
+    "python -m master limit --speed-kn 3:15:4": ([("--speed-kn 3:15:4 --depth-change-ft 100 --compensator designed --out runs/limit100",
+                                                   "--speed-kn 15 --depth-change-ft 100 --compensator designed --out runs/limit100"),
+                                                  ("--speed-kn 3:15:4 --depth-change-ft 10 --compensator designed --out runs/limit10",
+                                                   "--speed-kn 15 --depth-change-ft 10 --no-replay --no-refine --compensator designed --out runs/limit10")], False),
     # several machines: the scheduler and one worker started here, in the background
     "dask scheduler ": ([("dask scheduler                                                    # on the scheduler machine",
                           "dask scheduler --host 127.0.0.1 --port $DASK_PORT --no-dashboard >/dev/null 2>&1 & scheduler=$!"),

@@ -245,7 +245,7 @@ def test_a_solver_that_does_not_converge_is_exit_3_with_its_status(capsys):
     assert "Maximum_Iterations_Exceeded" in err and "largest constraint violation" in err
 
 
-SHIPPED = [ROOT / "master" / "studies" / "limit" / "tables" / name for name in ("limit_10_100ft.json", "limit_300ft.json")]
+SHIPPED = [ROOT / "master" / "studies" / "limit" / "tables" / name for name in ("limit_100ft.json", "limit_10ft.json")]
 
 
 def test_the_shipped_tables_are_proven_and_agree_with_this_run(three_knots):
@@ -253,7 +253,7 @@ def test_the_shipped_tables_are_proven_and_agree_with_this_run(three_knots):
     bound and replayed, breaking nothing; the 3 kn, 100 ft case as this run finds it,
     within the refinement's change; the designed compensator beside it slower."""
     rows = [r for path in SHIPPED for r in table.read_table(path)["rows"]]
-    assert len(rows) == 17
+    assert len(rows) == 8
     for r in rows:
         assert r["mesh_within_tolerance"] and r["replay"]["holds"], r
         designed = r["compensators"].get("designed")

@@ -83,7 +83,8 @@ def markdown(doc: Mapping[str, Any]) -> str:
     out = ["# Minimum times of depth changes (`python -m master limit`)", "",
            f"Solver: {p['solver']}; plant: {p['plant']}; mesh: {p['mesh']['intervals']} intervals to the order, "
            f"{p['mesh']['after_intervals']} + {p['mesh']['settle_intervals']} after it to {p['mesh']['horizon_s']:g} s, "
-           f"{p['mesh']['substeps']} RK4 sub-steps each, refined to twice as many; "
+           f"{p['mesh']['substeps']} RK4 sub-steps each ({p['mesh']['settle_substeps']} in the last "
+           f"{p['mesh']['settle_intervals']}), refined to twice as many; "
            f"IPOPT tol {p['tolerance']:g}; replay margins {p['replay_margins']}; coefficient file sha256 "
            f"`{p['coefficients_sha256']}`.", "",
            "| speed kn | change ft | minimum s | refinement moves it s | replay reaches s | replay holds | required s |"
