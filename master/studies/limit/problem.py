@@ -40,7 +40,8 @@ the plant is integrated by classical RK4 in equal sub-steps seeing that angle.
 
 Constraints (section III as :mod:`master.studies.criteria` judges them), at every
 RK4 sub-step of both phases: |pitch| <= 2 deg; depth <= order + the overshoot
-limit (5 % of changes up to 100 ft, 5 ft above); each plane command within the
+limit (5 % of changes up to 100 ft, 5 ft above); for a change section III gives
+no time (300 ft), the depth at the end within 5 ft of the order, as specs judges it; each plane command within the
 schedule at the speed u of that sub-step (34.38 deg, and 0.015 rad/ft times the
 straight line of LIM(U) above 11.82 ft/s: :func:`subpilot.compensators.limit_line_ft`
 traced, so min(40 ft, line) = LIM(U), within 0.005 ft at the break) and 35 deg.
@@ -321,6 +322,10 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
                 opti.subject_to(ca.vec(command[row, :] - bound) <= 0)
                 opti.subject_to(ca.vec(-command[row, :] - bound) <= 0)
     opti.subject_to(depth_of(X[:, N1]) == change + margins.reach_ft)
+    if criteria.time_requirement_s(speed_kn, change) is None:
+        # section III gives no time for this change: specs judges the depth kept at the
+        # end of the run instead (within DEPTH_KEPT_FT of the order)
+        opti.subject_to(depth_of(X[:, N]) >= change - criteria.DEPTH_KEPT_FT + margins.overshoot_ft)
     opti.subject_to(T1 >= 1.0)
     opti.subject_to(h2 >= 0.01)   # the settling intervals of positive length (0.01 s at least)
     opti.minimize(T1)
