@@ -14,15 +14,15 @@ float 0.0, not symbols.  With them 0 the lateral forces Y, K, N vanish term by
 term and the mass matrix has no lateral-vertical coupling, so v_dot = p_dot =
 r_dot = 0: the vertical plane is an exact invariant of the 6-DOF equations, not an
 approximation.  ``sign(v)`` is evaluated at the float 0 (CasADi's sign, 0 there,
-as :func:`subpilot.sixdof.sign`): the terms Y'v|r| sign(v) ... vanish identically and
+as :func:`subpilot.sixdof.sign`): the terms ``Y'v|r| sign(v) ...`` vanish identically and
 no smoothing of the lateral terms enters.  In the vertical plane three terms are
-not smooth: Z'w|q| sign(w) |w| |q| = Z'w|q| w |q|, M'|w|q |w| q and the C1 w|w| of
-Z'w|w|, M'w|w| (the cross-flow speed sqrt(v^2 + w^2) = |w|, whose derivative CasADi
-would evaluate as 0/0 at w = 0, the start of every run).  IPOPT stalls on their
+not smooth: ``Z'w|q| sign(w) |w| |q| = Z'w|q| w |q|``, ``M'|w|q |w| q`` and the C1 ``w |w|``
+of ``Z'w|w|``, ``M'w|w|`` (the cross-flow speed ``sqrt(v^2 + w^2) = |w|``, whose derivative
+CasADi would evaluate as 0/0 at w = 0, the start of every run).  IPOPT stalls on their
 kinks (it cycles without converging), so the tracer binds ``fabs`` to
 sqrt(x^2 + e^2), e = :data:`FABS_SMOOTHING`, and ``sqrt`` to sqrt(x + e^2),
 e = :data:`SQRT_SMOOTHING`: each moves its value by at most its epsilon (1e-5 in the
-argument's unit, rad/s for |q|; 1e-3 ft/s for |w|), and the optimum by 0.02 s at
+argument's unit, rad/s for ``|q|``; 1e-3 ft/s for ``|w|``), and the optimum by 0.02 s at
 3 kn, 100 ft against epsilons ten times smaller (233.13 s against 233.11 s); the
 replay (:mod:`.replay`) then runs the commands on the plant unit itself, with
 the exact functions.
@@ -30,7 +30,7 @@ the exact functions.
 The actuators: the physical ones (:data:`subpilot.actuator.PHYSICAL_ACTUATOR`):
 ``angle' = sat_rate((command - angle)/T)``, the command limited to the plane
 schedule before the lag.  The rate limit is made a constraint on the command,
-|command - angle| <= rate T (35.02 deg): from any angle the set of rates this
+``|command - angle| <= rate T`` (35.02 deg): from any angle the set of rates this
 allows is exactly the set the rate-limited lag reaches with commands within the
 schedule, so the formulation is exact, and on it the lag alone moves the angle
 (the optimal command is the one the rate limiter would pass through
@@ -39,10 +39,10 @@ exactly (``command + (angle0 - command) exp(-t/T)``, as the actuator unit steps)
 the plant is integrated by classical RK4 in equal sub-steps seeing that angle.
 
 Constraints (section III as :mod:`master.studies.criteria` judges them), at every
-RK4 sub-step of both phases: |pitch| <= 2 deg; depth <= order + the overshoot
+RK4 sub-step of both phases: ``|pitch| <= 2 deg``; depth <= order + the overshoot
 limit (5 % of changes up to 100 ft, 5 ft above); for a change section III gives
-no time (300 ft), the depth at the end within 5 ft of the order, as specs judges it; each plane command within the
-schedule at the speed u of that sub-step (34.38 deg, and 0.015 rad/ft times the
+no time (300 ft), the depth at the end within 5 ft of the order, as specs judges
+it; each plane command within the schedule at the speed u of that sub-step (34.38 deg, and 0.015 rad/ft times the
 straight line of LIM(U) above 11.82 ft/s: :func:`subpilot.compensators.limit_line_ft`
 traced, so min(40 ft, line) = LIM(U), within 0.005 ft at the break) and 35 deg.
 
@@ -74,7 +74,7 @@ from subpilot.plant import SixDofPlant
 
 from master.studies import criteria, thesis_tables as thesis
 
-#: |x| traced as sqrt(x^2 + FABS_SMOOTHING^2) (the unit of x: rad/s for |q|, ft/s for |w|)
+#: abs(x) traced as sqrt(x^2 + FABS_SMOOTHING^2) (the unit of x: rad/s for q, ft/s for w)
 FABS_SMOOTHING = 1e-5
 #: the cross-flow speed sqrt(v^2 + w^2) traced as sqrt(v^2 + w^2 + SQRT_SMOOTHING^2), ft/s
 SQRT_SMOOTHING = 1e-3
