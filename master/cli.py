@@ -27,7 +27,7 @@ from master.cosim.execution import deferred_sigint
 from master.cosim.system import SystemCheckError
 from master.errors import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OF_STATUS, EXIT_OK, EXIT_USAGE, UsageError,
                            UsageErrors)
-from master.outputs.files import OutputError, RunFolder, write_csv, write_json
+from master.outputs.files import OutputError, RunFolder, checked_out_folder, write_csv, write_json
 from master.outputs.plots import plot_results
 from master.scenario.document import build_system, fmu_dir
 from master.scenario.loader import load_scenario
@@ -791,12 +791,7 @@ def cmd_specs(args) -> int:
     from master.studies import specs
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
-    out = Path(args.out) if args.out else None
-    if out is not None:
-        if out.exists() and not out.is_dir():
-            raise UsageError(f"--out {out}: exists and is not a folder")
-        if out.is_dir() and any(out.iterdir()) and not args.force:
-            raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
+    out = checked_out_folder(args.out, args.force)
     docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
                            overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
                            progress=not args.quiet and not args.json and sys.stderr.isatty(), units=args.units)
@@ -946,8 +941,14 @@ def cmd_soe(args) -> int:
 
 
 #: the sub-commands, in the order of ``--help``, and the function adding each one's parser
+def add_limit_parser(subparsers, epilog: str) -> None:
+    """``limit``: the minimum-time depth change (:mod:`master.studies.limit.command`)."""
+    from master.studies.limit.command import add_limit_parser as add
+    add(subparsers, epilog)
+
+
 COMMANDS = {"list": add_list_parser, "critical-speed": add_critical_speed_parser, "run": add_run_parser,
             "linearize": add_analysis_parsers, "roots": add_analysis_parsers, "report": add_report_parser,
             "sweep": add_sweep_parser, "export-ssp": add_export_ssp_parser, "bench": add_bench_parser,
             "compare": add_compare_parser, "specs": add_specs_parser, "analyze": add_analyze_parser,
-            "design": add_design_parser, "soe": add_soe_parser}
+            "design": add_design_parser, "soe": add_soe_parser, "limit": add_limit_parser}
