@@ -29,7 +29,11 @@ from operator import mul
 from typing import Sequence
 
 import numpy as np
-import scipy.linalg
+
+# scipy.linalg is imported where a block is composed or discretised, not here: every
+# FMU of the package imports this module through the registry, and scipy.linalg's
+# import (about 0.2 s) would be paid by the plant's, the actuators' and the signal
+# generator's processes too, which never call it.
 
 
 def _array(value) -> np.ndarray:
@@ -196,6 +200,7 @@ def block_diagonal(*systems: StateSpace) -> StateSpace:
     """Systems side by side: inputs and outputs stacked in order, no coupling."""
     if not systems:
         raise ValueError("block_diagonal: no systems")
+    import scipy.linalg
     return StateSpace(scipy.linalg.block_diag(*[s.A for s in systems]),
                       scipy.linalg.block_diag(*[s.B for s in systems]),
                       scipy.linalg.block_diag(*[s.C for s in systems]),
@@ -241,6 +246,7 @@ def zoh_matrices(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, np
     ``expm([[A, B], [0, 0]] h) = [[Ad, Bd], [0, I]]``.  A step far too long for the
     filter overflows (quietly: the non-finite matrices make a non-finite state,
     which the compensator reports as a :class:`subpilot.unit.ModelError`)."""
+    import scipy.linalg
     n, m = b.shape
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = a * h

@@ -1,13 +1,16 @@
 """``python -m master analyze`` (master/studies/analyze.py): the linear analysis in
 python-control against the thesis's printed roots, the margins of the design, the
 command's files."""
+import importlib.util
 import json
 import warnings
 
 import numpy as np
 import pytest
 
-pytest.importorskip("control")
+# skipped without python-control, which is imported by the tests that run (not at
+# collection, which every pytest-xdist worker does: scipy.signal, about 1 s)
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("control") is None, reason="python-control is not installed")
 
 from master.cli import main
 from master.studies import analyze as an
