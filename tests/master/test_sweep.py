@@ -1,5 +1,11 @@
 """Sweeps and Monte Carlo on Dask (master.sweep): the design, and whole sweeps
-through ``python -m master sweep`` on local Dask workers with short runs."""
+through ``python -m master sweep`` on local Dask workers with short runs.
+
+The sweeps share one local cluster of two workers (``--scheduler``, the fixture
+``dask_scheduler`` of ``tests/master/conftest.py``), except where the cluster a sweep
+starts itself is the point: the interrupted sweeps (Ctrl-C and SIGKILL of its process
+group) and one of the two Monte Carlo sweeps (the same rows from a sweep's own cluster
+and from the shared one)."""
 import csv
 import json
 import os
@@ -102,8 +108,8 @@ def test_sweep_usage_errors_are_one_line(built_fmus, tmp_path):
 
 
 # -- whole sweeps on local Dask workers ---------------------------------------------------
-def test_sweep_gives_exactly_the_metrics_of_separate_runs(built_fmus, tmp_path):
-    """speed_kn = 7, 9, 11 on two Dask workers: each row holds every metric of
+def test_sweep_gives_exactly_the_metrics_of_separate_runs(built_fmus, tmp_path, dask_scheduler):
+    """speed_kn = 7, 9, 11 on two Dask workers (the shared cluster): each row holds every metric of
     metrics.json of the same `run`, to the last bit (wall time aside)."""
     runs = {s: subprocess.Popen([sys.executable, "-m", "master", "run", "linear_depth_change",
                                  "--set", f"speed_kn={s}", "--set", "stop_time_s=80", "--no-plots", "--quiet",
@@ -111,7 +117,7 @@ def test_sweep_gives_exactly_the_metrics_of_separate_runs(built_fmus, tmp_path):
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             for s in (7, 9, 11)}
     sweep = cli("sweep", "linear_depth_change", "--vary", "speed_kn=7,9,11", "--set", "stop_time_s=80",
-                "--workers", "2", "--out", str(tmp_path / "sweep"))
+                "--scheduler", dask_scheduler, "--out", str(tmp_path / "sweep"))
     for s, p in runs.items():
         assert p.wait(timeout=120) == 0, p.stderr.read()
     assert sweep.returncode == 0, sweep.stderr
@@ -128,7 +134,7 @@ def test_sweep_gives_exactly_the_metrics_of_separate_runs(built_fmus, tmp_path):
             assert cell(row[k]) == metrics[k], (s, k, row[k], metrics[k])
 
 
-def test_failing_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_path):
+def test_failing_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_path, dask_scheduler):
     """A point that passes every check before the run (a pole of 0 rad/s is within the
     min its FMU declares, 0) but that the compensator refuses at initialization (a
     pole must be > 0) is a failed row; the other runs complete.  (A value outside the
@@ -136,7 +142,7 @@ def test_failing_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_pat
     out = tmp_path / "sweep"
     vary = "compensator.depth_pole_rad_s=4,0,5"
     r = cli("sweep", "linear_depth_change", "--vary", vary, "--set", "stop_time_s=10",
-            "--workers", "2", "--out", str(out), "--keep-runs", "--plot", "max_pitch_deg")
+            "--scheduler", dask_scheduler, "--out", str(out), "--keep-runs", "--plot", "max_pitch_deg")
     assert r.returncode == 3, r.stderr  # the sweep completes; a failed run makes the exit code 3
     rows = read_rows(out / "sweep.csv")
     assert [float(x["compensator.depth_pole_rad_s"]) for x in rows] == [4.0, 0.0, 5.0]  # design order
@@ -150,16 +156,16 @@ def test_failing_point_is_a_failed_row_and_the_rest_complete(built_fmus, tmp_pat
     assert_png(out / "sweep.png", (9.0, 3.0), 150)          # 3 in of height per metric
     assert "failed" in r.stdout and "depth_pole_rad_s=0" in r.stdout
     retry = cli("sweep", "linear_depth_change", "--vary", vary, "--set", "stop_time_s=10",
-                "--workers", "1", "--out", str(out), "--retry-failed", "--quiet")
+                "--scheduler", dask_scheduler, "--out", str(out), "--retry-failed", "--quiet")
     assert retry.returncode == 3 and "1 to do" in retry.stderr, retry.stderr  # only the failed run again
     assert [x["status"] for x in read_rows(out / "sweep.csv")] == ["ok", "failed", "ok"]
 
 
 @pytest.mark.parametrize("how", ["SIGINT", "SIGKILL"])
-def test_interrupted_sweep_resumes_with_every_row_once(built_fmus, tmp_path, how):
+def test_interrupted_sweep_resumes_with_every_row_once(built_fmus, tmp_path, how, dask_scheduler):
     """Ctrl-C (SIGINT to the process group, as a terminal sends it) or SIGKILL of
-    the whole sweep after two rows; the same command again does only the missing
-    runs, and sweep.csv has every row once."""
+    the whole sweep (its own local cluster) after two rows; the same sweep again (on
+    the shared cluster) does only the missing runs, and sweep.csv has every row once."""
     out = tmp_path / "sweep"
     args = [sys.executable, "-m", "master", "sweep", "linear_depth_change", "--vary", "speed_kn=3:17:2",
             "--set", "stop_time_s=40", "--workers", "2", "--out", str(out)]
@@ -182,7 +188,8 @@ def test_interrupted_sweep_resumes_with_every_row_once(built_fmus, tmp_path, how
         assert p.returncode == -signal.SIGKILL
     done_before = journal.read_text().count("\n")
     assert done_before < 8
-    again = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    resumed = [*args[:args.index("--workers")], "--scheduler", dask_scheduler, "--out", str(out)]
+    again = subprocess.run(resumed, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert again.returncode == 0, again.stderr
     assert f"{8 - done_before} to do" in again.stderr
     rows = read_rows(out / "sweep.csv")
@@ -193,13 +200,14 @@ def test_interrupted_sweep_resumes_with_every_row_once(built_fmus, tmp_path, how
     assert read_rows(out / "sweep.csv") == rows
 
 
-def test_monte_carlo_sweep_is_reproducible_and_extends(built_fmus, tmp_path):
-    mc = ["out_of_trim", "--set", "stop_time_s=3", "--seed", "5", "--workers", "2",
+def test_monte_carlo_sweep_is_reproducible_and_extends(built_fmus, tmp_path, dask_scheduler):
+    mc = ["out_of_trim", "--set", "stop_time_s=3", "--seed", "5",
           "--random", "weight_error_lb=normal(0,1000)", "--random", "forward_trim_lb=uniform(-800,800)"]
-    a, b = side_by_side(  # two sweeps of the same design, each on its own local cluster
-        partial(cli, "sweep", *mc, "--samples", "4", "--out", str(tmp_path / "a"),
+    shared = ["--scheduler", dask_scheduler]
+    a, b = side_by_side(  # two sweeps of the same design: on a local cluster of its own, on the shared one
+        partial(cli, "sweep", *mc, "--workers", "2", "--samples", "4", "--out", str(tmp_path / "a"),
                 "--plot", "max_pitch_deg,max_depth_deviation_ft"),
-        partial(cli, "sweep", *mc, "--samples", "4", "--out", str(tmp_path / "b"), "--quiet"))
+        partial(cli, "sweep", *mc, *shared, "--samples", "4", "--out", str(tmp_path / "b"), "--quiet"))
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
     rows_a, rows_b = read_rows(tmp_path / "a" / "sweep.csv"), read_rows(tmp_path / "b" / "sweep.csv")
@@ -207,7 +215,7 @@ def test_monte_carlo_sweep_is_reproducible_and_extends(built_fmus, tmp_path):
     assert len({r["weight_error_lb"] for r in rows_a}) == 4
     assert_png(tmp_path / "a" / "sweep.png", (9.0, 6.0), 150)     # two metrics
     assert "max_pitch_deg" in a.stdout
-    more = cli("sweep", *mc, "--samples", "6", "--out", str(tmp_path / "a"), "--quiet")
+    more = cli("sweep", *mc, *shared, "--samples", "6", "--out", str(tmp_path / "a"), "--quiet")
     assert more.returncode == 0 and "2 to do" in more.stderr, more.stderr
     assert strip(read_rows(tmp_path / "a" / "sweep.csv"))[:4] == strip(rows_a)
 
