@@ -78,8 +78,40 @@ def pytest_configure(config):
     os.environ.setdefault(STRICT_PLOTS_ENV, "1")
 
 
+#: the test files that keep a pytest-xdist worker longest, longest first (measured, CPU
+#: seconds of one run of each file: docs/guide/performance.md, "The suite's time"); they
+#: are handed out first so that the two workers finish together, instead of a long file
+#: handed out last running alone at the end.  The other files follow, most tests first
+#: (pytest-xdist's own order, which ``--no-loadscope-reorder`` in pyproject.toml leaves
+#: to this list).  A file missing here only runs later; nothing else depends on it.
+LONGEST_FIRST = (
+    "tests/test_doc_blocks.py",
+    "tests/hosts/test_ssp_libcosim.py",
+    "tests/hosts/test_ssp_ecos.py",
+    "tests/hosts/test_c_host.py",
+    "tests/hosts/test_fmpy_cli.py",
+    "tests/master/test_recorded_results.py",
+    "tests/master/test_sweep.py",
+    "tests/test_docs.py",
+    "tests/master/test_first_hour.py",
+    "tests/master/test_specs.py",
+)
+
+
+def _longest_first(items) -> None:
+    """``items`` reordered by file: :data:`LONGEST_FIRST`'s in its order, then the
+    other files by their number of tests, most first; a file's tests stay in order."""
+    files: dict[str, list] = {}
+    for item in items:
+        files.setdefault(Path(item.path).resolve().relative_to(ROOT).as_posix(), []).append(item)
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    order = sorted(files, key=lambda name: (rank.get(name, len(rank)), -len(files[name])))
+    items[:] = [item for name in order for item in files[name]]
+
+
 def pytest_collection_modifyitems(config, items):
     hosts = ROOT / "tests" / "hosts"
     for item in items:
         if hosts in Path(item.path).resolve().parents:
             item.add_marker(pytest.mark.hosts)
+    _longest_first(items)
