@@ -31,6 +31,13 @@ ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 PAGES = [p for p in PAGES if "_build" not in p.parts and "generated" not in p.parts]
 
+#: a Dask scheduler and one single-threaded worker on this machine, in the background, for the
+#: rest of a block (stopped when it ends); ``--scheduler`` of its sweeps: :data:`ON_IT`
+ONE_CLUSTER = ("dask scheduler --host 127.0.0.1 --port $DASK_PORT --no-dashboard >/dev/null 2>&1 & scheduler=$!\n"
+               "dask worker tcp://127.0.0.1:$DASK_PORT --nworkers 1 --nthreads 1 --no-dashboard >/dev/null 2>&1 & worker=$!\n"
+               "trap 'kill $worker $scheduler; wait' EXIT")
+ON_IT = "--scheduler tcp://127.0.0.1:$DASK_PORT"
+
 #: a block's first command (a prefix of it) -> (replacements applied to the block, whether its
 #: listing is compared); the full runs' figures and times: docs/reference/doc-blocks.md
 SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
@@ -78,12 +85,14 @@ SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
     # the robustness benchmark: one draw, the designed compensator
     "python benchmarks/robustness.py --out runs/robustness --workers 2 --draws 50": (
         [("--draws 50", "--draws 1 --speeds 11"), ("--compensator steady_state --compensator total_decoupling --compensator designed", "--compensator designed")], False),
-    # the example studies: fewer points, 4 Monte Carlo samples
-    "# Table 11, gain study": ([("--vary compensator.K1=1.0,1.5,2.0 --vary compensator.K2=15,40,60", "--workers 1 --vary compensator.K1=1.5 --vary compensator.K2=60"),
-                                ("--vary speed_kn=3:15:2", "--workers 1 --vary speed_kn=9:9:1"),
-                                ("--vary speed_kn=7:15:2 --out runs/table13", "--workers 1 --vary speed_kn=9:9:1 --out runs/table13"),
-                                ("--vary speed_kn=7:15:2 --out runs/table14", "--workers 1 --vary speed_kn=9:9:1 --set stop_time_s=50 --out runs/table14"),
-                                ("--samples 200", "--workers 1 --samples 2 --set stop_time_s=50")], False),
+    # the example studies: fewer points, 2 Monte Carlo samples, the five sweeps on one cluster of one
+    # worker started for the block (each sweep's own local cluster would start a worker process each)
+    "# Table 11, gain study": ([("# Table 11, gain study", f"{ONE_CLUSTER}\n# Table 11, gain study"),
+                                ("--vary compensator.K1=1.0,1.5,2.0 --vary compensator.K2=15,40,60", f"{ON_IT} --vary compensator.K1=1.5 --vary compensator.K2=60"),
+                                ("--vary speed_kn=3:15:2", f"{ON_IT} --vary speed_kn=9:9:1"),
+                                ("--vary speed_kn=7:15:2 --out runs/table13", f"{ON_IT} --vary speed_kn=9:9:1 --out runs/table13"),
+                                ("--vary speed_kn=7:15:2 --out runs/table14", f"{ON_IT} --vary speed_kn=9:9:1 --set stop_time_s=50 --out runs/table14"),
+                                ("--samples 200", f"{ON_IT} --samples 2 --set stop_time_s=50")], False),
     # several machines: the scheduler and one worker started here, in the background
     "dask scheduler ": ([("dask scheduler                                                    # on the scheduler machine",
                           "dask scheduler --host 127.0.0.1 --port $DASK_PORT --no-dashboard >/dev/null 2>&1 & scheduler=$!"),
