@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy import signal
 
 from subpilot.compensators import (LIMIT_ZERO_SPEED_FPS, SteadyStateDecoupling, TotalDecoupling,
                                    depth_compensator, error_limit_ft, pitch_compensator,
@@ -104,6 +103,7 @@ def test_text_form_equals_dsl_form():
 def test_unclamped_bow_plane_peaks_about_twelve_times_its_plateau():
     # coefficients.md, section 6: gc11 then the actuator lag, a step order: ~12x at 0.2 s,
     # ~-0.3x near 1.4 s (continuous form)
+    from scipy import signal   # here, not at collection (every pytest-xdist worker's): about 1 s
     chain = series(depth_compensator(), first_order_lag(0.667))
     t = np.linspace(0.0, 10.0, 20001)
     _, y = signal.step((chain.A, chain.B, chain.C, chain.D), T=t)
@@ -366,6 +366,7 @@ def test_non_finite_input_or_negative_step_raises_model_error(cls):
 
 # -- lti helpers ------------------------------------------------------------------------------
 def test_zoh_matrices_match_scipy_cont2discrete():
+    from scipy import signal
     elements = total_decoupling_elements()
     system = from_transfer_matrix([[elements["c11"], elements["c12"]]])
     for h in STEP_SIZES:

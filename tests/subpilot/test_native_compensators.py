@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.linalg
-import sympy as sp
 
 from subpilot import compensators
 from subpilot.compensators import SteadyStateDecoupling, TotalDecoupling
@@ -105,6 +104,7 @@ def test_the_runtimes_solve_is_numpys_to_rounding(numerics):  # noqa: F811
 def test_lti_on_symbols_gives_the_matrices_of_lti_on_floats():
     """subpilot.lti on object arrays (the native build's trace) computes the float matrices of the
     compensator, to rounding, for random parameters."""
+    import sympy as sp   # here, not at collection (every pytest-xdist worker's): about 1 s
     names = ("K1", "K2", "z1", "p1", "z2", "p2")
     symbols = [sp.Symbol(n, real=True) for n in names]
     traced = compensators.steady_state_system(*symbols)
