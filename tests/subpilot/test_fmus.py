@@ -26,7 +26,10 @@ PYTHON_FMUS = sorted(UNITS)
 NATIVE_FMUS = ["SubmarinePlantNative", "LinearPlantNative", "PlaneActuatorNative", "PlaneActuatorsNative",
                "SteadyStateDecouplingNative", "TotalDecouplingNative",
                "DesignedCompensatorNative", "SignalGeneratorNative", "ZigZagNative", "JamRecoveryNative"]
-ALL_FMUS = PYTHON_FMUS + NATIVE_FMUS  #: everything build.py makes
+#: their FMI 3.0 builds (build.py's NATIVE3_FMUS)
+NATIVE3_FMUS = [f"{name}3" for name in NATIVE_FMUS]
+ALL_FMUS = PYTHON_FMUS + NATIVE_FMUS  #: every FMI 2.0 FMU build.py makes
+BUILT_FMUS = ALL_FMUS + NATIVE3_FMUS  #: everything build.py makes
 
 
 def _free(slave) -> None:
@@ -78,7 +81,7 @@ def _inputs(name: str, t: float) -> list[float]:
 
 
 def test_build_makes_every_fmu(built_fmus):
-    assert sorted(p.stem for p in built_fmus.glob("*.fmu")) == sorted(ALL_FMUS)
+    assert sorted(p.stem for p in built_fmus.glob("*.fmu")) == sorted(BUILT_FMUS)
 
 
 def _open_driven(path: Path, name: str):
@@ -90,7 +93,7 @@ def _open_driven(path: Path, name: str):
             [vars_[o].valueReference for o in cls.OUTPUTS])
 
 
-@pytest.mark.parametrize("name", ALL_FMUS)
+@pytest.mark.parametrize("name", BUILT_FMUS)
 def test_fmpy_validate_reports_no_problem(built_fmus, name):
     problems = validate_fmu(str(built_fmus / f"{name}.fmu"))
     assert problems == []

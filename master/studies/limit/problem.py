@@ -57,7 +57,6 @@ solved by direct multiple shooting with IPOPT (CasADi's ``nlpsol`` through
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -312,15 +311,7 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
     gap = U - X[n:n + 2, 0:N]
     opti.subject_to(opti.bounded(-gap_max, gap, gap_max))
     if boat.u_index is not None:
-        # the schedule's straight line in u, at the nodes and at every sub-step (each
-        # interval's command against the speeds it is held over)
-        start_line = boat.schedule_limits(X[:, 0:N])[1] - margins.command_deg
-        line = boat.schedule_limits(sub)[1] - margins.command_deg
-        held = ca.horzcat(*[ca.repmat(U[:, k], 1, M if k < Nf else M2) for k in range(N)])
-        for command, bound in ((U, start_line), (held, line)):
-            for row in (0, 1):
-                opti.subject_to(ca.vec(command[row, :] - bound) <= 0)
-                opti.subject_to(ca.vec(-command[row, :] - bound) <= 0)
+        _schedule_line(opti, boat, X, U, sub, margins, mesh)
     opti.subject_to(depth_of(X[:, N1]) == change + margins.reach_ft)
     if criteria.time_requirement_s(speed_kn, change) is None:
         # section III gives no time for this change: specs judges the depth kept at the
@@ -347,6 +338,20 @@ def solve(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof", mes
                     status=str(stats.get("return_status")), success=ok and bool(stats.get("success")),
                     iterations=int(stats.get("iter_count", 0)), max_violation=_largest_violation(opti, value),
                     cpu_s=cpu, tolerance=tolerance)
+
+
+def _schedule_line(opti, boat: Boat, X, U, sub, margins: Margins, mesh: Mesh) -> None:
+    """The schedule's straight line in u, at the nodes and at every sub-step (each
+    interval's command against the speeds it is held over)."""
+    import casadi as ca
+    N, Nf, M, M2 = mesh.total, mesh.intervals + mesh.after_intervals, mesh.substeps, mesh.settle_substeps
+    start_line = boat.schedule_limits(X[:, 0:N])[1] - margins.command_deg
+    line = boat.schedule_limits(sub)[1] - margins.command_deg
+    held = ca.horzcat(*[ca.repmat(U[:, k], 1, M if k < Nf else M2) for k in range(N)])
+    for command, bound in ((U, start_line), (held, line)):
+        for row in (0, 1):
+            opti.subject_to(ca.vec(command[row, :] - bound) <= 0)
+            opti.subject_to(ca.vec(-command[row, :] - bound) <= 0)
 
 
 def _largest_violation(opti, value) -> float:

@@ -25,7 +25,7 @@ from subpilot.actuator import PHYSICAL_ACTUATOR
 
 from master.outputs.metrics import closed_loop_metrics
 from master.scenario.document import from_document
-from master.scenario.simulate import run
+from master.studies.runner import run_and_measure
 from master.studies import criteria
 
 #: the communication step of the replay, s (the shipped scenarios')
@@ -79,7 +79,10 @@ def replay(solution, step_s: float = STEP_S) -> dict[str, Any]:
     verdict of :func:`master.studies.criteria.judge`; ``signals``: the recorded
     time, depth, pitch, speed and commands."""
     scenario = from_document(replay_document(solution, step_s))
-    res = run(scenario)
+    measured = run_and_measure(scenario)      # the one runner of every study's runs
+    res = measured.results
+    if res is None:
+        return {"status": measured.status, "message": measured.metrics.get("message", ""), "passed": False}
     out: dict[str, Any] = {"status": res.status, "message": res.message, "cpu_s": res.wall_time_s}
     if res.status != "ok" or res.time.size == 0:
         out["passed"] = False
