@@ -195,8 +195,18 @@ def _add_units_option(p) -> None:
 def _tell_units(units: str, lines) -> None:
     """On stderr, for a unit set other than Python: what ran native and what stayed Python."""
     if units != "python":
-        for line in dict.fromkeys(lines):
-            print(line, file=sys.stderr)
+        _tell(lines)
+
+
+def _tell_fmi(fmi: str, lines) -> None:
+    """On stderr, for ``--fmi 3``: which units run FMI 3.0 builds and which stay FMI 2.0."""
+    if fmi != "2":
+        _tell(lines)
+
+
+def _tell(lines) -> None:
+    for line in dict.fromkeys(lines):
+        print(line, file=sys.stderr)
 
 
 def _add_fmi_option(p) -> None:
@@ -247,6 +257,7 @@ def cmd_run(args) -> int:
         measured = run_and_measure(scenario, algorithm=args.algorithm, step_s=args.step, adaptive=args.adaptive,
                                    coupling=args.coupling, exchange=args.exchange, progress=progress,
                                    system=system, reference=args.reference, debug=args.debug, units=args.units,
+                                   fmi=args.fmi,
                                    reference_progress=_Progress(scenario.start_time_s, "reference: ")
                                    if show else None)
         res, metrics, status, message = measured.results, measured.metrics, measured.status, measured.message
@@ -521,6 +532,7 @@ def add_report_parser(subparsers, epilog: str) -> None:
                         "the report runs nothing else")
     p.add_argument("--force", action="store_true", help="overwrite an existing report folder")
     _add_units_option(p)
+    _add_fmi_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.set_defaults(handler=cmd_report)
 
@@ -545,11 +557,12 @@ def cmd_report(args) -> int:
         raise UsageError(f"--out {out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise UsageError(f"--out {out}: folder exists and is not empty (use --force to overwrite)")
-    told = report.units_told(specs, args.units)
+    told, fmi_told = report.units_told(specs, args.units, args.fmi)
     _tell_units(args.units, told["told"])
+    _tell_fmi(args.fmi, fmi_told["told"])
     results, wall = report.write_report(out, specs, groups, quick=args.quick, workers=args.workers,
                                         figures=not args.no_figures, progress=not args.quiet and sys.stderr.isatty(),
-                                        saved_specs=saved, units=told)
+                                        saved_specs=saved, units=told, fmi=fmi_told)
     failed = [k for k, r in results.items() if r["status"] != "ok"]
     print(f"report: {len(results)} runs, {len(failed)} failed, wall time {wall:.1f} s; {out / 'report.md'}, "
           f"{out / 'report.html'}")
@@ -619,6 +632,7 @@ def add_sweep_parser(subparsers, epilog: str) -> None:
     p.add_argument("--step", type=float, help="communication step, s (as run --step)")
     p.add_argument("--adaptive", action="store_true", help="as run --adaptive")
     _add_units_option(p)
+    _add_fmi_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(handler=cmd_sweep)
 
@@ -643,7 +657,8 @@ def design_from_args(args) -> "sweep.Design":
     if args.step is not None and not (args.step > 0 and math.isfinite(args.step)):
         raise sweep.SweepError(f"--step {args.step}: must be > 0")
     options = {"algorithm": args.algorithm, "coupling": args.coupling, "step_s": args.step,
-               "adaptive": args.adaptive, "units": None if args.units == "python" else args.units}
+               "adaptive": args.adaptive, "units": None if args.units == "python" else args.units,
+               "fmi": None if args.fmi == "2" else args.fmi}   # the defaults unnamed: the run ids stay
     return sweep.Design(args.scenario, parse_overrides(args.overrides), grid, random, args.samples, args.seed,
                   {k: v for k, v in options.items() if v not in (None, False)})
 
@@ -783,6 +798,7 @@ def add_specs_parser(subparsers, epilog: str) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="K=V",
                    help="override a scenario parameter or FMU variable in every run, after the run's own")
     _add_units_option(p)
+    _add_fmi_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress")
     p.set_defaults(handler=cmd_specs)
 
@@ -794,8 +810,10 @@ def cmd_specs(args) -> int:
     out = checked_out_folder(args.out, args.force)
     docs = specs.run_specs(args.compensator or ["steady_state"], planes=args.planes, workers=args.workers,
                            overrides=tuple(parse_overrides(args.overrides).items()), only=args.only, out=out,
-                           progress=not args.quiet and not args.json and sys.stderr.isatty(), units=args.units)
+                           progress=not args.quiet and not args.json and sys.stderr.isatty(), units=args.units,
+                           fmi=args.fmi)
     _tell_units(args.units, [line for d in docs for line in d["units"]["told"]])
+    _tell_fmi(args.fmi, [line for d in docs for line in d["fmi"]["told"]])
     if out is not None:
         specs.table.write_outputs(out, docs)
     print(specs.table.dumps(docs) if args.json else specs.table.console_table(docs))

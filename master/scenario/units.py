@@ -23,10 +23,12 @@ UNIT_SETS = ("python", "native")
 NATIVE_SUFFIX = "Native"
 
 
-# ``--fmi 3`` (``run``, ``export-ssp``) then replaces the FMU of each unit by its FMI 3.0 build,
-# ``<Name>3`` of the build folder, where the build has one (:func:`use_fmi`; today the native
-# twins' ``<Name>Native3``, so with ``--units native``); a unit without one stays FMI 2.0, and
-# :func:`describe_fmi` says which.  A scenario may name FMI 2.0 and 3.0 units side by side.
+# ``--fmi 3`` (``run``, ``export-ssp``, ``specs``, ``sweep``, ``report``) then replaces the FMU
+# of each unit by its FMI 3.0 build, ``<Name>3`` of the build folder, where the build has one
+# (:func:`use_fmi`; today the native twins' ``<Name>Native3``, so with ``--units native``); a
+# unit without one stays FMI 2.0, and :func:`describe_fmi` says which (:func:`record_fmi`, in
+# ``provenance.fmi`` beside ``provenance.units``).  A scenario may name FMI 2.0 and 3.0 units
+# side by side.
 #: the FMI versions a scenario's units can be swapped to (``--fmi``), and the suffix of an
 #: FMI 3.0 build's model name (``SubmarinePlantNative`` -> ``SubmarinePlantNative3``)
 FMI_VERSIONS, FMI3_SUFFIX = ("2", "3"), "3"
@@ -131,13 +133,23 @@ def told(units: str, choices: list[UnitChoice]) -> str:
 def record(units: str, choice_lists: Iterable[list[UnitChoice]]) -> dict[str, Any]:
     """What the runs of one command ran, for its files: the set asked for, the distinct lines
     told (one per scenario shape), and for each unit the models it ran."""
+    return {"set": units, **_recorded(lambda choices: told(units, choices), choice_lists)}
+
+
+def record_fmi(fmi: str, choice_lists: Iterable[list[UnitChoice]]) -> dict[str, Any]:
+    """:func:`record` of ``--fmi`` (``provenance.fmi`` beside ``provenance.units``): the
+    version asked for, the distinct :func:`describe_fmi` lines, each unit's models."""
+    return {"version": fmi, **_recorded(describe_fmi, choice_lists)}
+
+
+def _recorded(line_of, choice_lists: Iterable[list[UnitChoice]]) -> dict[str, Any]:
     lines: list[str] = []
     models: dict[str, list[str]] = {}
     for choices in choice_lists:
-        line = told(units, choices)
+        line = line_of(choices)
         if line not in lines:
             lines.append(line)
         for c in choices:
             if c.runs not in models.setdefault(c.unit, []):
                 models[c.unit].append(c.runs)
-    return {"set": units, "told": lines, "models": models}
+    return {"told": lines, "models": models}

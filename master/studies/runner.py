@@ -31,7 +31,7 @@ from master.outputs.metrics import metrics_document
 from master.scenario.document import fmu_dir
 from master.scenario.schema import ScenarioError
 from master.scenario.simulate import run
-from master.scenario.units import record, use_units
+from master.scenario.units import record, record_fmi, use_fmi, use_units
 from master.studies.reference import compare, run_reference
 
 #: the environment variable a worker finds its FMUs by
@@ -69,17 +69,20 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
                     progress: Callable[[float, float], None] | None = None, system=None,
                     step: str | None = None, reference: bool = False, debug: bool = False,
                     reference_progress: Callable[[float, float], None] | None = None,
-                    units: str = "python") -> Measured:
+                    units: str = "python", fmi: str = "2") -> Measured:
     """Run ``scenario`` by co-simulation and measure it, on the unit set ``units``
     (:func:`master.scenario.units.use_units`: ``"native"`` swaps each unit to its native
-    twin where the build has one; what ran is ``metrics["provenance"]["units"]``).  With ``reference``, a
+    twin where the build has one; what ran is ``metrics["provenance"]["units"]``), then on
+    the FMI version ``fmi`` (:func:`master.scenario.units.use_fmi`: ``"3"`` swaps each unit to
+    its FMI 3.0 build where the build has one; ``metrics["provenance"]["fmi"]``).  With ``reference``, a
     completed run is also run as the monolithic reference and compared (its failure
     is a warning and ``reference_error``, never the run's).  A Ctrl-C after the
     co-simulation (under :func:`master.cosim.execution.deferred_sigint`) makes the
     status ``interrupted``; the results stay complete.  ``reference_progress``: the
     reference's ``progress(t, t_end)``."""
     choices = use_units(scenario, units, fmu_dir())
-    if system is not None and any(c.swapped for c in choices):
+    fmi_choices = use_fmi(scenario, fmi, fmu_dir())
+    if system is not None and any(c.swapped for c in choices + fmi_choices):
         raise ValueError("run_and_measure: system was built before the units were swapped (swap first)")
     with deferred_sigint() as interrupted:
         cpu0 = time.process_time()
@@ -111,6 +114,7 @@ def run_and_measure(scenario, *, algorithm: str | None = None, step_s: float | N
             message = "interrupted by the user (Ctrl-C) after the run; the co-simulation results are complete"
         metrics = metrics_document(res, scenario, status=status, message=message, extra=extra, debug=debug)
         metrics["provenance"]["units"] = record(units, [choices])
+        metrics["provenance"]["fmi"] = record_fmi(fmi, [fmi_choices])
     return Measured(scenario, res, metrics, ref, warnings)
 
 

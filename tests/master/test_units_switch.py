@@ -1,9 +1,11 @@
 """``--units native`` on every command that runs scenarios (``run``, ``specs``, ``sweep``,
-``report``): each run loads the native twins where the build has them (the FMU files its
+``report``), and with ``--fmi 3`` on their FMI 3.0 builds: each run loads the native twins where the build has them (the FMU files its
 worker loaded, by name and hash, and the told list in the command's own files), the units
 without one stay Python and are named, and every figure equals the Python run's within
 1e-9 x max(1, |value|) (measured: worst 1.1e-13 on the report's table 11, quick) without
-being the same bits throughout (the traced C is not the Python's arithmetic).
+being the same bits throughout (the traced C is not the Python's arithmetic); with
+``--fmi 3`` each loads the ``<Name>Native3`` FMUs and gives the FMI 2.0 native run's
+figures bit for bit (one build of the same C).
 
 The smallest runs the commands allow: one specification run of 100 s, a sweep of two
 80 s points, the quick report's table 11 (its Python twin is the session's
@@ -65,6 +67,10 @@ def runs(built_fmus, tmp_path_factory) -> dict:
         "sweep_python": sweep + ("--out", str(tmp / "sweep_python")),
         "report_native": ("report", "--quick", "--only", "table11", "--workers", "2", "--quiet", "--units",
                           "native", "--out", str(tmp / "report_native")),
+        "specs_fmi3": specs + ("--units", "native", "--fmi", "3", "--out", str(tmp / "specs_fmi3")),
+        "sweep_fmi3": sweep + ("--units", "native", "--fmi", "3", "--out", str(tmp / "sweep_fmi3")),
+        "report_fmi3": ("report", "--quick", "--only", "table11", "--workers", "2", "--quiet", "--units",
+                        "native", "--fmi", "3", "--out", str(tmp / "report_fmi3")),
         "run_native": ("run", "linear_depth_change", "--set", "stop_time_s=20", "--units", "native", "--no-plots",
                        "--quiet", "--out", str(tmp / "run_native")),
     }
@@ -81,12 +87,12 @@ ALL_NATIVE = ("units: native plant (LinearPlantNative), compensator (SteadyState
               "actuators (PlaneActuatorsNative)")
 
 
-def _assert_loaded_native(fmus: dict, build: Path) -> None:
+def _assert_loaded_native(fmus: dict, build: Path, suffix: str = "Native") -> None:
     """The FMU files a run's worker loaded (provenance): the native twins of the build
-    folder ``build``, by hash."""
+    folder ``build`` (their FMI 3.0 builds with ``suffix`` ``Native3``), by hash."""
     for unit, entry in fmus.items():
         name = Path(entry["file"]).name
-        assert name.endswith("Native.fmu"), (unit, name)
+        assert name.endswith(f"{suffix}.fmu"), (unit, name)
         assert entry["sha256"] == _sha256(build / name), (unit, name)
 
 
@@ -190,3 +196,65 @@ def _units_agreement():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+FMI3_TOLD = ("fmi: 3.0 plant (LinearPlantNative3), compensator (SteadyStateDecouplingNative3), "
+             "actuators (PlaneActuatorsNative3)")
+
+
+def test_specs_fmi3_loads_the_native3_builds_and_equals_the_fmi2_run_bit_for_bit(runs, built_fmus):
+    (fmi3, f_dir), (fmi2, n_dir) = runs["specs_fmi3"], runs["specs_native"]
+    assert fmi3.returncode == fmi2.returncode, (fmi3.stderr, fmi2.stderr)
+    told = ("fmi: 3.0 plant (SubmarinePlantNative3), compensator (SteadyStateDecouplingNative3), "
+            "actuators (PlaneActuatorsNative3)")
+    assert told in fmi3.stderr and "fmi:" not in fmi2.stderr
+    f_doc, n_doc = (json.loads((d / "specs.json").read_text()) for d in (f_dir, n_dir))
+    assert f_doc["fmi"] == {"version": "3", "told": [told],
+                            "models": {"plant": ["SubmarinePlantNative3"],
+                                       "compensator": ["SteadyStateDecouplingNative3"],
+                                       "actuators": ["PlaneActuatorsNative3"]}}
+    assert n_doc["fmi"]["version"] == "2" and n_doc["fmi"]["told"][0].startswith("fmi: 3.0 none; ")
+    (f_row,), (n_row,) = f_doc["results"], n_doc["results"]
+    kept = json.loads((f_dir / f_row["folder"] / "metrics.json").read_text())
+    _assert_loaded_native(kept["provenance"]["fmus"], built_fmus, "Native3")
+    assert kept["provenance"]["fmi"]["told"] == [told]
+    same = {k: v for k, v in f_row.items() if k not in ("run_wall_s", "folder")}
+    assert same == {k: v for k, v in n_row.items() if k not in ("run_wall_s", "folder")}
+    assert isinstance(same["overshoot_ft"], float) and same["overshoot_ft"] > 0
+    assert (f_dir / f_row["folder"] / "results.csv").read_bytes() == (n_dir / n_row["folder"] / "results.csv").read_bytes()
+
+
+def test_sweep_fmi3_loads_the_native3_builds_and_equals_the_fmi2_run_bit_for_bit(runs, built_fmus):
+    (fmi3, f_dir), (fmi2, n_dir) = runs["sweep_fmi3"], runs["sweep_native"]
+    assert fmi3.returncode == fmi2.returncode == 0, (fmi3.stderr, fmi2.stderr)
+    assert FMI3_TOLD in fmi3.stderr and ALL_NATIVE in fmi3.stderr
+    manifest = json.loads((f_dir / "sweep.json").read_text())
+    assert manifest["options"] == {"units": "native", "fmi": "3"} and manifest["fmi"]["told"] == [FMI3_TOLD]
+    assert json.loads((n_dir / "sweep.json").read_text())["fmi"]["version"] == "2"
+    f_rows, n_rows = _rows(f_dir / "sweep.csv"), _rows(n_dir / "sweep.csv")
+    assert sorted(f_rows) == sorted(n_rows) == ["11", "7"]
+    for speed, f_row in f_rows.items():
+        n_row = n_rows[speed]
+        assert f_row["run_id"] != n_row["run_id"]     # another FMI version: another run, never resumed from one
+        drop = ("run_id", "wall_time_s")
+        assert {k: v for k, v in f_row.items() if k not in drop} == {k: v for k, v in n_row.items() if k not in drop}
+        assert f_row["status"] == "ok" and float(f_row["overshoot_ft"]) > 0
+        kept = json.loads((f_dir / "runs" / f_row["run_id"] / "metrics.json").read_text())
+        _assert_loaded_native(kept["provenance"]["fmus"], built_fmus, "Native3")
+        assert kept["provenance"]["fmi"]["told"] == [FMI3_TOLD]
+
+
+def test_report_fmi3_loads_the_native3_builds_and_equals_the_fmi2_run_bit_for_bit(runs, built_fmus):
+    (fmi3, f_dir), (fmi2, n_dir) = runs["report_fmi3"], runs["report_native"]
+    assert fmi3.returncode == fmi2.returncode == 0, (fmi3.stderr, fmi2.stderr)
+    assert FMI3_TOLD in fmi3.stderr
+    f_doc, n_doc = (json.loads((d / "report.json").read_text()) for d in (f_dir, n_dir))
+    assert f_doc["fmi"]["told"] == [FMI3_TOLD] and n_doc["fmi"]["version"] == "2"
+    assert FMI3_TOLD in (f_dir / "report.md").read_text().split("## Verdict")[0]
+    assert f_doc["verdict"] == n_doc["verdict"] and f_doc["runs"].keys() == n_doc["runs"].keys()
+    for key, f_run in f_doc["runs"].items():
+        _assert_loaded_native(f_run["fmus"], built_fmus, "Native3")
+        assert f_run["fmi"]["told"] == [FMI3_TOLD]
+        assert f_run["metrics"] == n_doc["runs"][key]["metrics"], key
+    ours = lambda doc: {(r["key"], r["column"]): r["ours"] for r in doc["tables_11_13"]}
+    assert ours(f_doc) == ours(n_doc) and len(ours(f_doc)) > 0

@@ -62,10 +62,11 @@ def __getattr__(name: str):
 
 def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, quick: bool = False,
                  workers: int | None = None, figures: bool = True, progress: bool = False,
-                 saved_specs: Sequence[dict[str, Any]] = (), units: dict[str, Any] | None = None
-                 ) -> tuple[dict[str, dict[str, Any]], float]:
-    """Run ``specs`` on the unit set of ``units`` (:func:`.runs.units_told`; default the
-    Python units), recorded in report.json and, if not Python, report.md, and write ``out/report.md``, ``out/report.html`` (the same,
+                 saved_specs: Sequence[dict[str, Any]] = (), units: dict[str, Any] | None = None,
+                 fmi: dict[str, Any] | None = None) -> tuple[dict[str, dict[str, Any]], float]:
+    """Run ``specs`` on the unit set of ``units`` and the FMI version of ``fmi`` (the two
+    records of :func:`.runs.units_told`; default the Python units, FMI 2.0), recorded in
+    report.json and, if not the defaults, report.md, and write ``out/report.md``, ``out/report.html`` (the same,
     self-contained: figures embedded), ``out/report.json`` and, with ``figures``,
     ``out/figures/``; ``saved_specs``: saved ``specs --json`` documents
     (:func:`.specs_section.load_specs`) shown side by side.  Returns each run's
@@ -85,8 +86,9 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
     load0 = _load_average()
     wall0 = time.perf_counter()
     units = units or {"set": "python", "told": [], "models": {}}
+    fmi = fmi or {"version": "2", "told": [], "models": {}}
     results = run_suite(specs, step_s, figure_dir if figures else None, workers, progress=progress,
-                        units=units["set"])
+                        units=units["set"], fmi=fmi["version"])
     wall = time.perf_counter() - wall0
     specs_md, specs_doc = specs_section(saved_specs, figure_dir if figures else None)
     text, doc = build_report(specs, results, step_s=step_s, quick=quick, wall_s=wall, workers=workers,
@@ -94,9 +96,10 @@ def write_report(out: Path, specs: Sequence[RunSpec], groups: Sequence[str], *, 
                              saved=(specs_verdict_lines(saved_specs), specs_md))
     if saved_specs:   # the specification suite, from saved results
         doc["specification_suite"] = specs_doc
-    doc["units"] = units
-    if units["set"] != "python":   # said under the title
-        text = text.replace("\n\n", "\n\n" + " ".join(f"{line}." for line in units["told"]) + "\n\n", 1)
+    doc["units"], doc["fmi"] = units, fmi
+    said = (units["told"] if units["set"] != "python" else []) + (fmi["told"] if fmi["version"] != "2" else [])
+    if said:   # said under the title
+        text = text.replace("\n\n", "\n\n" + " ".join(f"{line}." for line in said) + "\n\n", 1)
     (out / "report.md").write_text(text, encoding="utf-8")
     write_html(text, out / "report.html", title="The thesis suite by co-simulation")
     (out / "report.json").write_text(json.dumps(doc, indent=1, default=_json_default), encoding="utf-8")

@@ -169,7 +169,7 @@ def build_report(specs: Sequence[RunSpec], results: dict[str, dict[str, Any]], *
                          "run_wall_s": results[s.key]["run_wall_s"], "plot_wall_s": results[s.key]["plot_wall_s"],
                          "figure": results[s.key]["figure"], "design_specifications": checks.get(s.key),
                          "total_decoupling": td.get(s.key), "units": results[s.key].get("units"),
-                         "fmus": results[s.key].get("fmus")}
+                         "fmi": results[s.key].get("fmi"), "fmus": results[s.key].get("fmus")}
                  for s in specs if s.key in results},
         "verdict": verdict(specs, roots, run_rows, checks),
         "tables_11_13": run_rows, "tables_06_10": roots,

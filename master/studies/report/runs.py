@@ -14,7 +14,7 @@ from typing import Any, Callable, Sequence
 from master.outputs.plots import plot_overview
 from master.scenario.document import fmu_dir
 from master.scenario.loader import load_scenario
-from master.scenario.units import record, use_units
+from master.scenario.units import record, record_fmi, use_fmi, use_units
 from master.studies.report.bands import spec_guides
 from master.studies.runner import remove_snapshot, run_in_worker, snapshot_fmus
 from master.studies.sweep.progress import duration_text
@@ -31,17 +31,17 @@ def _worker_init() -> None:
 
 
 def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None = None, units: str = "python",
-            fmus: str | None = None) -> dict[str, Any]:
+            fmi: str = "2", fmus: str | None = None) -> dict[str, Any]:
     """Run ``spec`` in this process (call it in a worker:
     :func:`master.studies.runner.run_in_worker`, with the FMUs of ``fmus`` if
-    given, on the unit set ``units``), draw its figure; returns its scenario metrics, kept signals and
+    given, on the unit set ``units`` and FMI version ``fmi``), draw its figure; returns its scenario metrics, kept signals and
     timings.  A failure is returned as ``status`` ``failed`` with the message,
     never raised."""
     wall0 = time.perf_counter()
     out: dict[str, Any] = {"key": spec.key, "status": "failed", "message": "", "metrics": {},
                            "signals": {}, "figure": None, "run_wall_s": 0.0, "plot_wall_s": 0.0}
     measured = run_in_worker(lambda: load_scenario(spec.scenario, dict(spec.overrides)),
-                             {"step_s": step_s, "units": units}, fmus=fmus)
+                             {"step_s": step_s, "units": units, "fmi": fmi}, fmus=fmus)
     res = measured.results
     out.update(status=measured.status, message=measured.message)
     if res is not None:
@@ -49,6 +49,7 @@ def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None =
                    step_s=res.info.get("step_s"), kind=measured.scenario.document.get("kind"))
         out["metrics"] = {k: v for k, v in measured.metrics.items() if k not in DOCUMENT_KEYS}
         out["units"] = measured.metrics["provenance"]["units"]   # what this worker loaded
+        out["fmi"] = measured.metrics["provenance"]["fmi"]
         out["fmus"] = measured.metrics["provenance"]["fmus"]
         try:
             if res.time.size:
@@ -65,24 +66,27 @@ def execute(spec: RunSpec, step_s: float | None = None, figure_dir: str | None =
 
 
 def run_suite(specs: Sequence[RunSpec], step_s: float | None = None, figure_dir: str | Path | None = None,
-              workers: int | None = None, progress: bool = False, units: str = "python") -> dict[str, dict[str, Any]]:
-    """Run ``specs`` on the unit set ``units`` in ``workers`` spawned processes (default ``os.cpu_count()``),
+              workers: int | None = None, progress: bool = False, units: str = "python",
+              fmi: str = "2") -> dict[str, dict[str, Any]]:
+    """Run ``specs`` on the unit set ``units`` and FMI version ``fmi`` in ``workers`` spawned processes (default ``os.cpu_count()``),
     which load one snapshot of the built FMUs (:func:`master.studies.runner.snapshot_fmus`);
     returns :func:`execute`'s result per key."""
     # the non-linear and open-loop runs are the longest: start them first
     order = sorted(specs, key=lambda s: s.group in ("table11", "table12", "table13", "total_decoupling"))
     fig = str(figure_dir) if figure_dir is not None else None
-    return map_in_workers(execute, [(s.key, (s, step_s, fig, units)) for s in order], workers, progress=progress)
+    return map_in_workers(execute, [(s.key, (s, step_s, fig, units, fmi)) for s in order], workers, progress=progress)
 
 
-def units_told(specs: Sequence[RunSpec], units: str) -> dict[str, Any]:
-    """What the runs of ``specs`` run on the unit set ``units``
-    (:func:`master.scenario.units.record`), from their scenarios, before any runs."""
-    choices = []
+def units_told(specs: Sequence[RunSpec], units: str, fmi: str = "2") -> tuple[dict[str, Any], dict[str, Any]]:
+    """What the runs of ``specs`` run on the unit set ``units`` and the FMI version ``fmi``
+    (:func:`master.scenario.units.record`, :func:`~master.scenario.units.record_fmi`), from
+    their scenarios, before any runs."""
+    choices, fmi_choices = [], []
     for s in specs:
         scenario = load_scenario(s.scenario, dict(s.overrides))
         choices.append(use_units(scenario, units, fmu_dir()))
-    return record(units, choices)
+        fmi_choices.append(use_fmi(scenario, fmi, fmu_dir()))
+    return record(units, choices), record_fmi(fmi, fmi_choices)
 
 
 def crashed(key: str, exc: BaseException) -> dict[str, Any]:

@@ -16,7 +16,7 @@ from typing import Any, Iterable, Sequence
 
 from master.errors import EXIT_FAILED, UsageError
 from master.scenario.document import build_system, fmu_dir
-from master.scenario.units import record, use_units
+from master.scenario.units import record, record_fmi, use_fmi, use_units
 from master.studies import criteria
 from master.studies.report.runs import map_in_workers
 from master.studies.specs.compensators import NAMED, Compensator, resolve_compensator
@@ -42,11 +42,12 @@ def label_of(comp: Compensator) -> str:
 
 def run_specs(names: Sequence[str], *, planes: str = "limited", workers: int | None = None,
               overrides: Iterable[tuple[str, Any]] = (), only: Iterable[str] = (), out: Path | None = None,
-              progress: bool = False, units: str = "python") -> list[dict[str, Any]]:
+              progress: bool = False, units: str = "python", fmi: str = "2") -> list[dict[str, Any]]:
     """The suite with each compensator of ``names`` (``steady_state``,
     ``total_decoupling``, ``designed`` or a path to an FMU), ``overrides`` applied to
     every run after its own, the runs of ``only`` (patterns; default all), on the unit
-    set ``units`` (:mod:`master.scenario.units`; each document's ``units`` says what ran); with
+    set ``units`` and FMI version ``fmi`` (:mod:`master.scenario.units`; each document's
+    ``units`` and ``fmi`` say what ran); with
     ``out``, each run's folder kept in ``out/<compensator>/<run>/``.  Every run is
     checked before any runs (:class:`UsageError`, ``ScenarioError``,
     ``SystemCheckError``).  Returns one document per compensator."""
@@ -55,12 +56,13 @@ def run_specs(names: Sequence[str], *, planes: str = "limited", workers: int | N
     if len(set(labels)) != len(labels):
         raise UsageError(f"--compensator: given twice ({', '.join(labels)})")
     runs = select(spec_suite(planes), only)
-    jobs = {(label, r.run): SpecJob(r, c, tuple(overrides), units) for c, label in zip(comps, labels)
+    jobs = {(label, r.run): SpecJob(r, c, tuple(overrides), units, fmi) for c, label in zip(comps, labels)
             for r in runs}
-    choices = {}
+    choices, fmi_choices = {}, {}
     for key, job in jobs.items():   # a bad --set or compensator is exit 2 before anything runs
         scenario = job.scenario()
         choices[key] = use_units(scenario, units, fmu_dir())
+        fmi_choices[key] = use_fmi(scenario, fmi, fmu_dir())
         build_system(scenario)
     wall0 = time.perf_counter()
     tasks = [(f"{label}/{run}", (job, None if out is None else str(out / label / run)))
@@ -74,6 +76,7 @@ def run_specs(names: Sequence[str], *, planes: str = "limited", workers: int | N
                      "runs": len(rows), "passed": sum(1 for x in rows if x["passed"]),
                      "failed_to_simulate": sum(1 for x in rows if x["status"] != "ok"),
                      "units": record(units, [choices[(label, r.run)] for r in runs]),
+                     "fmi": record_fmi(fmi, [fmi_choices[(label, r.run)] for r in runs]),
                      "wall_time_s": wall, "results": rows})
     return docs
 

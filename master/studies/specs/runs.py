@@ -24,11 +24,13 @@ SIGNALS = (criteria.SPEED_SIGNAL, *criteria.COMMAND_SIGNALS.values())
 @dataclass(frozen=True)
 class SpecJob:
     """A run of the suite with one compensator and the user's ``--set`` values
-    (applied after the run's own), on the unit set ``units`` (``--units``)."""
+    (applied after the run's own), on the unit set ``units`` (``--units``) and the FMI
+    version ``fmi`` (``--fmi``)."""
     run: SpecRun
     compensator: Compensator
     overrides: tuple[tuple[str, Any], ...] = ()
     units: str = "python"
+    fmi: str = "2"
 
     def scenario(self):
         """The scenario as it runs (the compensator swapped); raises the loader's errors."""
@@ -39,7 +41,7 @@ class SpecJob:
 def execute_job(job: SpecJob, folder: str | None = None, *, fmus: str | None = None) -> dict[str, Any]:
     """Run ``job`` in this (worker) process; ``folder``: where to write the run's
     ``results.csv`` and ``metrics.json``.  Never raises for a failed run."""
-    measured = run_in_worker(job.scenario, {"units": job.units}, fmus=fmus)
+    measured = run_in_worker(job.scenario, {"units": job.units, "fmi": job.fmi}, fmus=fmus)
     res = measured.results
     out: dict[str, Any] = {"run": job.run.run, "status": measured.status, "message": measured.message,
                            "metrics": {k: v for k, v in measured.metrics.items() if k not in DOCUMENT_KEYS},

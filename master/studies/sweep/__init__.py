@@ -52,7 +52,7 @@ Checked before anything runs
 Files in ``DIR``: ``sweep.csv`` (``run_id``, ``sample`` for Monte Carlo, the design
 keys, every metric of ``metrics.json``, ``undefined``: why a metric is null,
 ``status``, ``message``, ``wall_time_s``);
-``journal.jsonl``; ``sweep.json`` (the design; ``units``: what the runs ran on, ``--units``); ``sweep.png`` with ``--plot``
+``journal.jsonl``; ``sweep.json`` (the design; ``units``, ``fmi``: what the runs ran on, ``--units``, ``--fmi``); ``sweep.png`` with ``--plot``
 (metrics against the first varied key, one line per value of the others; for
 Monte Carlo, histograms); ``runs/<run_id>/`` with ``--keep-runs`` (``results.csv``,
 ``metrics.json`` of each run done in that invocation).
@@ -78,7 +78,7 @@ from typing import Any, Callable
 from master.outputs.files import write_json
 from master.scenario.document import fmu_dir
 from master.scenario.loader import find_scenario, load_scenario
-from master.scenario.units import record, told, use_units
+from master.scenario.units import describe_fmi, record, record_fmi, told, use_fmi, use_units
 from master.studies.sweep.cluster import (close_client, default_workers, open_client, run_point, ship_fmus,
                                           submit_and_record)
 from master.studies.sweep.design import (MAX_RUNS, Design, Distribution, Point, SweepError, check_keys, check_values,
@@ -119,6 +119,10 @@ def run_sweep(design: Design, out: str | os.PathLike, *, workers: int | None = N
     choices = use_units(base, units, fmu_dir())
     if units != "python":
         log(told(units, choices))
+    fmi = design.options.get("fmi", "2")
+    fmi_choices = use_fmi(base, fmi, fmu_dir())
+    if fmi != "2":
+        log(describe_fmi(fmi_choices))
     check_keys(base, design.keys)
     check_values(base, design)  # every value against the envelope and the FMUs' min/max, before any worker
     document, path = base.document, find_scenario(design.scenario).resolve()
@@ -128,7 +132,8 @@ def run_sweep(design: Design, out: str | os.PathLike, *, workers: int | None = N
     interrupted = False
     try:
         write_json(folder.path / MANIFEST, {**design.describe(), "file": str(path), "runs": len(points),
-                                            "units": record(units, [choices]), "command": sys.argv})
+                                            "units": record(units, [choices]), "fmi": record_fmi(fmi, [fmi_choices]),
+                                            "command": sys.argv})
         done = journal.read()
         if retry_failed:
             done = {k: r for k, r in done.items() if r.get("status") != "failed"}
