@@ -36,7 +36,12 @@ In one process and one run, on this machine:
   twin on it (``--units native``, :mod:`master.scenario.units`; all of them for this
   scenario), the master's step as above; ``cosim_native_units_to_cosim`` its ratio to
   ``cosim_wall_s`` (the Python units), in the same run, and ``native_units`` which units ran
-  native;
+  native; ``cosim_native_fmi3_wall_s``: that native co-simulation on the units' FMI 3.0
+  builds (``--units native --fmi 3``), in the same run, ``cosim_native_fmi3_to_fmi2`` its
+  ratio to ``cosim_native_units_wall_s``, ``cosim_native_fmi3_cpu_s`` and
+  ``cosim_native_fmi3_to_fmi2_cpu`` the same in least CPU time (issue 28: within 10 %),
+  ``native_fmi3_units`` which units ran FMI 3.0, ``fmi3_max_difference`` the largest
+  ``|FMI 3.0 - FMI 2.0| / max(1, |value|)`` over every recorded signal (0: the same C);
 * ``limit_wall_s``: the limit, the same closed loop on the same native units integrated by
   one compiled C function at the same steps (:mod:`master.studies.compiled_loop`,
   ``fmus/native/whole_loop.py``: the master's generated step and loop in C calling each
@@ -98,6 +103,7 @@ TARGETS: dict[str, tuple[str, Callable[[dict], bool]]] = {
         and 3.0 * r["master_overhead_us_per_fmu_step"] <= r["fmpy_loop_us_per_fmu_step"]),
     "cosim_to_libcosim": ("< 0.5", lambda r: r["cosim_to_libcosim"] < 0.5),
     "cosim_native_units_to_limit_cpu": ("<= 5 (issue 23)", lambda r: r["cosim_native_units_to_limit_cpu"] <= 5.0),
+    "cosim_native_fmi3_to_fmi2_cpu": ("<= 1.1 (issue 28)", lambda r: r["cosim_native_fmi3_to_fmi2_cpu"] <= 1.1),
 }
 
 SCENARIO = "depth_change_thesis"  #: the thesis configuration: smooth, so every reference solver runs it
@@ -145,22 +151,24 @@ def _best(times: list[float]) -> float:
     return min(times)
 
 
-def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python") -> tuple[float, float, int, Any]:
+def measure_cosim(repeat: int, stop_time_s: float | None, units: str = "python",
+                  fmi: str = "2") -> tuple[float, float, int, Any]:
     """(cold wall s, best warm wall s, steps, last results) of the depth change on the unit set
-    ``units`` (``"native"``: each unit's native twin where it has one; ``results.info["units"]``
-    then says which, ``results.info["best_cpu_s"]`` the least CPU time of the co-simulation of the
+    ``units`` and FMI version ``fmi`` (``"native"``: each unit's native twin where it has one,
+    ``"3"``: its FMI 3.0 build; ``results.info["units"]`` and ``["fmi"]`` then say which, ``results.info["best_cpu_s"]`` the least CPU time of the co-simulation of the
     warm runs, :func:`master.studies.runner.run_and_measure`'s ``cpu_time_s``)."""
     sc = load_scenario(SCENARIO, [] if stop_time_s is None else [f"stop_time_s={stop_time_s}"])
     runs, cpus = [], []
     res = None
     for _ in range(1 + repeat):
-        measured = run_and_measure(sc, units=units)
+        measured = run_and_measure(sc, units=units, fmi=fmi)
         if measured.status != "ok":
             raise RuntimeError(f"bench: co-simulation of {SCENARIO} failed: {measured.message}")
         res = measured.results
         runs.append(res.wall_time_s)
         cpus.append(res.info["cpu_time_s"])
     res.info["units"] = measured.metrics["provenance"]["units"]["told"][0]
+    res.info["fmi"] = measured.metrics["provenance"]["fmi"]["told"][0]
     res.info["best_cpu_s"] = _best(cpus[1:])
     return runs[0], _best(runs[1:]), int(res.info["steps"]), res
 
@@ -365,7 +373,19 @@ def native_figures(repeat: int, stop_time_s: float | None, cosim: float) -> dict
             "cosim_native_units_to_limit": native / limit, "cosim_to_limit": cosim / limit,
             "cosim_native_units_cpu_s": cpu, "cosim_native_units_to_limit_cpu": cpu / limit_cpu,
             "cosim_native_units_setup_cpu_s": setup, "cosim_native_units_steps_to_limit_cpu": (cpu - setup) / limit_cpu,
-            "limit_max_difference": difference}
+            "limit_max_difference": difference, **fmi3_figures(repeat, stop_time_s, native, res)}
+
+
+def fmi3_figures(repeat: int, stop_time_s: float | None, native: float, res: Any) -> dict[str, Any]:
+    """The native co-simulation on the FMI 3.0 builds (``--units native --fmi 3``) against the
+    FMI 2.0 one measured just before (``native`` its best wall s, ``res`` its results)."""
+    from master.studies.compiled_loop import max_relative_difference
+    _, wall, _, res3 = measure_cosim(repeat, stop_time_s, "native", "3")
+    cpu, cpu2 = res3.info["best_cpu_s"], res.info["best_cpu_s"]
+    return {"cosim_native_fmi3_wall_s": wall, "cosim_native_fmi3_to_fmi2": wall / native,
+            "cosim_native_fmi3_cpu_s": cpu, "cosim_native_fmi3_to_fmi2_cpu": cpu / cpu2,
+            "native_fmi3_units": res3.info["fmi"],
+            "fmi3_max_difference": max_relative_difference(res3.data, res.data)}
 
 
 def bench(quick: bool = False, repeat: int | None = None) -> dict[str, Any]:
@@ -452,6 +472,11 @@ _ROWS = (
     ("cosim_python_step_to_cosim", "  Python step / compiled step", ""),
     ("cosim_native_units_wall_s", "  units native (--units native)", "s"),
     ("cosim_native_units_to_cosim", "  native twins / Python units", ""),
+    ("cosim_native_fmi3_wall_s", "  native, FMI 3.0 builds (--fmi 3)", "s"),
+    ("cosim_native_fmi3_to_fmi2", "  FMI 3.0 / FMI 2.0", ""),
+    ("cosim_native_fmi3_cpu_s", "  FMI 3.0 builds, CPU time", "s"),
+    ("cosim_native_fmi3_to_fmi2_cpu", "  FMI 3.0 / FMI 2.0, CPU time", ""),
+    ("fmi3_max_difference", "  FMI 3.0 - FMI 2.0, relative, largest", ""),
     ("limit_wall_s", "the limit: one C loop, native units", "s"),
     ("limit_cpu_s", "  its CPU time", "s"),
     ("cosim_native_units_to_limit", "  native co-simulation / the limit", ""),
@@ -499,5 +524,6 @@ def table(r: dict[str, Any]) -> str:
     extra = [f"reference best method: {r['reference_best_method']} (rtol {BEST_RTOL:g}, atol {BEST_ATOL:g})",
              f"plant right-hand side: {r['plant_backend']}; master step: {r['master_step']}",
              f"--units native row: {r.get('native_units')}",
+             f"--fmi 3 row: {r.get('native_fmi3_units')}",
              f"libcosim: {r['libcosim_note']}"]
     return "\n".join(lines + [""] + extra)

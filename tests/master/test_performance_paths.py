@@ -303,6 +303,14 @@ def test_bench_json_has_the_issue_keys(bench_quick):
     # the native-twin row ran every unit of the scenario native
     assert result["native_units"].startswith("units: native plant (SubmarinePlantNative)")
     assert "Python, no native twin" not in result["native_units"]
+    # the FMI 3.0 row: every unit on its FMI 3.0 build, the FMI 2.0 native run's signals bit for bit
+    assert result["native_fmi3_units"].startswith("fmi: 3.0 plant (SubmarinePlantNative3), "
+                                                  "compensator (SteadyStateDecouplingNative3)")
+    assert "FMI 2.0, no FMI 3.0 build" not in result["native_fmi3_units"]
+    for key in ("cosim_native_fmi3_wall_s", "cosim_native_fmi3_to_fmi2", "cosim_native_fmi3_cpu_s",
+                "cosim_native_fmi3_to_fmi2_cpu"):
+        assert isinstance(result[key], float) and result[key] > 0, key
+    assert result["fmi3_max_difference"] == 0.0
     assert (result["libcosim_wall_s"] is None) == (result["cosim_to_libcosim"] is None)
     # the limit (one C loop of the same native units) ran, its trajectory the native co-simulation's,
     # and the table prints its rows (no target judged in quick mode)
@@ -312,9 +320,11 @@ def test_bench_json_has_the_issue_keys(bench_quick):
     from master.studies.bench import table
     text = table(result)
     for label in ("the limit: one C loop, native units", "native co-simulation / the limit",
+                  "native, FMI 3.0 builds (--fmi 3)", "FMI 3.0 / FMI 2.0, CPU time",
                   "Python units / the limit", "limit - native, relative, largest"):
         assert re.search(rf"^ *{re.escape(label)} +[0-9.e+-]+ ", text, re.M), label
     assert re.search(r"the same, CPU time / CPU time .*<= 5 \(issue 23\) +not judged$", text, re.M)
+    assert re.search(r"FMI 3.0 / FMI 2.0, CPU time .*<= 1.1 \(issue 28\) +not judged$", text, re.M)
 
 
 def test_without_a_working_compiler_the_python_step_runs(built_fmus, monkeypatch, tmp_path):
