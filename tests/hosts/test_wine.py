@@ -19,6 +19,12 @@ Every native FMU (``<Name>Native``, fmus/native/build_units.py) carries
   hold, direct exchange) within :data:`BOUND`.  The archive carries its signals by
   ``SignalGeneratorNative``: every unit of it has a win64 binary, the orders as the
   scenario times them;
+* ``tests/subpilot/fmi3_host.c`` (its loading through ``dynlib.h`` too), cross-compiled,
+  runs the win64 DLL of each FMI 3.0 build (``<Name>Native3``,
+  ``binaries/x86_64-windows/``) under wine: the host's input and steps of
+  test_native_fmi3.py, every call fmi3OK (nothing logged above OK), the DLL unloaded, exit
+  0, the DLL exporting the FMI 3.0 functions of its linux64 twin; the outputs those of the
+  linux64 binary in the Linux build of the same host within :data:`BOUND`;
 * the Python FMUs ship linux64 alone (fmus/export/build_export.py says why), and the
   win64 DLL pythonfmu would have shipped does not load under wine (it needs a Windows
   Python, ``python3.dll``, and the MSVC runtime).
@@ -51,6 +57,8 @@ from tests.hosts.test_c_host import HOST_SOURCE as FMU_HOST_SOURCE, _drive_setti
 from tests.hosts.test_c_host import fmu_host  # noqa: F401  (the Linux build of the host: a fixture)
 from tests.hosts.test_fmpy_cli import STEP_S, STOP_S
 from tests.hosts.test_loop_host import HOST_SOURCE as LOOP_HOST_SOURCE, master_reference, violations, write_plan
+from tests.subpilot.test_native_fmi3 import HOST_SOURCE as FMI3_HOST_SOURCE, HOST_STEPS, host_arguments, hosted_outputs
+from tests.subpilot.test_native_fmi3 import fmi3_host  # noqa: F401  (the Linux build of the host: a fixture)
 
 pytestmark = pytest.mark.hosts
 
@@ -123,13 +131,15 @@ def win64_fmus(cross, built_fmus, build_module) -> Path:
     time, as tests/conftest.py's built_fmus) if the build was made without mingw-w64
     (the tools were installed by this session)."""
     def complete() -> bool:
-        return all(f"binaries/win64/{n}.dll" in zipfile.ZipFile(built_fmus / f"{n}.fmu").namelist()
-                   for n in build_module.NATIVE_FMUS)
+        return (all(f"binaries/win64/{n}.dll" in zipfile.ZipFile(built_fmus / f"{n}.fmu").namelist()
+                    for n in build_module.NATIVE_FMUS)
+                and all(f"binaries/x86_64-windows/{n}.dll" in zipfile.ZipFile(built_fmus / f"{n}.fmu").namelist()
+                        for n in build_module.NATIVE3_FMUS))
     if not complete():
         with open(build_module.OUT_DIR.parent / ".build.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             try:
-                build_module.build(only=list(build_module.NATIVE_FMUS), quiet=True)
+                build_module.build(only=[*build_module.NATIVE_FMUS, *build_module.NATIVE3_FMUS], quiet=True)
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
     assert complete()
@@ -203,15 +213,15 @@ def native_fmus() -> list[str]:
     return [name for name in DRIVES if name.endswith("Native")]
 
 
-def fmi_exports(binary: Path) -> set[str]:
-    """The fmi2* functions a binary exports (objdump -p's export table of a DLL, nm -D of a .so)."""
+def fmi_exports(binary: Path, prefix: str = "fmi2") -> set[str]:
+    """The ``prefix``* functions a binary exports (objdump -p's export table of a DLL, nm -D of a .so)."""
     if binary.suffix == ".dll":
         text = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(binary)], capture_output=True,
                               text=True, check=True).stdout
-        return {w for w in text.split() if w.startswith("fmi2")}
+        return {w for w in text.split() if w.startswith(prefix)}
     text = subprocess.run(["nm", "-D", "--defined-only", str(binary)], capture_output=True, text=True,
                           check=True).stdout
-    return {line.split()[-1] for line in text.splitlines() if line.split() and line.split()[-1].startswith("fmi2")}
+    return {line.split()[-1] for line in text.splitlines() if line.split() and line.split()[-1].startswith(prefix)}
 
 
 def test_build_names_every_native_fmu(build_module):
@@ -334,6 +344,65 @@ def test_bad_input_under_wine_is_an_fmi_error_with_a_logged_message(wine, hosts_
     assert "invalid parameter: time_constant_s = 0" in proc.stderr, proc.stderr
     assert "[Error]" in proc.stderr and "returned status" in proc.stderr, proc.stderr
     print(f"\n{proc.stderr.strip()}")
+
+
+# -- the FMI 3.0 builds ----------------------------------------------------------------------------
+def native3_fmus() -> list[str]:
+    return [f"{name}3" for name in native_fmus()]
+
+
+@pytest.fixture(scope="module")
+def fmi3_host_exe(windows_tools, build_module, tmp_path_factory) -> Path:
+    """``fmi3_host.exe``: the Linux FMI 3.0 host's source (and flags), cross-compiled."""
+    return cross_compile(FMI3_HOST_SOURCE, tmp_path_factory.mktemp("win64_fmi3_host") / "fmi3_host.exe",
+                         build_module, ("-std=c99", "-O2", "-Wall", "-Wextra"))
+
+
+def _fmi3_binaries(fmu: Path, workdir: Path) -> tuple[Path, Path]:
+    """(the win64 DLL, the linux64 .so) of the FMI 3.0 build ``fmu``, extracted into ``workdir``."""
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(workdir)
+    return (workdir / "binaries" / "x86_64-windows" / f"{fmu.stem}.dll",
+            workdir / "binaries" / "x86_64-linux" / f"{fmu.stem}.so")
+
+
+def _fmi3_linux_run(host: Path, so: Path, args: list[str]):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k not in ("LD_PRELOAD", "VIRTUAL_ENV")}
+    return subprocess.run([str(host), str(so), *args[:3], "1", *args[3:]], capture_output=True, text=True,
+                          timeout=WINE_TIMEOUT_S, env=env)
+
+
+@pytest.fixture(scope="module")
+def fmi3_runs(request, wine, fmi3_host_exe, fmi3_host, win64_fmus, host_pool, tmp_path_factory) -> Ahead:  # noqa: F811
+    """``model -> (win64 DLL, linux64 .so, the wine process, the Linux process)``, every
+    selected model's submitted at once; both hosts unload the library before main returns."""
+    def submit(model: str):
+        fmu = win64_fmus / f"{model}.fmu"
+        dll, so = _fmi3_binaries(fmu, tmp_path_factory.mktemp(f"fmi3_{model}"))
+        args = host_arguments(read_model_description(str(fmu)))
+        return (dll, so, host_pool.submit(wine.run, fmi3_host_exe, windows_path(dll), *args[:3], "1", *args[3:]),
+                host_pool.submit(_fmi3_linux_run, fmi3_host, so, args))
+    return Ahead(submit, selected(request, "test_fmi3_build_runs_under_wine_as_on_linux", "model"))
+
+
+@pytest.mark.parametrize("model", native3_fmus())
+def test_fmi3_build_runs_under_wine_as_on_linux(model, fmi3_runs):
+    """fmi3_host.exe under wine on the FMI 3.0 build's win64 DLL: exit 0 (the DLL freed),
+    nothing logged above fmi3OK; the DLL exports the FMI 3.0 functions of the linux64
+    binary; every output at every step that of the linux64 binary in the Linux host
+    within BOUND."""
+    dll, so, wine_proc, linux_proc = fmi3_runs[model]
+    wine_proc, linux_proc = wine_proc.result(), linux_proc.result()
+    assert fmi_exports(dll, "fmi3") == fmi_exports(so, "fmi3") and len(fmi_exports(so, "fmi3")) == 75
+    assert wine_proc.returncode == 0, f"wine fmi3_host.exe {model}: exit {wine_proc.returncode}\n{wine_proc.stderr}"
+    assert linux_proc.returncode == 0, linux_proc.stderr
+    assert _log_statuses(wine_proc.stderr) <= {"[0]"}, wine_proc.stderr    # fmi3OK
+    theirs, ours = np.array(hosted_outputs(wine_proc.stdout)), np.array(hosted_outputs(linux_proc.stdout))
+    assert theirs.shape == ours.shape and ours.shape[0] == HOST_STEPS and ours.shape[1] > 0
+    d = _relative(theirs, ours)
+    print(f"\n{model}: win64 under wine vs linux64, {ours.shape[1]} outputs x {ours.shape[0]} steps: "
+          f"max |d| / max(1, |linux64|) = {d:.3g} (bound {BOUND:g})")
+    assert d <= BOUND
 
 
 # -- the closed loops ------------------------------------------------------------------------------

@@ -1,29 +1,30 @@
 /*
- * A host that is not Python for the FMI 3.0 builds (tests/subpilot/test_native_fmi3.py):
- * dlopen an FMU's binary, fmi3InstantiateCoSimulation, initialize, set one Float64 input,
- * step, print the Float64 outputs asked for at every step (%.17g, comma separated), free
- * the instance, dlclose it or not, and return from main.
+ * A host that is not Python for the FMI 3.0 builds (tests/subpilot/test_native_fmi3.py; and,
+ * cross-compiled with mingw-w64, for their win64 DLLs under wine: tests/hosts/test_wine.py):
+ * load an FMU's binary (dlopen or LoadLibrary, tests/hosts/c_host/dynlib.h),
+ * fmi3InstantiateCoSimulation, initialize, set one Float64 input, step, print the Float64 outputs asked for at every step (%.17g, comma separated), free
+ * the instance, unload the library (dlclose, FreeLibrary) or not, and return from main.
  *
  *   fmi3_host LIBRARY TOKEN STEPS STEP_S UNLOAD INPUT_VR INPUT_VALUE OUTPUT_VR...
  */
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "fmi3Functions.h"
+#include "../hosts/c_host/dynlib.h"
 
 static void logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category, fmi3String message) {
     (void)env;
     fprintf(stderr, "[%d] %s: %s\n", (int)status, category, message);
 }
 
-#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name); \
+#define LOAD(name) name##TYPE *name = (name##TYPE *)dynlib_symbol(lib, #name); \
     if (!name) { fprintf(stderr, "no %s\n", #name); return 2; }
 
 int main(int argc, char **argv) {
     if (argc < 9) { fprintf(stderr, "usage: fmi3_host LIBRARY TOKEN STEPS STEP_S UNLOAD IN_VR IN_VALUE OUT_VR...\n"); return 2; }
-    void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+    dynlib lib = dynlib_open(argv[1]);
+    if (!lib) { fprintf(stderr, "%s: %s\n", argv[1], dynlib_error()); return 2; }
     LOAD(fmi3InstantiateCoSimulation) LOAD(fmi3EnterInitializationMode) LOAD(fmi3ExitInitializationMode)
     LOAD(fmi3SetFloat64) LOAD(fmi3GetFloat64) LOAD(fmi3DoStep) LOAD(fmi3Terminate) LOAD(fmi3FreeInstance)
     const int steps = atoi(argv[3]), unload = atoi(argv[5]);
@@ -51,6 +52,6 @@ int main(int argc, char **argv) {
     }
     if (fmi3Terminate(c) > fmi3Warning) return 7;
     fmi3FreeInstance(c);
-    if (unload && dlclose(lib) != 0) return 8;
+    if (unload && dynlib_close(lib) != 0) return 8;
     return 0;
 }

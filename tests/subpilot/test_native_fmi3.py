@@ -310,6 +310,33 @@ def test_a_wrong_instantiation_token_is_refused_with_a_message(builds):
 
 # -- a host that is not Python --------------------------------------------------------------------
 HOST_SOURCE = Path(__file__).resolve().parent / "fmi3_host.c"
+#: the host's run: steps of HOST_STEP_S s
+HOST_STEPS, HOST_STEP_S = 200, 0.05
+
+
+def host_input(md) -> tuple[int, float]:
+    """(value reference, value) the host sets before initialization ends: the first input,
+    half a spread off its centre (AROUND), or, for a unit without inputs, its first real
+    parameter at its start value."""
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    if inputs:
+        centre, spread = AROUND[inputs[0].unit or inputs[0].declaredType.unit]
+        return inputs[0].valueReference, centre + 0.5 * spread
+    parameter = _first_real_parameter(md)
+    return parameter.valueReference, float(parameter.start)
+
+
+def host_arguments(md) -> list[str]:
+    """fmi3_host's arguments for the FMI 3.0 build of ``md`` but the library and UNLOAD:
+    TOKEN STEPS STEP_S, then IN_VR IN_VALUE OUT_VR..."""
+    in_vr, value = host_input(md)
+    outputs = [str(v.valueReference) for v in md.modelVariables if v.causality == "output"]
+    return [md.instantiationToken, str(HOST_STEPS), repr(HOST_STEP_S), str(in_vr), repr(value), *outputs]
+
+
+def hosted_outputs(stdout: str) -> list[list[float]]:
+    """fmi3_host's printed outputs, one list a step."""
+    return [[float(x) for x in line.split(",")] for line in stdout.splitlines()]
 
 
 @pytest.fixture(scope="module")
@@ -323,33 +350,26 @@ def fmi3_host(tmp_path_factory) -> Path:
 @pytest.mark.parametrize("unload", [0, 1])
 def test_a_c_host_without_python_runs_each_fmi3_build_as_our_fmi_layer(builds, fmi3_host, unload, tmp_path):
     md = read_model_description(str(builds[1]))
-    inputs = [v for v in md.modelVariables if v.causality == "input"]
-    outputs = [v for v in md.modelVariables if v.causality == "output"]
-    if inputs:
-        centre, spread = AROUND[inputs[0].unit or inputs[0].declaredType.unit]
-        value = centre + 0.5 * spread
-    else:   # a unit without inputs: the host sets a parameter to its start value
-        inputs = [_first_real_parameter(md)]
-        value = float(inputs[0].start)
-    steps, h = 200, 0.05
     with zipfile.ZipFile(builds[1]) as z:
         z.extractall(tmp_path)
     library = tmp_path / "binaries" / "x86_64-linux" / f"{builds[1].stem}.so"
+    args = host_arguments(md)
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k not in ("LD_PRELOAD", "VIRTUAL_ENV")}
-    proc = subprocess.run([str(fmi3_host), str(library), md.instantiationToken, str(steps), repr(h), str(unload),
-                           str(inputs[0].valueReference), repr(value), *[str(v.valueReference) for v in outputs]],
+    proc = subprocess.run([str(fmi3_host), str(library), *args[:3], str(unload), *args[3:]],
                           capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr   # returned from main, the library unloaded or not
-    hosted = [[float(x) for x in line.split(",")] for line in proc.stdout.splitlines()]
+    hosted = hosted_outputs(proc.stdout)
+    (in_vr, value), outputs = host_input(md), [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    steps, h = HOST_STEPS, HOST_STEP_S
     slave = Fmu3Slave("host", builds[1], md)
     slave.instantiate()
     slave.setup_experiment(0.0)
     slave.enter_initialization_mode()
-    slave.set_real(vr_array([inputs[0].valueReference]), 1, real_array(1, [value]))
+    slave.set_real(vr_array([in_vr]), 1, real_array(1, [value]))
     slave.exit_initialization_mode()
     ours = []
     for k in range(steps):
         slave.do_step(k * h, h)
-        ours.append(slave.get_reals([v.valueReference for v in outputs]))
+        ours.append(slave.get_reals(outputs))
     slave.free_instance()
     assert len(hosted) == steps and _same(hosted, ours)

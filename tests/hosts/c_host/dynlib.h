@@ -1,8 +1,9 @@
 /*
  * dynlib.h: load an FMU's binary and look up its functions, on POSIX (dlopen, dlsym,
  * dlclose) and on Windows (LoadLibraryA, GetProcAddress, FreeLibrary), for the C hosts
- * of tests/hosts/c_host (fmu_host.c, loop_host.c): the one place where they differ.
- * tests/hosts/test_wine.py compiles both hosts with mingw-w64 and runs them under wine.
+ * of tests/hosts/c_host (fmu_host.c, loop_host.c) and tests/subpilot/fmi3_host.c: the one
+ * place where they differ. tests/hosts/test_wine.py compiles the three hosts with mingw-w64
+ * and runs them under wine.
  *
  *   dynlib_open(path)          the library, or NULL (then dynlib_error() says why)
  *   dynlib_symbol(lib, name)   the address of an exported function, or NULL
