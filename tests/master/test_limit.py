@@ -37,7 +37,10 @@ from subpilot.plant import SixDofPlant
 from master.cli import main
 from master.studies import criteria
 from master.studies.limit import MESH_TOLERANCE, Mesh, limit_case, table
-from master.studies.limit.problem import FABS_SMOOTHING, SQRT_SMOOTHING, Boat
+from master.studies.limit.figure import DPI, FIGSIZE_IN
+from master.studies.limit.problem import FABS_SMOOTHING, REPLAY_MARGINS, SQRT_SMOOTHING, Boat, replay_margins
+from master.studies.specs import limits
+from tests.helpers import assert_png
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -245,15 +248,22 @@ def test_a_solver_that_does_not_converge_is_exit_3_with_its_status(capsys):
     assert "Maximum_Iterations_Exceeded" in err and "largest constraint violation" in err
 
 
-SHIPPED = [ROOT / "master" / "studies" / "limit" / "tables" / name for name in ("limit_100ft.json", "limit_10ft.json")]
+SHIPPED = {name: ROOT / "master" / "studies" / "limit" / "tables" / name
+           for name in ("limit_100ft.json", "limit_10ft.json", "limit_300ft.json")}
+#: the speeds each shipped table holds
+SHIPPED_SPEEDS = {"limit_100ft.json": (3.0, 7.0, 11.0, 15.0), "limit_10ft.json": (3.0, 7.0, 11.0, 15.0),
+                  "limit_300ft.json": (7.0, 11.0, 15.0)}
 
 
 def test_the_shipped_tables_are_proven_and_agree_with_this_run(three_knots):
     """The shipped tables (docs/study/limit.md's commands): every case refined within its
     bound and replayed, breaking nothing; the 3 kn, 100 ft case as this run finds it,
     within the refinement's change; the designed compensator beside it slower."""
-    rows = [r for path in SHIPPED for r in table.read_table(path)["rows"]]
-    assert len(rows) == 8
+    rows = []
+    for name, path in SHIPPED.items():
+        mine = table.read_table(path)["rows"]
+        assert tuple(r["speed_kn"] for r in mine) == SHIPPED_SPEEDS[name]
+        rows += mine
     for r in rows:
         assert r["mesh_within_tolerance"] and r["replay"]["holds"], r
         designed = r["compensators"].get("designed")
@@ -261,3 +271,56 @@ def test_the_shipped_tables_are_proven_and_agree_with_this_run(three_knots):
             assert designed["depth_reached_s"] > r["minimum_time_s"]
     (row,) = [r for r in rows if (r["speed_kn"], r["depth_change_ft"]) == (3.0, 100.0)]
     assert abs(row["minimum_time_s"] - three_knots["minimum_time_s"]) < abs(three_knots["mesh_change_s"])
+
+
+def test_the_overshoot_margin_grows_with_the_change_and_the_300_ft_replays_hold():
+    """0.1 ft up to 100 ft, 0.1 % of the change beyond (0.3 ft on 300 ft: the replay's
+    overshoot exceeds the backed-off optimizer's by up to 0.14 ft there); the other
+    margins as for every change.  The shipped 300 ft table was solved with it, and its
+    replays stay within 5 ft (4.75, 4.83, 4.68 ft at 7, 11, 15 kn)."""
+    assert [replay_margins(ft).overshoot_ft for ft in (10.0, 100.0, -100.0, 300.0, -300.0)] == \
+        [0.1, 0.1, 0.1, pytest.approx(0.3), pytest.approx(0.3)]
+    assert {k: v for k, v in replay_margins(300.0).as_dict().items() if k != "overshoot_ft"} == \
+        {k: v for k, v in REPLAY_MARGINS.as_dict().items() if k != "overshoot_ft"}
+    doc = table.read_table(SHIPPED["limit_300ft.json"])
+    assert doc["provenance"]["overshoot_margin_per_ft"] == 0.001
+    for r in doc["rows"]:
+        assert r["replay_margins"]["overshoot_ft"] == pytest.approx(0.3)
+        assert 4.5 < r["replay"]["overshoot_ft"] < 5.0 - 0.1 and r["replay"]["max_pitch_deg"] < 2.0, r
+        assert r["replay"]["depth_reached_s"] <= r["replay"]["time_bound_s"]
+
+
+def test_limit_plot_writes_the_figure_of_time_against_speed(tmp_path, capsys):
+    out = tmp_path / "fig"
+    assert main(["limit", "--plant", "linear", "--speed-kn", "9", "--speed-kn", "13", "--depth-change-ft", "10",
+                 "--no-replay", "--no-refine", "--out", str(out), "--plot", "--quiet"]) == 0
+    assert_png(out / "limit_times.png", FIGSIZE_IN, DPI)
+    assert main(["limit", "--plot", "--speed-kn", "9"]) == 2
+    assert "--plot: needs --out" in capsys.readouterr().err
+
+
+def test_specs_puts_the_minimum_beside_each_depth_change(built_fmus, tmp_path, capsys):
+    """specs reads the shipped tables: 10 ft at 15 kn, the designed compensator 37.3 s
+    against the minimum 14.9 s (2.49); a turn has no minimum; a case no table holds
+    (here: the tables of a folder without the 10 ft one) is "no minimum known"."""
+    out = tmp_path / "specs"
+    assert main(["specs", "--compensator", "designed", "--only", "depth_change_10ft_15kn,turn_rudder10",
+                 "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    doc = json.loads((out / "specs.json").read_text())
+    change, turn = doc["results"]
+    (shipped,) = [r for r in table.read_table(SHIPPED["limit_10ft.json"])["rows"] if r["speed_kn"] == 15.0]
+    assert change["minimum_time_s"] == shipped["minimum_time_s"]
+    assert change["minimum_table"] == "master/studies/limit/tables/limit_10ft.json"
+    assert change["time_over_minimum"] == pytest.approx(change["depth_reached_s"] / shipped["minimum_time_s"])
+    assert 2.3 < change["time_over_minimum"] < 2.7
+    assert "minimum_table" not in turn and limits.ratio_cell(turn) == "-"
+    assert [t["table"].rsplit("/", 1)[1] for t in doc["limit_tables"]] == sorted(SHIPPED)
+    md = (out / "specs.md").read_text()
+    assert "designed: time / min" in md and f"| {change['time_over_minimum']:.2f} |" in md
+    assert "limit_10ft.json" in md and "nothing interpolated" in md
+    only_100 = tmp_path / "tables"
+    only_100.mkdir()
+    (only_100 / "limit_100ft.json").write_text(SHIPPED["limit_100ft.json"].read_text())
+    limits.add_minima([doc], only_100)
+    assert (change["minimum_time_s"], change["minimum_table"]) == (None, limits.NO_MINIMUM)
+    assert limits.ratio_cell(change) == "no min"

@@ -6,7 +6,8 @@ CasADi, the physical actuators, section III's constraints as
 :mod:`master.studies.criteria` judges them, IPOPT) on a mesh and on the mesh with
 every interval halved (the refinement check: the optimum moves by less than
 :data:`MESH_TOLERANCE` of itself), then once more with each constraint backed
-off by :data:`.problem.REPLAY_MARGINS`, whose commands are replayed open loop
+off by :func:`.problem.replay_margins` (the overshoot's growing with the change),
+whose commands are replayed open loop
 through the plant and actuators FMUs (:mod:`.replay`) and judged by the
 suite's code.  :mod:`.table` writes the table (``limit.json``, ``limit.csv``,
 ``limit.md``) with its provenance, and the designed compensator's times of
@@ -19,8 +20,8 @@ from typing import Any, Iterable, Sequence
 
 from master.errors import UsageError
 from master.scenario.schema import PARAMETER_RANGES, ScenarioError, check_number
-from master.studies.limit.problem import (FABS_SMOOTHING, PLANTS, REPLAY_MARGINS, SQRT_SMOOTHING, Boat, Margins,
-                                          Mesh, Solution, solve)
+from master.studies.limit.problem import (FABS_SMOOTHING, OVERSHOOT_MARGIN_PER_FT, PLANTS, REPLAY_MARGINS,
+                                          SQRT_SMOOTHING, Boat, Margins, Mesh, Solution, replay_margins, solve)
 from master.studies.limit.replay import INITIAL_DEPTH_FT, replay
 
 __all__ = ["limit_case", "LimitSolveError", "check_case", "parse_values", "Mesh", "MESH_TOLERANCE",
@@ -108,13 +109,15 @@ def limit_case(speed_kn: float, depth_change_ft: float, *, plant: str = "sixdof"
         "mesh_within_tolerance": None if not refine else abs(best.time_s - coarse.time_s) < MESH_TOLERANCE * best.time_s,
     }
     if check_replay:
+        margins = replay_margins(depth_change_ft)
         backed = solves["backed_off"] = _solved(
-            solve(speed_kn, depth_change_ft, plant=plant, mesh=mesh, margins=REPLAY_MARGINS, tolerance=tolerance,
+            solve(speed_kn, depth_change_ft, plant=plant, mesh=mesh, margins=margins, tolerance=tolerance,
                   boat=boat, guess=coarse), "the problem with the replay's margins")
         played = replay(backed)
         bound = backed.time_s + abs(doc["mesh_change_s"] or 0.0)
         reached = played.get("depth_reached_s")
         doc["backed_off_time_s"] = backed.time_s
+        doc["replay_margins"] = margins.as_dict()
         doc["replay"] = {k: v for k, v in played.items() if k != "signals"}
         doc["replay"]["time_bound_s"] = bound
         doc["replay"]["within_time"] = reached is not None and reached <= bound
@@ -143,6 +146,7 @@ def provenance(mesh: Mesh, tolerance: float, plant: str) -> dict[str, Any]:
     return {"solver": f"IPOPT through CasADi {casadi.__version__} (Opti, direct multiple shooting)",
             "plant": plant, "mesh": mesh.as_dict(), "refined_mesh": mesh.refined().as_dict(),
             "tolerance": tolerance, "mesh_tolerance": MESH_TOLERANCE, "replay_margins": REPLAY_MARGINS.as_dict(),
+            "overshoot_margin_per_ft": OVERSHOOT_MARGIN_PER_FT,
             "smoothing": {"fabs": FABS_SMOOTHING, "sqrt_ft_s": SQRT_SMOOTHING},
             "coefficients_sha256": coefficients_hash()}
 

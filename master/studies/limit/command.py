@@ -38,6 +38,9 @@ def add_limit_parser(subparsers, epilog: str) -> None:
                         "(steady_state, total_decoupling, designed or an FMU path; repeatable) and table its "
                         "times beside the minimum")
     p.add_argument("--out", metavar="DIR", help="write DIR/limit.json, DIR/limit.csv, DIR/limit.md")
+    p.add_argument("--plot", action="store_true",
+                   help="with --out: also DIR/limit_times.png, the minimum time against speed beside each "
+                        "--compensator's time and section III's required time")
     p.add_argument("--force", action="store_true", help="write into a --out folder that is not empty")
     p.add_argument("--json", action="store_true", help="print the table as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -63,6 +66,8 @@ def cmd_limit(args) -> int:
             raise UsageError(f"--intervals {args.intervals}: at least 4")
         mesh = limit.Mesh(args.intervals, (3 * args.intervals) // 4, mesh.horizon_s, mesh.substeps,
                           max(1, args.intervals // 4), mesh.settle_substeps)
+    if args.plot and not args.out:
+        raise UsageError("--plot: needs --out DIR (the figure is DIR/limit_times.png)")
     out = checked_out_folder(args.out, args.force)
     comps = {}
     if args.compensator:
@@ -92,6 +97,9 @@ def cmd_limit(args) -> int:
     doc = table.document(rows, prov)
     if out is not None:
         table.write_outputs(out, doc)
+        if args.plot:
+            from master.studies.limit.figure import plot_times
+            plot_times(out, doc)
     print(json.dumps(doc, indent=1) if args.json else table.console_table(rows))
     if not args.json:
         cpu = sum(r["cpu_s"] for r in rows)

@@ -105,8 +105,20 @@ class Margins:
         return dict(self.__dict__)
 
 
-#: the margins of the replay (item 2): each constraint backed off by these
+#: the margins of the replay (item 2) of a change up to 100 ft: each constraint backed off by these
 REPLAY_MARGINS = Margins(pitch_deg=0.05, overshoot_ft=0.1, command_deg=0.1, gap_deg=0.1, reach_ft=0.02)
+#: the overshoot margin per ft of change beyond 100 ft: the replay's overshoot exceeds the backed-off
+#: optimizer's by up to 0.02 ft on 100 ft and 0.14 ft on 300 ft (11 kn), so 0.1 ft is 0.1 % of 100 ft
+#: and the margin grows with the change at that rate
+OVERSHOOT_MARGIN_PER_FT = 0.001
+
+
+def replay_margins(depth_change_ft: float) -> Margins:
+    """The replay's margins of a change: :data:`REPLAY_MARGINS`, the overshoot's
+    the larger of its 0.1 ft and :data:`OVERSHOOT_MARGIN_PER_FT` times the change
+    (0.1 ft up to 100 ft, 0.3 ft on 300 ft)."""
+    overshoot = max(REPLAY_MARGINS.overshoot_ft, OVERSHOOT_MARGIN_PER_FT * abs(depth_change_ft))
+    return Margins(**{**REPLAY_MARGINS.as_dict(), "overshoot_ft": overshoot})
 
 
 @dataclass(frozen=True)

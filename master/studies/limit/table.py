@@ -33,7 +33,8 @@ def row_of(doc: Mapping[str, Any]) -> dict[str, Any]:
     """A case's row: numbers only (the solution objects and signals left out)."""
     replay = doc.get("replay") or {}
     row = {k: doc.get(k) for k in ("speed_kn", "depth_change_ft", "plant", "minimum_time_s", "mesh_time_s",
-                                   "mesh_change_s", "mesh_within_tolerance", "backed_off_time_s", "cpu_s")}
+                                   "mesh_change_s", "mesh_within_tolerance", "backed_off_time_s", "replay_margins",
+                                   "cpu_s")}
     row["required_time_s"] = criteria.time_requirement_s(doc["speed_kn"], doc["depth_change_ft"])
     row["solves"] = doc.get("solves")
     if replay:

@@ -6,7 +6,9 @@ defaults), on the physical boat's planes or the thesis's, in the report's worker
 processes (:func:`master.studies.report.runs.map_in_workers`), each judged against
 section III by :func:`master.studies.criteria.judge` (the judgement the report's
 specification table makes).  :func:`run_specs` returns one document per
-compensator (``specs --json``); :mod:`.table` writes them side by side.
+compensator (``specs --json``), each depth change with the minimum time of the
+shipped ``limit`` tables beside it (:mod:`.limits`); :mod:`.table` writes them side
+by side.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from master.studies.report.runs import map_in_workers
 from master.studies.specs.compensators import NAMED, Compensator, resolve_compensator
 from master.studies.specs.runs import SpecJob, execute_job
 from master.studies.specs.suite import PLANES, SpecRun, select, spec_suite
-from master.studies.specs import table
+from master.studies.specs import limits, table
 
 __all__ = ["run_specs", "spec_suite", "resolve_compensator", "judge_result", "exit_code", "PLANES",
            "EXIT_SPEC_FAILED", "REPORTED_METRICS"]
@@ -75,6 +77,7 @@ def run_specs(names: Sequence[str], *, planes: str = "limited", workers: int | N
                      "failed_to_simulate": sum(1 for x in rows if x["status"] != "ok"),
                      "units": record(units, [choices[(label, r.run)] for r in runs]),
                      "wall_time_s": wall, "results": rows})
+    limits.add_minima(docs)
     return docs
 
 

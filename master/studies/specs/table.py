@@ -9,9 +9,11 @@ from typing import Any, Sequence
 
 from master.outputs.files import write_json
 from master.studies import criteria
+from master.studies.specs import limits
 
-#: per compensator: (title, the number shown); the verdict follows
-COLUMNS = (("time s", "depth_reached_s"), ("over ft", "overshoot_ft"), ("pitch deg", "max_pitch_deg"),
+#: per compensator: (title, the number shown); the verdict follows ("time / min": the time over the
+#: minimum time of the shipped limit tables, :mod:`.limits`)
+COLUMNS = (("time s", "depth_reached_s"), ("time / min", "time_over_minimum"), ("over ft", "overshoot_ft"), ("pitch deg", "max_pitch_deg"),
            ("cmd peak deg", None), ("cmd-sched deg", None))
 
 #: short names of the criteria in the verdict column
@@ -33,7 +35,7 @@ def _peak(r: dict[str, Any], pattern: str):
 
 def cells(r: dict[str, Any]) -> list[str]:
     """The cells of one result: the numbers of :data:`COLUMNS` and the verdict."""
-    return [_num(r.get("depth_reached_s")), _num(r.get("overshoot_ft"), 2), _num(r.get("max_pitch_deg"), 2),
+    return [_num(r.get("depth_reached_s")), limits.ratio_cell(r), _num(r.get("overshoot_ft"), 2), _num(r.get("max_pitch_deg"), 2),
             _num(_peak(r, "peak_{}_plane_command_deg")), _num(_peak(r, "{}_plane_command_excess_deg")),
             verdict(r)]
 
@@ -85,7 +87,7 @@ def markdown_table(docs: Sequence[dict[str, Any]]) -> str:
     md = ["# Specification suite (section III)", "",
           f"{d0['runs']} runs, planes {d0['planes']}, wall time {d0['wall_time_s']:.1f} s. "
           + "; ".join(f"{d['compensator']} ({d['fmu']}): {d['passed']}/{d['runs']} pass" for d in docs) + ".", "",
-          *units_lines(docs),
+          *units_lines(docs), *limits.provenance_lines(docs),
           "| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     md += ["| " + " | ".join(str(c) for c in line) + " |" for line in body]
     return "\n".join(md + ["", legend(), ""])
@@ -100,7 +102,8 @@ def units_lines(docs: Sequence[dict[str, Any]]) -> list[str]:
 
 
 def legend() -> str:
-    return ("time s: depth reached after the order; over ft: overshoot; pitch deg: largest |pitch - order|; "
+    return ("time s: depth reached after the order; time / min: time s over the minimum time of the shipped "
+            "tables of python -m master limit (no min: the tables lack the case); over ft: overshoot; pitch deg: largest |pitch - order|; "
             "cmd peak deg: largest plane command over the run (limit 35); cmd-sched deg: largest excess of a plane "
             f"command over the speed schedule from 5 s after the order (limit {criteria.PLANE_LIMIT_TOLERANCE_DEG}). "
             "FAIL lists the failed criteria: " + ", ".join(f"{v} = {k}" for k, v in SHORT.items()) + ".")
