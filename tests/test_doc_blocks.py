@@ -100,10 +100,15 @@ SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
                                 ("--vary speed_kn=7:15:2 --out runs/table14", f"{ON_IT} --vary speed_kn=9:9:1 --set stop_time_s=50 --out runs/table14"),
                                 ("--samples 200", f"{ON_IT} --samples 2 --set stop_time_s=50")], False),
     # the minimum-time tables: one case of each command (the 10 ft one not replayed, not refined)
-    "python -m master limit --speed-kn 3:15:4": ([("--speed-kn 3:15:4 --depth-change-ft 100 --compensator designed --out runs/limit100",
+    "python -m master limit --speed-kn 3:15:2": ([("--speed-kn 3:15:2 --depth-change-ft 100 --compensator designed --out runs/limit100",
                                                    "--speed-kn 15 --depth-change-ft 100 --compensator designed --out runs/limit100"),
-                                                  ("--speed-kn 3:15:4 --depth-change-ft 10 --compensator designed --out runs/limit10",
-                                                   "--speed-kn 15 --depth-change-ft 10 --no-replay --no-refine --compensator designed --out runs/limit10")], False),
+                                                  ("--speed-kn 3:15:2 --depth-change-ft 10 --compensator designed --out runs/limit10",
+                                                   "--speed-kn 15 --depth-change-ft 10 --no-replay --no-refine --compensator designed --out runs/limit10"),
+                                                  ("--speed-kn 7:15:4 --depth-change-ft 300 --compensator designed --out runs/limit300",
+                                                   "--speed-kn 15 --depth-change-ft 300 --no-replay --no-refine --out runs/limit300")], False),
+    # specs beside the limit: two of its 17 depth changes
+    "python -m master specs --compensator designed --only 'depth_change_*'": (
+        [("--only 'depth_change_*'", "--only depth_change_10ft_15kn,depth_change_300ft_7kn")], False),
     # several machines: the scheduler and one worker started here, in the background
     "dask scheduler ": ([("dask scheduler                                                    # on the scheduler machine",
                           "dask scheduler --host 127.0.0.1 --port $DASK_PORT --no-dashboard >/dev/null 2>&1 & scheduler=$!"),

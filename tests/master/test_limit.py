@@ -251,7 +251,8 @@ def test_a_solver_that_does_not_converge_is_exit_3_with_its_status(capsys):
 SHIPPED = {name: ROOT / "master" / "studies" / "limit" / "tables" / name
            for name in ("limit_100ft.json", "limit_10ft.json", "limit_300ft.json")}
 #: the speeds each shipped table holds
-SHIPPED_SPEEDS = {"limit_100ft.json": (3.0, 7.0, 11.0, 15.0), "limit_10ft.json": (3.0, 7.0, 11.0, 15.0),
+SHIPPED_SPEEDS = {"limit_100ft.json": (3.0, 5.0, 7.0, 9.0, 11.0, 13.0, 15.0),
+                  "limit_10ft.json": (3.0, 5.0, 7.0, 9.0, 11.0, 13.0, 15.0),
                   "limit_300ft.json": (7.0, 11.0, 15.0)}
 
 
@@ -275,7 +276,7 @@ def test_the_shipped_tables_are_proven_and_agree_with_this_run(three_knots):
 
 def test_the_overshoot_margin_grows_with_the_change_and_the_300_ft_replays_hold():
     """0.1 ft up to 100 ft, 0.1 % of the change beyond (0.3 ft on 300 ft: the replay's
-    overshoot exceeds the backed-off optimizer's by up to 0.14 ft there); the other
+    overshoot exceeded the backed-off optimizer's by up to 0.14 ft there); the other
     margins as for every change.  The shipped 300 ft table was solved with it, and its
     replays stay within 5 ft (4.75, 4.83, 4.68 ft at 7, 11, 15 kn)."""
     assert [replay_margins(ft).overshoot_ft for ft in (10.0, 100.0, -100.0, 300.0, -300.0)] == \

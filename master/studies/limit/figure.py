@@ -33,7 +33,7 @@ def plot_times(out: Path, doc: Mapping[str, Any]) -> Path:
                 ax.plot(*zip(*pts), "s--", label=n)
         required = [(r["speed_kn"], r["required_time_s"]) for r in mine if r.get("required_time_s") is not None]
         if required:
-            ax.step(*zip(*required), where="mid", color="0.6", label="required (section III)")
+            ax.step(*zip(*required), where="post", color="0.6", label="required (section III)")
         ax.set_title(f"{ft:g} ft", fontsize=9)
         ax.set_xlabel("speed, kn")
         ax.grid(alpha=0.3)

@@ -108,8 +108,8 @@ class Margins:
 #: the margins of the replay (item 2) of a change up to 100 ft: each constraint backed off by these
 REPLAY_MARGINS = Margins(pitch_deg=0.05, overshoot_ft=0.1, command_deg=0.1, gap_deg=0.1, reach_ft=0.02)
 #: the overshoot margin per ft of change beyond 100 ft: the replay's overshoot exceeds the backed-off
-#: optimizer's by up to 0.02 ft on 100 ft and 0.14 ft on 300 ft (11 kn), so 0.1 ft is 0.1 % of 100 ft
-#: and the margin grows with the change at that rate
+#: optimizer's by up to 0.013 ft on 10 ft, 0.077 ft on 100 ft and 0.14 ft on 300 ft (11 kn each; the
+#: shipped tables), growing with the change, so the 0.1 ft of 100 ft grows at 0.1 % of the change
 OVERSHOOT_MARGIN_PER_FT = 0.001
 
 

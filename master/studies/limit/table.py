@@ -86,7 +86,9 @@ def markdown(doc: Mapping[str, Any]) -> str:
            f"{p['mesh']['after_intervals']} + {p['mesh']['settle_intervals']} after it to {p['mesh']['horizon_s']:g} s, "
            f"{p['mesh']['substeps']} RK4 sub-steps each ({p['mesh']['settle_substeps']} in the last "
            f"{p['mesh']['settle_intervals']}), refined to twice as many; "
-           f"IPOPT tol {p['tolerance']:g}; replay margins {p['replay_margins']}; coefficient file sha256 "
+           f"IPOPT tol {p['tolerance']:g}; replay margins {p['replay_margins']}"
+           + (f" (the overshoot's the larger of that and {p['overshoot_margin_per_ft']:g} x the change)"
+              if "overshoot_margin_per_ft" in p else "") + "; coefficient file sha256 "
            f"`{p['coefficients_sha256']}`.", "",
            "| speed kn | change ft | minimum s | refinement moves it s | replay reaches s | replay holds | required s |"
            + "".join(f" {n} s | {n} / minimum |" for n in names),
