@@ -33,7 +33,8 @@ def row_of(doc: Mapping[str, Any]) -> dict[str, Any]:
     """A case's row: numbers only (the solution objects and signals left out)."""
     replay = doc.get("replay") or {}
     row = {k: doc.get(k) for k in ("speed_kn", "depth_change_ft", "plant", "minimum_time_s", "mesh_time_s",
-                                   "mesh_change_s", "mesh_within_tolerance", "backed_off_time_s", "cpu_s")}
+                                   "mesh_change_s", "mesh_within_tolerance", "backed_off_time_s", "replay_margins",
+                                   "cpu_s")}
     row["required_time_s"] = criteria.time_requirement_s(doc["speed_kn"], doc["depth_change_ft"])
     row["solves"] = doc.get("solves")
     if replay:
@@ -85,7 +86,9 @@ def markdown(doc: Mapping[str, Any]) -> str:
            f"{p['mesh']['after_intervals']} + {p['mesh']['settle_intervals']} after it to {p['mesh']['horizon_s']:g} s, "
            f"{p['mesh']['substeps']} RK4 sub-steps each ({p['mesh']['settle_substeps']} in the last "
            f"{p['mesh']['settle_intervals']}), refined to twice as many; "
-           f"IPOPT tol {p['tolerance']:g}; replay margins {p['replay_margins']}; coefficient file sha256 "
+           f"IPOPT tol {p['tolerance']:g}; replay margins {p['replay_margins']}"
+           + (f" (the overshoot's the larger of that and {p['overshoot_margin_per_ft']:g} x the change)"
+              if "overshoot_margin_per_ft" in p else "") + "; coefficient file sha256 "
            f"`{p['coefficients_sha256']}`.", "",
            "| speed kn | change ft | minimum s | refinement moves it s | replay reaches s | replay holds | required s |"
            + "".join(f" {n} s | {n} / minimum |" for n in names),
