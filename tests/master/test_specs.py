@@ -152,9 +152,36 @@ def test_the_report_shows_saved_specs_side_by_side_without_rerunning(built_fmus,
     assert "| turn_rudder10 |" in md and "FAIL depth" in md
     figure = report / "figures" / "specs_turn_rudder10.png"
     assert_png(figure, (10.0, 6.5), 90)
+    assert "no depth change of these runs has a minimum in the shipped tables" in md   # a turn has none
     assert "figures/specs_turn_rudder10.png" in md
     doc = json.loads((report / "report.json").read_text())
     assert [d["compensator"] for d in doc["specification_suite"]["documents"]] == ["steady_state", "total_decoupling"]
+
+
+def test_the_report_draws_each_compensators_time_beside_the_minimum(built_fmus, tmp_path, capsys):
+    """report --specs: a depth change the shipped limit tables hold gets the figure of time to
+    depth against speed, each compensator beside the minimum time and section III's required
+    time (issue 29, item 3); its figures are the saved specs results' and the table's."""
+    from master.studies.limit.figure import DPI, FIGSIZE_IN
+    from master.studies.specs.limits import shipped_minima
+    out = tmp_path / "specs"
+    assert main(["specs", "--compensator", "designed", "--compensator", "steady_state", "--only",
+                 "depth_change_10ft_11kn", "--out", str(out), "--workers", "2", "--quiet"]) in (0, 1)
+    capsys.readouterr()
+    report = tmp_path / "report"
+    assert main(["report", "--specs", str(out / "specs.json"), "--only", "specs", "--out", str(report),
+                 "--quiet"]) == 0
+    md = (report / "report.md").read_text()
+    assert "figures/specs_time_against_minimum.png" in md
+    assert_png(report / "figures" / "specs_time_against_minimum.png", FIGSIZE_IN, DPI)
+    saved = json.loads((out / "specs.json").read_text())
+    minimum = shipped_minima()[0][(11.0, 10.0)][0]
+    for d in saved:
+        r = d["results"][0]
+        assert r["minimum_time_s"] == minimum and r["time_over_minimum"] == r["depth_reached_s"] / minimum
+        assert r["depth_reached_s"] > minimum      # no compensator beats the proven minimum
+    doc = json.loads((report / "report.json").read_text())
+    assert doc["specification_suite"]["figures"]["time_against_minimum"] == "specs_time_against_minimum.png"
 
 
 def test_report_specs_rejects_a_file_that_is_not_specs_output(tmp_path, capsys):

@@ -12,8 +12,10 @@ FIGSIZE_IN, DPI = (6.4, 3.6), 120
 FIGURE_NAME = "limit_times.png"
 
 
-def plot_times(out: Path, doc: Mapping[str, Any]) -> Path:
-    """``out/limit_times.png``: one panel per depth change of ``doc``'s rows."""
+def plot_times(out: Path, doc: Mapping[str, Any], name: str = FIGURE_NAME) -> Path:
+    """``out/limit_times.png`` (or ``out/NAME``): one panel per depth change of ``doc``'s rows
+    (each: ``speed_kn``, ``depth_change_ft``, ``minimum_time_s``, ``required_time_s``,
+    ``compensators``: name -> ``{"depth_reached_s": s}``)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -40,7 +42,7 @@ def plot_times(out: Path, doc: Mapping[str, Any]) -> Path:
     axes[0][0].set_ylabel("time to depth, s")
     axes[0][0].legend(fontsize=7)
     fig.tight_layout()
-    path = Path(out) / FIGURE_NAME
+    path = Path(out) / name
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path

@@ -13,7 +13,7 @@ import numpy as np
 
 from master.errors import UsageError
 from master.outputs.files import read_csv
-from master.studies.specs import table
+from master.studies.specs import limits, table
 
 #: runs shown when the verdicts do not single any out (and after those that do)
 PREFERRED_RUNS = ("depth_change_10ft_9kn", "depth_change_100ft_7kn", "turn_depth_change_rudder30",
@@ -115,6 +115,22 @@ def specs_verdict_lines(docs: Sequence[dict[str, Any]]) -> list[str]:
             f"(planes {d['planes']}; saved `python -m master specs` results)" for d in docs]
 
 
+#: the report's figure of each compensator's time to depth beside the limit
+LIMIT_FIGURE = "specs_time_against_minimum.png"
+
+
+def _limit_figure(docs: Sequence[dict[str, Any]], figure_dir: Path) -> Path | None:
+    """``figure_dir/LIMIT_FIGURE`` of the documents' depth changes with a shipped minimum
+    (:func:`master.studies.specs.limits.figure_rows`), or None where none has one."""
+    from master.studies.limit.figure import plot_times
+    limits.add_minima(docs)     # a document saved before specs read the tables
+    rows = limits.figure_rows(docs)
+    if not rows:
+        return None
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    return plot_times(figure_dir, {"rows": rows}, LIMIT_FIGURE)
+
+
 def specs_section(docs: Sequence[dict[str, Any]], figure_dir: Path | None) -> tuple[list[str], dict[str, Any]]:
     """The Markdown lines of the section and its JSON part (the documents as saved)."""
     if not docs:
@@ -129,6 +145,12 @@ def specs_section(docs: Sequence[dict[str, Any]], figure_dir: Path | None) -> tu
     md += ["| " + " | ".join(str(c) for c in line) + " |" for line in body] + ["", table.legend(), ""]
     figures = {}
     if figure_dir is not None:
+        minimum = _limit_figure(docs, figure_dir)
+        figures["time_against_minimum"] = minimum.name if minimum else None
+        md += ([f"- time to depth against speed, each compensator beside the minimum time of `python -m master "
+                f"limit` and section III's required time: [figure]({figure_dir.name}/{minimum.name})", ""]
+               if minimum else [f"- time to depth against the minimum time: no depth change of these runs has a "
+                                f"minimum in the shipped tables ({limits.NO_MINIMUM})", ""])
         for run in telling_runs(docs):
             path = plot_run(docs, run, figure_dir / f"specs_{run}.png")
             figures[run] = path.name if path else None

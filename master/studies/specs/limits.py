@@ -67,6 +67,25 @@ def add_minima(docs: Sequence[dict[str, Any]], folder: Path = TABLES) -> None:
                          minimum_table=found[1])
 
 
+def figure_rows(docs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The rows of :func:`master.studies.limit.figure.plot_times` from specs documents (each
+    after :func:`add_minima`): one per depth change with a known minimum, each document's
+    time to depth beside it under its compensator's name, and section III's required time."""
+    from master.studies import criteria
+    rows: dict[tuple[float, float], dict[str, Any]] = {}
+    for d in docs:
+        for r in d["results"]:
+            if r.get("minimum_time_s") is None:
+                continue
+            kn, ft = float(r["overrides"]["speed_kn"]), float(r["overrides"]["depth_change_ft"])
+            row = rows.setdefault((kn, ft), {"speed_kn": kn, "depth_change_ft": ft,
+                                             "minimum_time_s": r["minimum_time_s"],
+                                             "required_time_s": criteria.time_requirement_s(kn, ft),
+                                             "compensators": {}})
+            row["compensators"][d["compensator"]] = {"depth_reached_s": r.get("depth_reached_s")}
+    return [rows[k] for k in sorted(rows)]
+
+
 def ratio_cell(r: Mapping[str, Any]) -> str:
     """The "time / min" cell: the ratio, :data:`NO_MINIMUM` shortened, or ``-`` (a turn)."""
     if "minimum_table" not in r:
