@@ -104,7 +104,7 @@ SHORTENINGS: dict[str, tuple[list[tuple[str, str]], bool]] = {
                                                    "--speed-kn 15 --depth-change-ft 100 --compensator designed --out runs/limit100"),
                                                   ("--speed-kn 3:15:2 --depth-change-ft 10 --compensator designed --out runs/limit10",
                                                    "--speed-kn 15 --depth-change-ft 10 --no-replay --no-refine --compensator designed --out runs/limit10"),
-                                                  ("--speed-kn 7:15:4 --depth-change-ft 300 --compensator designed --out runs/limit300",
+                                                  ("--speed-kn 7:15:2 --depth-change-ft 300 --compensator designed --out runs/limit300",
                                                    "--speed-kn 15 --depth-change-ft 300 --no-replay --no-refine --out runs/limit300")], False),
     # specs beside the limit: two of its 17 depth changes
     "python -m master specs --compensator designed --only 'depth_change_*'": (
