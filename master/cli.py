@@ -384,7 +384,7 @@ def add_export_ssp_parser(subparsers, epilog: str) -> None:
 
 def cmd_export_ssp(args) -> int:
     import zipfile
-    from master.scenario.ssp import SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE, export_ssp, signal_generator_fmu
+    from master.scenario.ssp import export_ssp, signal_generator_model
     out = Path(args.out)
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"--out {out}: an SSP archive's name ends in .ssp")
@@ -393,13 +393,8 @@ def cmd_export_ssp(args) -> int:
     if out.is_dir():
         raise UsageError(f"--out {out}: is a folder")
     scenario = _load_with_units(args)
-    # --units native: the signals too by the native twin (its FMI 3.0 build with --fmi 3), so
-    # that the archive needs no Python
-    generator = SIGNAL_GENERATOR
-    if args.units == "native":
-        native = SIGNAL_GENERATOR_NATIVE + ("3" if getattr(args, "fmi", "2") == "3" else "")
-        generator = native if signal_generator_fmu(native).is_file() else generator
-    export_ssp(scenario, out, generator=generator)
+    # the signals swapped as the units are (--units native: no Python in the archive)
+    export_ssp(scenario, out, generator=signal_generator_model(args.units, getattr(args, "fmi", "2")))
     with zipfile.ZipFile(out) as z:
         fmus = [n for n in z.namelist() if n.endswith(".fmu")]
     generators = len(scenario.signal_specs)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 import math
 from pathlib import Path
 
@@ -10,12 +11,24 @@ from fmpy.fmi2 import FMU2Slave
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def load_build_native():
-    """``fmus/native/build_native.py`` (not a package), imported."""
-    spec = importlib.util.spec_from_file_location("subpilot_build_native", ROOT / "fmus" / "native" / "build_native.py")
+def _load_native_module(name: str):
+    """``fmus/native/<name>.py`` (fmus/native is not a package), imported (and registered in
+    sys.modules, as its dataclasses need)."""
+    spec = importlib.util.spec_from_file_location(f"subpilot_{name}", ROOT / "fmus" / "native" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def load_build_native():
+    """``fmus/native/build_native.py``, imported."""
+    return _load_native_module("build_native")
+
+
+def load_cross():
+    """``fmus/native/cross.py`` (the cross targets of build.py), imported."""
+    return _load_native_module("cross")
 
 
 def time_to_full_deflection_s(times, angles, full_deg: float) -> float:

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import load_cross
+
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 PAGES = [p for p in PAGES if "_build" not in p.parts and "generated" not in p.parts]
@@ -124,10 +126,11 @@ ALLOWED_EXIT = [
     ("python -m master specs", 1),        # exit 1: a run fails a criterion (docs/guide/specs.md)
 ]
 
-#: text of a listing that a block prints only where build.py found a tool: -> the tool; where
-#: it is missing the text is left out of the expected lines (build.py builds linux64 alone
+#: text of a listing that a block prints only where build.py found a cross compiler (each
+#: cross target's binaries folders, fmus/native/cross.py) -> its target; where the target's
+#: compiler is missing the text is left out of the expected lines (build.py builds linux64 alone
 #: and says so; tests/hosts/test_wine.py installs the tool where it can)
-BUILT_WITH = {", win64": "x86_64-w64-mingw32-gcc", ", x86_64-windows": "x86_64-w64-mingw32-gcc"}
+BUILT_WITH = {f", {folder}": target for target in load_cross().TARGETS for folder in target.folders.values()}
 _WALL_TIME = re.compile(r"wall time|\bleft\b|runs/s|\bmin\b \d+ s|\d+ min", re.I)
 
 
@@ -239,8 +242,8 @@ def outcomes(scratch):
 
 
 def _expected_lines(listing: str) -> list[str]:
-    for text, tool in BUILT_WITH.items():
-        if shutil.which(os.environ.get("MINGW_CC", tool)) is None:
+    for text, target in BUILT_WITH.items():
+        if target.find_compiler() is None:
             listing = listing.replace(text, "")
     return [line for line in listing.splitlines() if line.strip() and not _WALL_TIME.search(line)]
 

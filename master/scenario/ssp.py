@@ -87,6 +87,7 @@ from master.cosim.system import ModelInfo, System, model_info, unit_conversion
 from master.scenario.document import Scenario, build_system, fmu_dir, from_document
 from master.scenario.expressions import parse_overrides
 from master.scenario.schema import ScenarioError
+from master.scenario.units import FMI3_SUFFIX, NATIVE_SUFFIX, fmi3_build, native_twin
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -112,10 +113,10 @@ OMS_FIXED_STEP_SOLVER = "oms-ma"
 OMS_RELATIVE_TOLERANCE = 1e-4
 #: model name of the SignalGenerator FMU (its row in fmus/subpilot/registry.py; build.py builds it)
 SIGNAL_GENERATOR = "SignalGenerator"
-#: its native twin's (fmus/native/build_units.py): the same variables and parameters, no Python
-SIGNAL_GENERATOR_NATIVE = "SignalGeneratorNative"
-#: every build of it whose instances read back as signals (the native twin's FMI 3.0 build too)
-SIGNAL_GENERATORS = (SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE, f"{SIGNAL_GENERATOR_NATIVE}3")
+#: every build of it whose instances read back as signals: its native twin (the same
+#: variables and parameters, no Python) and that twin's FMI 3.0 build (master.scenario.units)
+SIGNAL_GENERATORS = (SIGNAL_GENERATOR, f"{SIGNAL_GENERATOR}{NATIVE_SUFFIX}",
+                     f"{SIGNAL_GENERATOR}{NATIVE_SUFFIX}{FMI3_SUFFIX}")
 SIGNAL_PREFIX = "sig_"
 DEFAULT_STEP_S = 0.01
 #: the order of SI base-unit exponents in master.system.ModelInfo.unit_definitions
@@ -144,6 +145,19 @@ def signal_generator_fmu(model: str = SIGNAL_GENERATOR) -> Path:
     """``SignalGenerator.fmu`` (or ``model``'s, e.g. its native twin) of the build
     (``python build.py`` makes it)."""
     return fmu_dir() / f"{model}.fmu"
+
+
+def signal_generator_model(units: str = "python", fmi: str = "2") -> str:
+    """The build of the SignalGenerator that carries an archive's signals on the unit set
+    ``units`` and FMI version ``fmi``: swapped as :func:`master.scenario.units.use_units`
+    and :func:`~master.scenario.units.use_fmi` swap a unit (its native twin, then that
+    twin's FMI 3.0 build), where the build has it; ``native`` gives an archive without Python."""
+    path = signal_generator_fmu()
+    if units == "native":
+        path = native_twin(path, fmu_dir()) or path
+    if fmi == FMI3_SUFFIX:
+        path = fmi3_build(path, fmu_dir()) or path
+    return path.stem
 
 
 def _generator_parameters(spec: Mapping[str, Any], generator: ModelInfo) -> dict[str, Any]:
@@ -370,8 +384,8 @@ def export_ssp(scenario: Scenario, out: str | Path, system: System | None = None
                generator: str = SIGNAL_GENERATOR) -> Path:
     """Write the SSP archive of a resolved scenario to ``out`` (replaced if it
     exists); returns its path.  ``generator``: the model whose FMU carries the
-    time-varying signals (:data:`SIGNAL_GENERATOR`, or its native twin
-    :data:`SIGNAL_GENERATOR_NATIVE` for an archive without Python)."""
+    time-varying signals (:data:`SIGNAL_GENERATOR`, or another of
+    :data:`SIGNAL_GENERATORS`: :func:`signal_generator_model`)."""
     out = Path(out)
     system = system or build_system(scenario)
     components, connections = _plan(scenario, system, generator)

@@ -74,8 +74,8 @@ import pytest
 from master.scenario.simulate import run
 from master.scenario.document import build_system, fmu_dir, from_document
 from master.scenario.loader import load_scenario
-from master.scenario.ssp import SIGNAL_GENERATOR, SIGNAL_GENERATOR_NATIVE, SSD_NS, SSV_NS, export_ssp, parameter_set_name
-from master.scenario.units import use_units
+from master.scenario.ssp import SSD_NS, SSV_NS, export_ssp, parameter_set_name, signal_generator_model
+from master.scenario.units import is_native, use_units
 from tests.hosts.side_by_side import Ahead, selected
 
 pytestmark = pytest.mark.hosts
@@ -273,15 +273,14 @@ class Case:
         self.scenario = shortened(self.name)
         self.step = self.scenario.step_s
         self.n = int(round((self.scenario.stop_time_s - self.scenario.start_time_s) / self.step))
-        generator = SIGNAL_GENERATOR
         if units:   # the scenario's units swapped to their native twins (as export-ssp --units native)
-            assert all(c.runs.endswith("Native") for c in use_units(self.scenario, units, fmu_dir()))
-            generator = SIGNAL_GENERATOR_NATIVE
-        self.ssp = export_ssp(self.scenario, tmp / f"{case.replace('@', '_')}.ssp", generator=generator)
+            assert all(is_native(c.runs) for c in use_units(self.scenario, units, fmu_dir()))
+        self.ssp = export_ssp(self.scenario, tmp / f"{case.replace('@', '_')}.ssp",
+                              generator=signal_generator_model(units or "python"))
         if units:
             with zipfile.ZipFile(self.ssp) as z:
                 fmus = [n for n in z.namelist() if n.endswith(".fmu")]
-            assert fmus and all(n.removesuffix(".fmu").endswith("Native") for n in fmus), fmus
+            assert fmus and all(is_native(Path(n).stem) for n in fmus), fmus
         self.parameter_set = parameter_set_name(self.scenario)
         self.reference = run(self.scenario, algorithm="jacobi", coupling="zoh", step_s=self.step, exchange="direct")
         assert self.reference.status == "ok", self.reference.message

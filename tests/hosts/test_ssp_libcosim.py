@@ -78,7 +78,7 @@ from master.cosim.fmi import Fmu2Slave
 from master.scenario.document import build_system, from_document
 from master.scenario.loader import load_scenario
 from master.cosim.signals import make_signal
-from master.scenario.units import use_units
+from master.scenario.units import is_native, use_units
 from master.scenario.ssp import OMS_NS, SSC_NS, SSD_NS, SspError, export_ssp, scenario_from_ssp
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -703,10 +703,10 @@ def test_libcosim_runs_every_closed_loop_export_and_exits_normally(name, closed_
     resolved = from_document(doc, sc.path, sc.overrides)
     if units:
         choices = use_units(resolved, units, built_fmus)
-        assert all(c.runs.endswith("Native") for c in choices), choices
+        assert all(is_native(c.runs) for c in choices), choices
         with zipfile.ZipFile(closed_loop_runs[name][0]) as z:
             fmus = sorted(n for n in z.namelist() if n.endswith(".fmu"))
-        assert fmus and all(n.removesuffix(".fmu").endswith("Native") for n in fmus), fmus
+        assert fmus and all(is_native(Path(n).stem) for n in fmus), fmus
     ref = run(resolved, algorithm="jacobi", coupling="zoh", step_s=STEP_S, exchange="direct")
     assert ref.status == "ok"
     for job in closed_loop_runs[name][1]:
